@@ -1,0 +1,128 @@
+//! The traits a declaration implements: the system (4) with its safety functions.
+//!
+//! ```text
+//! x' = f(x) + g(x) u + d,   x in R^n, u in R^m                          (4)
+//! b_k(x) >= 0,   k = 1..p                                               (2)
+//! V(x)  (optional Lyapunov function for the ISS-CLF row of (21))
+//! ```
+//!
+//! `drcbf::system!` writes the implementation; a hand-written one must keep the same
+//! conventions. The [`Model`] carries the structural facts known at declaration time
+//! (names, which states each expression reads, where inputs and disturbances enter);
+//! [`crate::derivatives`] computes relative degrees and prunes the disturbance
+//! derivatives from them.
+
+use crate::Scalar;
+
+/// A named disturbance entering one state channel additively.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Disturbance {
+    /// Name of the disturbance, e.g. `"wx"`.
+    pub name: &'static str,
+    /// Index of the state it enters.
+    pub state: usize,
+}
+
+/// One structurally non-zero entry `g[state][input]` of the input matrix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InputEntry {
+    /// Row: the state whose rate the input drives.
+    pub state: usize,
+    /// Column: the input.
+    pub input: usize,
+    /// States the coefficient reads (empty for a constant gain).
+    pub reads: &'static [usize],
+}
+
+/// A declared safety function `b(x)` and the states it reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BarrierDecl {
+    /// Name of the barrier, e.g. `"x_low"`.
+    pub name: &'static str,
+    /// States the barrier reads.
+    pub reads: &'static [usize],
+}
+
+/// Structural description of a declared system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Model {
+    /// Name of the declared type.
+    pub name: &'static str,
+    /// State names, in declaration order (index = position in `x`).
+    pub states: &'static [&'static str],
+    /// Input names, in declaration order (index = position in `u`).
+    pub inputs: &'static [&'static str],
+    /// Parameter names, in declaration order.
+    pub parameters: &'static [&'static str],
+    /// Disturbances, in declaration order (index = disturbance channel).
+    pub disturbances: &'static [Disturbance],
+    /// For each state, the states its drift `f_i` reads.
+    pub drift_reads: &'static [&'static [usize]],
+    /// The structurally non-zero entries of `g`, in the order [`System::input_gain`] fills them.
+    pub input_entries: &'static [InputEntry],
+    /// The safety functions.
+    pub barriers: &'static [BarrierDecl],
+    /// States the Lyapunov function reads, if one is declared.
+    pub lyapunov_reads: Option<&'static [usize]>,
+}
+
+impl Model {
+    /// Number of states `n`.
+    pub fn state_dim(&self) -> usize {
+        self.states.len()
+    }
+    /// Number of inputs `m`.
+    pub fn input_dim(&self) -> usize {
+        self.inputs.len()
+    }
+    /// Index of the state called `name`.
+    pub fn state_index(&self, name: &str) -> Option<usize> {
+        self.states.iter().position(|s| *s == name)
+    }
+    /// Index of the barrier called `name`.
+    pub fn barrier_index(&self, name: &str) -> Option<usize> {
+        self.barriers.iter().position(|b| b.name == name)
+    }
+    /// Index of the disturbance called `name`.
+    pub fn disturbance_index(&self, name: &str) -> Option<usize> {
+        self.disturbances.iter().position(|d| d.name == name)
+    }
+}
+
+/// A control-affine system with additive disturbances and safety functions.
+///
+/// All evaluation functions are generic over [`Scalar`] and write into caller-provided
+/// slices, so they allocate nothing.
+pub trait System {
+    /// The structural facts of the declaration.
+    const MODEL: Model;
+
+    /// The drift `f(x)`: writes `f.len() == n` entries.
+    fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]);
+
+    /// The structurally non-zero entries of `g(x)`, in the order of
+    /// [`Model::input_entries`].
+    fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]);
+
+    /// The safety function `b_index(x)`.
+    fn barrier<S: Scalar>(&self, index: usize, x: &[S]) -> S;
+
+    /// The Lyapunov function `V(x)`, if one is declared.
+    fn lyapunov<S: Scalar>(&self, x: &[S]) -> Option<S> {
+        let _ = x;
+        None
+    }
+
+    /// The nominal rate `f(x) + g(x) u` (without disturbance) on `f64`.
+    ///
+    /// `rate.len() == n`; `scratch.len() >= Model::input_entries.len()`.
+    fn nominal_rate(&self, x: &[f64], u: &[f64], rate: &mut [f64], scratch: &mut [f64]) {
+        self.drift(x, rate);
+        let entries = Self::MODEL.input_entries;
+        let g = &mut scratch[..entries.len()];
+        self.input_gain(x, g);
+        for (e, gv) in entries.iter().zip(g.iter()) {
+            rate[e.state] += gv * u[e.input];
+        }
+    }
+}
