@@ -1,1 +1,1715 @@
-//! (in progress)
+//! The high-order derivative split (7), relative degrees and the Gamma bounds of (19).
+//!
+//! For a barrier `b` of input relative degree `r` along (4),
+//!
+//! ```text
+//! b^(i) = alpha_i(x) + beta_i(x, y)                    i < r
+//! b^(r) = alpha_r(x) + beta_u(x) u + beta_r(x, y)                          (7)
+//! ```
+//!
+//! with `y = {d_c^(j)}` the disturbance derivatives and `alpha_i = b^(i)|_{y=0,u=0}`. Each
+//! `beta_i` is a polynomial in `y`, so at the estimate `y_hat` and for errors `|e| <= eps`
+//!
+//! ```text
+//! beta_i(y_hat + e) - beta_i(y_hat) = sum_{a != 0} c_a e^a,
+//! Gamma_i = sum_{a != 0} |c_a| eps^a  >=  sup |beta_i(y) - beta_i(y_hat)|      (19)
+//! ```
+//!
+//! is a rigorous bound (Assumption 2 with the tightest functions the polynomial admits),
+//! attained when `beta_i` is linear in `y`. Everything comes from one forward pass of the
+//! Taylor-series autodiff of [`crate::taylor`] (DESIGN §2.2, §2.6): the constant term of
+//! `b^(i)` is `alpha_i + beta_i(y_hat)`, its `u`-linear terms give `beta_u`, its pure `e`
+//! terms give the `c_a`; `alpha_i` itself is the polynomial evaluated at `e = -y_hat`.
+//!
+//! ## Structure
+//!
+//! Relative degrees are structural, from the dependency graph of the declaration
+//! ([`Model`]): with `dist(s)` the number of differentiations after which state `s` enters
+//! `b^(i)`, an input whose gain sits on state `s` first appears at order `dist(s) + 1`, and
+//! the derivative `d_c^(j)` of a disturbance on state `s` first appears at order
+//! `dist(s) + 1 + j`. So `r = 1 + min dist` over input-driven states, the disturbance
+//! relative degree `r_D = 1 + min dist` over disturbed states, and the barrier needs
+//! `d_c^(j)` exactly for `j <= r - 1 - dist(s_c)`: the other estimation-error variables are
+//! pruned from the ring. A numerically vanishing `beta_u` at a state is reported, not
+//! hidden ([`Derivation::require_input_authority`]).
+
+use crate::taylor::{Basis, Jet, MAX_ORDER, Tape, TapeError, Variable};
+use crate::{Model, System};
+use core::fmt;
+use core::marker::PhantomData;
+
+/// Errors of the derivative split.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DeriveError {
+    /// The declaration's structural data is inconsistent.
+    #[error("model `{model}`: {what}")]
+    InvalidModel {
+        /// Name of the model.
+        model: &'static str,
+        /// What is inconsistent.
+        what: String,
+    },
+    /// No input reaches the barrier at any order.
+    #[error(
+        "barrier `{barrier}`: no input reaches it at any order (it reads only states the inputs never drive)"
+    )]
+    Unreachable {
+        /// The barrier.
+        barrier: &'static str,
+    },
+    /// The relative degree exceeds what the jet ring supports.
+    #[error("barrier `{barrier}`: relative degree {order} exceeds the supported maximum {max}")]
+    OrderTooHigh {
+        /// The barrier.
+        barrier: &'static str,
+        /// Its relative degree.
+        order: usize,
+        /// The supported maximum.
+        max: usize,
+    },
+    /// A state is not finite.
+    #[error("state `{state}` is not finite ({value})")]
+    NonFiniteState {
+        /// The state.
+        state: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The state vector has the wrong length.
+    #[error("state vector has {got} entries, model `{model}` has {want} states")]
+    StateDimension {
+        /// Name of the model.
+        model: &'static str,
+        /// Entries given.
+        got: usize,
+        /// States declared.
+        want: usize,
+    },
+    /// The estimates do not hold a derivative order a barrier needs.
+    #[error(
+        "barrier `{barrier}` needs derivative order {order} of disturbance `{channel}`, the estimates hold orders below {available}"
+    )]
+    MissingOrder {
+        /// The barrier.
+        barrier: &'static str,
+        /// The disturbance channel.
+        channel: &'static str,
+        /// The order needed.
+        order: usize,
+        /// Orders available.
+        available: usize,
+    },
+    /// An estimate or bound is not finite (or a bound is negative).
+    #[error("disturbance `{channel}`, derivative order {order}: {what} is {value}")]
+    BadEstimate {
+        /// The disturbance channel.
+        channel: &'static str,
+        /// The derivative order.
+        order: usize,
+        /// `"estimate"` or `"bound"`.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A derived term is not finite (the state is outside the domain of a function).
+    #[error("barrier `{barrier}`, order {order}: {term} is not finite")]
+    NonFiniteTerm {
+        /// The barrier.
+        barrier: &'static str,
+        /// The derivative order.
+        order: usize,
+        /// `"b"`, `"alpha"`, `"beta"`, `"beta_u"` or `"Gamma"`.
+        term: &'static str,
+    },
+    /// The input appears below the relative degree (inconsistent structural data).
+    #[error(
+        "barrier `{barrier}`, order {order}: input `{input}` appears below the relative degree {relative_degree} (the declared reads are incomplete)"
+    )]
+    InputBelowRelativeDegree {
+        /// The barrier.
+        barrier: &'static str,
+        /// The order at which it appears.
+        order: usize,
+        /// The input.
+        input: &'static str,
+        /// The structural relative degree.
+        relative_degree: usize,
+    },
+    /// The input's coefficient depends on a disturbance: the split (7) is ill-posed.
+    #[error(
+        "barrier `{barrier}`, order {order}: input `{input}` is multiplied by derivative {derivative} of disturbance `{channel}`; the split (7) needs a disturbance-free beta_u"
+    )]
+    InputGainDependsOnDisturbance {
+        /// The barrier.
+        barrier: &'static str,
+        /// The order.
+        order: usize,
+        /// The input.
+        input: &'static str,
+        /// The disturbance.
+        channel: &'static str,
+        /// The derivative order of the disturbance.
+        derivative: usize,
+    },
+    /// `beta_u` vanishes at this state: no input can act on the barrier here.
+    #[error(
+        "barrier `{barrier}`, order {order}: beta_u vanishes at this state (|beta_u| = {norm:e}); no input acts on the barrier here"
+    )]
+    VanishingInputGain {
+        /// The barrier.
+        barrier: &'static str,
+        /// The relative degree.
+        order: usize,
+        /// Euclidean norm of `beta_u`.
+        norm: f64,
+    },
+    /// `beta_u` vanishes and the input first appears one order higher multiplied by a
+    /// disturbance: the disturbance changes the relative degree.
+    #[error(
+        "barrier `{barrier}`: beta_u vanishes at order {order}; input `{input}` first appears at order {next} multiplied by derivative {derivative} of disturbance `{channel}`: the disturbance changes the relative degree"
+    )]
+    DisturbanceChangesRelativeDegree {
+        /// The barrier.
+        barrier: &'static str,
+        /// The structural relative degree.
+        order: usize,
+        /// The order at which the input appears.
+        next: usize,
+        /// The input.
+        input: &'static str,
+        /// The disturbance.
+        channel: &'static str,
+        /// The derivative order of the disturbance.
+        derivative: usize,
+    },
+    /// The barrier index is out of range.
+    #[error("model `{model}` has {count} barriers, index {index} is out of range")]
+    NoSuchBarrier {
+        /// Name of the model.
+        model: &'static str,
+        /// The index asked for.
+        index: usize,
+        /// Number of barriers.
+        count: usize,
+    },
+    /// Evaluation was nested inside another on the same thread.
+    #[error(transparent)]
+    Tape(#[from] TapeError),
+}
+
+/// Disturbance estimates `y_hat_{c,j}` and error bounds `eps_{c,j}` per channel `c` and
+/// derivative order `j`: what a source of disturbance information (§2.9) provides.
+///
+/// ```
+/// use drcbf_core::derivatives::Estimates;
+/// let mut est = Estimates::new(2, 2);
+/// est.set(0, 1, 0.5, 0.1);
+/// assert_eq!(est.estimate(0, 1), 0.5);
+/// assert_eq!(est.bound(0, 1), 0.1);
+/// assert_eq!(est.estimate(1, 0), 0.0);
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimates {
+    channels: usize,
+    orders: usize,
+    estimate: Vec<f64>,
+    bound: Vec<f64>,
+}
+
+impl Estimates {
+    /// Zero estimates and zero bounds for `channels` disturbances and derivative orders
+    /// `0..orders`.
+    pub fn new(channels: usize, orders: usize) -> Self {
+        Estimates {
+            channels,
+            orders,
+            estimate: vec![0.0; channels * orders],
+            bound: vec![0.0; channels * orders],
+        }
+    }
+    /// Number of disturbance channels.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+    /// Number of derivative orders held per channel.
+    pub fn orders(&self) -> usize {
+        self.orders
+    }
+    /// The estimate of `d_c^(j)` (0 outside the held range).
+    pub fn estimate(&self, c: usize, j: usize) -> f64 {
+        self.index(c, j).map_or(0.0, |i| self.estimate[i])
+    }
+    /// The bound on `|d_c^(j) - y_hat_{c,j}|` (0 outside the held range).
+    pub fn bound(&self, c: usize, j: usize) -> f64 {
+        self.index(c, j).map_or(0.0, |i| self.bound[i])
+    }
+    /// Sets estimate and bound of `d_c^(j)`; ignored outside the held range.
+    pub fn set(&mut self, c: usize, j: usize, estimate: f64, bound: f64) {
+        if let Some(i) = self.index(c, j) {
+            self.estimate[i] = estimate;
+            self.bound[i] = bound;
+        }
+    }
+    /// Sets every estimate and bound to zero (the nominal source).
+    pub fn clear(&mut self) {
+        self.estimate.iter_mut().for_each(|v| *v = 0.0);
+        self.bound.iter_mut().for_each(|v| *v = 0.0);
+    }
+    fn index(&self, c: usize, j: usize) -> Option<usize> {
+        (c < self.channels && j < self.orders).then_some(c * self.orders + j)
+    }
+}
+
+/// The structural facts of one barrier.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BarrierStructure {
+    /// Name of the barrier.
+    pub name: &'static str,
+    /// Index among the declared barriers.
+    pub index: usize,
+    /// Input relative degree `r`.
+    pub relative_degree: usize,
+    /// Disturbance relative degree `r_D`, if a disturbance reaches the barrier.
+    pub disturbance_relative_degree: Option<usize>,
+    /// For each disturbance channel, the number of derivative orders the barrier needs
+    /// (`d_c^(0..n)`, `0` if the channel does not reach the barrier by order `r`).
+    pub disturbance_orders: Vec<usize>,
+    /// The inputs that appear at order `r`.
+    pub inputs: Vec<usize>,
+    /// Degree of `beta_i` as a polynomial in `y`, for `i = 1..=r` (index `i - 1`), at a
+    /// generic point; `None` where the generic point was outside the domain.
+    pub beta_degrees: Vec<Option<usize>>,
+    channel_names: Vec<&'static str>,
+    input_names: Vec<&'static str>,
+}
+
+impl fmt::Display for BarrierStructure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "barrier `{}`: r = {}", self.name, self.relative_degree)?;
+        match self.disturbance_relative_degree {
+            Some(rd) => write!(f, ", r_D = {rd}")?,
+            None => write!(f, ", r_D = none")?,
+        }
+        let inputs: Vec<_> = self.inputs.iter().map(|&j| self.input_names[j]).collect();
+        write!(f, "; inputs at order r: {}", inputs.join(", "))?;
+        let mut used = Vec::new();
+        for (c, &n) in self.disturbance_orders.iter().enumerate() {
+            for j in 0..n {
+                used.push(format!("{}{}", self.channel_names[c], "'".repeat(j)));
+            }
+        }
+        if used.is_empty() {
+            write!(f, "; no disturbance derivative needed")?;
+        } else {
+            write!(f, "; needs {}", used.join(", "))?;
+        }
+        write!(f, "; deg beta_i in y:")?;
+        for (i, d) in self.beta_degrees.iter().enumerate() {
+            match d {
+                Some(d) => write!(f, " beta_{}:{}", i + 1, d)?,
+                None => write!(f, " beta_{}:?", i + 1)?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The split of one barrier at one state: `b`, `alpha_i`, `beta_i(y_hat)`, `beta_u`,
+/// `Gamma_i`. Vectors are indexed by the derivative order `i = 0..=r` (`alpha[0] = b`,
+/// `beta[0] = gamma[0] = 0`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Split {
+    /// The barrier value `b(x)`.
+    pub b: f64,
+    /// `alpha_i(x)`, `i = 0..=r`.
+    pub alpha: Vec<f64>,
+    /// `beta_i(x, y_hat)`, `i = 0..=r`.
+    pub beta: Vec<f64>,
+    /// `beta_u(x)`: the coefficient row of `u` in `b^(r)` (`m` entries).
+    pub beta_u: Vec<f64>,
+    /// `Gamma_i(x, y_hat, eps)`, `i = 0..=r`.
+    pub gamma: Vec<f64>,
+}
+
+impl Split {
+    fn new(r: usize, m: usize) -> Self {
+        Split {
+            b: 0.0,
+            alpha: vec![0.0; r + 1],
+            beta: vec![0.0; r + 1],
+            beta_u: vec![0.0; m],
+            gamma: vec![0.0; r + 1],
+        }
+    }
+    /// The relative degree `r`.
+    pub fn relative_degree(&self) -> usize {
+        self.alpha.len() - 1
+    }
+    /// `alpha_i + beta_i(y_hat)`: the estimated `b^(i)` without the input term.
+    pub fn derivative(&self, i: usize) -> f64 {
+        self.alpha.get(i).copied().unwrap_or(0.0) + self.beta.get(i).copied().unwrap_or(0.0)
+    }
+    /// Euclidean norm of `beta_u`.
+    pub fn input_gain_norm(&self) -> f64 {
+        self.beta_u.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Var {
+    Error { channel: usize, order: usize },
+    Input(usize),
+}
+
+/// What a monomial of the ring is made of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Constant,
+    /// Pure estimation-error monomial: `(start, end)` into the factor list.
+    Error(usize, usize),
+    /// A single input (its index in `u`).
+    Input(usize),
+    /// An input times estimation errors: the input and one error factor.
+    Mixed {
+        input: usize,
+        channel: usize,
+        order: usize,
+    },
+}
+
+/// The derivation engine of one barrier: its structure, its jet tape and its split.
+#[derive(Debug)]
+pub struct BarrierDerivation {
+    structure: BarrierStructure,
+    model: Model,
+    order: usize,
+    vars: Vec<Var>,
+    /// For each disturbance channel and derivative order, the variable's monomial.
+    error_monomial: Vec<Option<usize>>,
+    orders_stride: usize,
+    input_var: Vec<Option<usize>>,
+    kinds: Vec<Kind>,
+    /// `(variable, exponent)` factors of the pure error monomials.
+    factors: Vec<(usize, i32)>,
+    tape: Tape,
+    x: Vec<Jet>,
+    f: Vec<Jet>,
+    g: Vec<Jet>,
+    block: Vec<f64>,
+    var_values: Vec<f64>,
+    split: Split,
+}
+
+impl BarrierDerivation {
+    fn new(model: Model, index: usize, order_override: Option<usize>) -> Result<Self, DeriveError> {
+        let mut structure = analyse(&model, index)?;
+        let r = structure.relative_degree;
+        let order = order_override.unwrap_or(r);
+        if order > MAX_ORDER {
+            return Err(DeriveError::OrderTooHigh {
+                barrier: structure.name,
+                order,
+                max: MAX_ORDER,
+            });
+        }
+        let dist = distances(&model, index);
+        // Variables: inputs that reach by `order`, error variables e_{c,j} that reach.
+        let mut vars = Vec::new();
+        let mut input_var = vec![None; model.input_dim()];
+        for (j, slot) in input_var.iter_mut().enumerate() {
+            let reaches = model
+                .input_entries
+                .iter()
+                .any(|e| e.input == j && dist[e.state].is_some_and(|d| d < order));
+            if reaches {
+                *slot = Some(vars.len());
+                vars.push(Var::Input(j));
+            }
+        }
+        let channels = model.disturbances.len();
+        let mut orders_needed = vec![0usize; channels];
+        for (c, d) in model.disturbances.iter().enumerate() {
+            if let Some(ds) = dist[d.state] {
+                orders_needed[c] = order.saturating_sub(ds);
+            }
+            for j in 0..orders_needed[c] {
+                vars.push(Var::Error {
+                    channel: c,
+                    order: j,
+                });
+            }
+        }
+        if order_override.is_none() {
+            structure.disturbance_orders = orders_needed.clone();
+        }
+        let variables: Vec<Variable> = vars
+            .iter()
+            .map(|v| match *v {
+                Var::Input(_) => Variable {
+                    weight: 1,
+                    linear: true,
+                },
+                Var::Error { order, .. } => Variable {
+                    weight: order + 1,
+                    linear: false,
+                },
+            })
+            .collect();
+        let basis = Basis::new(order, &variables);
+        let orders_stride = order;
+        let mut error_monomial = vec![None; channels * orders_stride];
+        for (v, var) in vars.iter().enumerate() {
+            if let Var::Error { channel, order: j } = *var {
+                error_monomial[channel * orders_stride + j] = basis.variable_monomial(v);
+            }
+        }
+        let mut kinds = Vec::with_capacity(basis.monomial_count());
+        let mut factors = Vec::new();
+        for a in 0..basis.monomial_count() {
+            let exps = basis.exponents(a);
+            let input = exps
+                .iter()
+                .enumerate()
+                .find(|&(v, &p)| p > 0 && matches!(vars[v], Var::Input(_)))
+                .map(|(v, _)| v);
+            let first_error = exps
+                .iter()
+                .enumerate()
+                .find(|&(v, &p)| p > 0 && matches!(vars[v], Var::Error { .. }))
+                .map(|(v, _)| v);
+            let input = input.and_then(|v| match vars[v] {
+                Var::Input(j) => Some(j),
+                Var::Error { .. } => None,
+            });
+            let first_error = first_error.and_then(|v| match vars[v] {
+                Var::Error { channel, order } => Some((channel, order)),
+                Var::Input(_) => None,
+            });
+            kinds.push(match (input, first_error) {
+                (None, None) => Kind::Constant,
+                (Some(j), None) => Kind::Input(j),
+                (Some(j), Some((channel, order))) => Kind::Mixed {
+                    input: j,
+                    channel,
+                    order,
+                },
+                (None, Some(_)) => {
+                    let start = factors.len();
+                    for (v, &p) in exps.iter().enumerate() {
+                        if p > 0 {
+                            factors.push((v, i32::from(p)));
+                        }
+                    }
+                    Kind::Error(start, factors.len())
+                }
+            });
+        }
+        let n = model.state_dim();
+        let block_len = basis.block_len(order);
+        let nvars = vars.len();
+        Ok(BarrierDerivation {
+            structure,
+            model,
+            order,
+            vars,
+            error_monomial,
+            orders_stride,
+            input_var,
+            kinds,
+            factors,
+            tape: Tape::new(basis),
+            x: vec![Jet::default(); n],
+            f: vec![Jet::default(); n],
+            g: vec![Jet::default(); model.input_entries.len()],
+            block: vec![0.0; (order + 1) * block_len],
+            var_values: vec![0.0; 2 * nvars],
+            split: Split::new(order, model.input_dim()),
+        })
+    }
+
+    /// The structural facts of the barrier.
+    pub fn structure(&self) -> &BarrierStructure {
+        &self.structure
+    }
+
+    /// The split computed by the last successful [`BarrierDerivation::evaluate`].
+    pub fn split(&self) -> &Split {
+        &self.split
+    }
+
+    /// Expands `b(x(t))` and fills the coefficient table `self.block` (block `i` scaled
+    /// by `i!`, so it holds the coefficients of `b^(i)`).
+    fn expand<Sys: System>(
+        &mut self,
+        sys: &Sys,
+        x: &[f64],
+        est: &Estimates,
+    ) -> Result<(), DeriveError> {
+        let model = self.model;
+        if x.len() != model.state_dim() {
+            return Err(DeriveError::StateDimension {
+                model: model.name,
+                got: x.len(),
+                want: model.state_dim(),
+            });
+        }
+        for (s, &v) in x.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(DeriveError::NonFiniteState {
+                    state: model.states[s],
+                    value: v,
+                });
+            }
+        }
+        // Every needed estimate must be present and finite.
+        for (c, d) in model.disturbances.iter().enumerate() {
+            let needed = (0..self.orders_stride)
+                .filter(|&j| self.error_monomial[c * self.orders_stride + j].is_some())
+                .count();
+            if needed > est.orders() || c >= est.channels() && needed > 0 {
+                return Err(DeriveError::MissingOrder {
+                    barrier: self.structure.name,
+                    channel: d.name,
+                    order: needed - 1,
+                    available: if c < est.channels() { est.orders() } else { 0 },
+                });
+            }
+            for j in 0..needed {
+                let (y, e) = (est.estimate(c, j), est.bound(c, j));
+                if !y.is_finite() {
+                    return Err(DeriveError::BadEstimate {
+                        channel: d.name,
+                        order: j,
+                        what: "estimate",
+                        value: y,
+                    });
+                }
+                if !e.is_finite() || e < 0.0 {
+                    return Err(DeriveError::BadEstimate {
+                        channel: d.name,
+                        order: j,
+                        what: "bound",
+                        value: e,
+                    });
+                }
+            }
+        }
+        let order = self.order;
+        let index = self.structure.index;
+        let (xs, fs, gs) = (&mut self.x, &mut self.f, &mut self.g);
+        let (error_monomial, stride, input_var) =
+            (&self.error_monomial, self.orders_stride, &self.input_var);
+        let block = &mut self.block;
+        let block_len = self.tape.basis().block_len(order);
+        let poisoned = self.tape.record(|rec| {
+            for (s, &v) in x.iter().enumerate() {
+                xs[s] = rec.constant(v);
+            }
+            let mut factorial = 1.0;
+            for k in 0..order {
+                if k > 0 {
+                    factorial *= k as f64;
+                }
+                rec.set_active_order(k);
+                let mark = rec.len();
+                sys.drift(xs, fs);
+                sys.input_gain(xs, gs);
+                let inv = 1.0 / (k as f64 + 1.0);
+                for s in 0..xs.len() {
+                    rec.accumulate_shifted(xs[s], fs[s], k, 1, None, inv);
+                }
+                for (e, &gj) in model.input_entries.iter().zip(gs.iter()) {
+                    if let Some(v) = input_var[e.input] {
+                        rec.accumulate_shifted(xs[e.state], gj, k, 1, Some(v), inv);
+                    }
+                }
+                for (c, d) in model.disturbances.iter().enumerate() {
+                    if let Some(m) = error_monomial.get(c * stride + k).copied().flatten() {
+                        let scale = inv / factorial;
+                        rec.add_coefficient(xs[d.state], k + 1, 0, est.estimate(c, k) * scale);
+                        rec.add_coefficient(xs[d.state], k + 1, m, scale);
+                    }
+                }
+                rec.truncate(mark);
+            }
+            rec.set_active_order(order);
+            let b = sys.barrier(index, xs);
+            let mut fact = 1.0;
+            for i in 0..=order {
+                if i > 0 {
+                    fact *= i as f64;
+                }
+                for a in 0..block_len {
+                    block[i * block_len + a] = fact * b.coefficient(i, a);
+                }
+            }
+            rec.poisoned()
+        })?;
+        if poisoned {
+            return Err(DeriveError::NonFiniteTerm {
+                barrier: self.structure.name,
+                order: 0,
+                term: "b",
+            });
+        }
+        // Per-variable values: eps and -y_hat.
+        let nv = self.vars.len();
+        for (v, var) in self.vars.iter().enumerate() {
+            if let Var::Error { channel, order } = *var {
+                self.var_values[v] = est.bound(channel, order);
+                self.var_values[nv + v] = -est.estimate(channel, order);
+            }
+        }
+        Ok(())
+    }
+
+    /// Computes the split at state `x` with estimates `est`.
+    pub fn evaluate<Sys: System>(
+        &mut self,
+        sys: &Sys,
+        x: &[f64],
+        est: &Estimates,
+    ) -> Result<&Split, DeriveError> {
+        self.expand(sys, x, est)?;
+        let r = self.order;
+        let name = self.structure.name;
+        let nv = self.vars.len();
+        let block_len = self.tape.basis().block_len(r);
+        let scale_r = self.block[r * block_len..(r + 1) * block_len]
+            .iter()
+            .fold(0.0_f64, |m, v| m.max(v.abs()));
+        let split = &mut self.split;
+        split.b = self.block[0];
+        if !split.b.is_finite() {
+            return Err(DeriveError::NonFiniteTerm {
+                barrier: name,
+                order: 0,
+                term: "b",
+            });
+        }
+        split.alpha[0] = split.b;
+        split.beta_u.iter_mut().for_each(|v| *v = 0.0);
+        for i in 1..=r {
+            let row = &self.block[i * block_len..(i + 1) * block_len];
+            let mut constant = 0.0;
+            let mut alpha = 0.0;
+            let mut gamma = 0.0;
+            for (a, &c) in row.iter().enumerate().take(self.tape.basis().block_len(i)) {
+                match self.kinds[a] {
+                    Kind::Constant => {
+                        constant += c;
+                        alpha += c;
+                    }
+                    Kind::Error(s, e) => {
+                        let mut eps_pow = 1.0;
+                        let mut y_pow = 1.0;
+                        for &(v, p) in &self.factors[s..e] {
+                            eps_pow *= self.var_values[v].powi(p);
+                            y_pow *= self.var_values[nv + v].powi(p);
+                        }
+                        gamma += c.abs() * eps_pow;
+                        alpha += c * y_pow;
+                    }
+                    Kind::Input(j) | Kind::Mixed { input: j, .. } if i < r && c != 0.0 => {
+                        return Err(DeriveError::InputBelowRelativeDegree {
+                            barrier: name,
+                            order: i,
+                            input: self.model.inputs[j],
+                            relative_degree: r,
+                        });
+                    }
+                    Kind::Input(j) => split.beta_u[j] = c,
+                    Kind::Mixed {
+                        input: j,
+                        channel,
+                        order,
+                    } => {
+                        if c.abs() > 1e-10 * scale_r.max(1e-300) {
+                            return Err(DeriveError::InputGainDependsOnDisturbance {
+                                barrier: name,
+                                order: i,
+                                input: self.model.inputs[j],
+                                channel: self.model.disturbances[channel].name,
+                                derivative: order,
+                            });
+                        }
+                    }
+                }
+            }
+            split.alpha[i] = alpha;
+            split.beta[i] = constant - alpha;
+            split.gamma[i] = gamma;
+            for (term, v) in [
+                ("alpha", alpha),
+                ("beta", constant - alpha),
+                ("Gamma", gamma),
+            ] {
+                if !v.is_finite() {
+                    return Err(DeriveError::NonFiniteTerm {
+                        barrier: name,
+                        order: i,
+                        term,
+                    });
+                }
+            }
+        }
+        if split.beta_u.iter().any(|v| !v.is_finite()) {
+            return Err(DeriveError::NonFiniteTerm {
+                barrier: name,
+                order: r,
+                term: "beta_u",
+            });
+        }
+        Ok(&self.split)
+    }
+
+    /// Degree in `y` of each `beta_i`, `i = 1..=r`, at a state (coefficients below
+    /// `1e-12` of the largest are taken as zero).
+    fn beta_degrees_at<Sys: System>(
+        &mut self,
+        sys: &Sys,
+        x: &[f64],
+        est: &Estimates,
+    ) -> Option<Vec<usize>> {
+        self.expand(sys, x, est).ok()?;
+        let r = self.order;
+        let block_len = self.tape.basis().block_len(r);
+        let mut degrees = Vec::with_capacity(r);
+        for i in 1..=r {
+            let row = &self.block[i * block_len..(i + 1) * block_len];
+            if row.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            let scale = row.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let mut deg = 0;
+            for (a, &c) in row.iter().enumerate() {
+                if let Kind::Error(s, e) = self.kinds[a] {
+                    if c.abs() > 1e-12 * scale {
+                        let d: i32 = self.factors[s..e].iter().map(|&(_, p)| p).sum();
+                        deg = deg.max(d as usize);
+                    }
+                }
+            }
+            degrees.push(deg);
+        }
+        Some(degrees)
+    }
+}
+
+/// BFS distances from the barrier's reads through the dependency graph.
+fn distances(model: &Model, index: usize) -> Vec<Option<usize>> {
+    let n = model.state_dim();
+    let mut dist = vec![None; n];
+    let mut frontier: Vec<usize> = Vec::new();
+    for &s in model.barriers[index].reads {
+        if s < n && dist[s].is_none() {
+            dist[s] = Some(0);
+            frontier.push(s);
+        }
+    }
+    let mut level = 0;
+    while !frontier.is_empty() {
+        level += 1;
+        let mut next = Vec::new();
+        for &s in &frontier {
+            let drift = model.drift_reads.get(s).copied().unwrap_or(&[]);
+            let gains = model
+                .input_entries
+                .iter()
+                .filter(|e| e.state == s)
+                .flat_map(|e| e.reads.iter());
+            for &t in drift.iter().chain(gains) {
+                if t < n && dist[t].is_none() {
+                    dist[t] = Some(level);
+                    next.push(t);
+                }
+            }
+        }
+        frontier = next;
+    }
+    dist
+}
+
+fn validate(model: &Model) -> Result<(), DeriveError> {
+    let n = model.state_dim();
+    let bad = |what: String| DeriveError::InvalidModel {
+        model: model.name,
+        what,
+    };
+    if n == 0 {
+        return Err(bad("no states".into()));
+    }
+    if model.drift_reads.len() != n {
+        return Err(bad(format!(
+            "drift_reads has {} entries for {n} states",
+            model.drift_reads.len()
+        )));
+    }
+    let in_range = |list: &[usize]| list.iter().all(|&s| s < n);
+    if !model.drift_reads.iter().all(|r| in_range(r)) {
+        return Err(bad("a drift reads a state index out of range".into()));
+    }
+    for e in model.input_entries {
+        if e.state >= n || e.input >= model.input_dim() || !in_range(e.reads) {
+            return Err(bad(format!(
+                "input entry ({}, {}) is out of range",
+                e.state, e.input
+            )));
+        }
+    }
+    for d in model.disturbances {
+        if d.state >= n {
+            return Err(bad(format!(
+                "disturbance `{}` enters state {} out of range",
+                d.name, d.state
+            )));
+        }
+    }
+    for b in model.barriers {
+        if !in_range(b.reads) {
+            return Err(bad(format!(
+                "barrier `{}` reads a state out of range",
+                b.name
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn analyse(model: &Model, index: usize) -> Result<BarrierStructure, DeriveError> {
+    validate(model)?;
+    let decl = model
+        .barriers
+        .get(index)
+        .ok_or(DeriveError::NoSuchBarrier {
+            model: model.name,
+            index,
+            count: model.barriers.len(),
+        })?;
+    let dist = distances(model, index);
+    let r = model
+        .input_entries
+        .iter()
+        .filter_map(|e| dist[e.state])
+        .min()
+        .map(|d| d + 1)
+        .ok_or(DeriveError::Unreachable { barrier: decl.name })?;
+    if r > MAX_ORDER {
+        return Err(DeriveError::OrderTooHigh {
+            barrier: decl.name,
+            order: r,
+            max: MAX_ORDER,
+        });
+    }
+    let mut inputs: Vec<usize> = model
+        .input_entries
+        .iter()
+        .filter(|e| dist[e.state] == Some(r - 1))
+        .map(|e| e.input)
+        .collect();
+    inputs.sort_unstable();
+    inputs.dedup();
+    let rd = model
+        .disturbances
+        .iter()
+        .filter_map(|d| dist[d.state])
+        .min()
+        .map(|d| d + 1);
+    Ok(BarrierStructure {
+        name: decl.name,
+        index,
+        relative_degree: r,
+        disturbance_relative_degree: rd,
+        disturbance_orders: vec![0; model.disturbances.len()],
+        inputs,
+        beta_degrees: vec![None; r],
+        channel_names: model.disturbances.iter().map(|d| d.name).collect(),
+        input_names: model.inputs.to_vec(),
+    })
+}
+
+/// The derivation engines of every barrier of a system.
+///
+/// ```
+/// use drcbf_core::derivatives::{Derivation, Estimates};
+/// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+///
+/// /// A double integrator `p'' = u` with a disturbance on `p'`, and the barrier `1 - p`.
+/// struct Cart;
+/// impl System for Cart {
+///     const MODEL: Model = Model {
+///         name: "Cart",
+///         states: &["p", "v"],
+///         inputs: &["u"],
+///         parameters: &[],
+///         disturbances: &[Disturbance { name: "w", state: 1 }],
+///         drift_reads: &[&[1], &[]],
+///         input_entries: &[InputEntry { state: 1, input: 0, reads: &[] }],
+///         barriers: &[BarrierDecl { name: "wall", reads: &[0] }],
+///         lyapunov_reads: None,
+///     };
+///     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
+///         f[0] = x[1];
+///         f[1] = x[0].constant(0.0);
+///     }
+///     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) {
+///         g[0] = x[0].constant(1.0);
+///     }
+///     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S {
+///         x[0].constant(1.0) - x[0]
+///     }
+/// }
+///
+/// let mut derivation = Derivation::new(&Cart).unwrap();
+/// assert_eq!(derivation.structure(0).relative_degree, 2);
+/// let mut est = Estimates::new(1, 1);
+/// est.set(0, 0, 0.3, 0.1); // w_hat = 0.3, |w - w_hat| <= 0.1
+/// let split = derivation.evaluate(&Cart, 0, &[0.2, 0.5], &est).unwrap();
+/// // b'' = -(u + w): alpha_2 = 0, beta_2 = -0.3, beta_u = [-1], Gamma_2 = 0.1
+/// assert_eq!(split.beta_u, vec![-1.0]);
+/// assert!((split.beta[2] + 0.3).abs() < 1e-15 && (split.gamma[2] - 0.1).abs() < 1e-15);
+/// assert_eq!(split.alpha[1], -0.5);
+/// ```
+pub struct Derivation<Sys> {
+    barriers: Vec<BarrierDerivation>,
+    _system: PhantomData<fn(&Sys)>,
+}
+
+impl<Sys> fmt::Debug for Derivation<Sys> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Derivation")
+            .field("barriers", &self.barriers)
+            .finish()
+    }
+}
+
+impl<Sys: System> Derivation<Sys> {
+    /// Analyses every barrier of the system and builds its engine.
+    ///
+    /// Fails if a barrier is unreachable by the inputs or the model data is inconsistent.
+    pub fn new(sys: &Sys) -> Result<Self, DeriveError> {
+        let model = Sys::MODEL;
+        let mut barriers = Vec::with_capacity(model.barriers.len());
+        for k in 0..model.barriers.len() {
+            let mut bd = BarrierDerivation::new(model, k, None)?;
+            bd.structure.beta_degrees = generic_degrees(&mut bd, sys);
+            barriers.push(bd);
+        }
+        Ok(Derivation {
+            barriers,
+            _system: PhantomData,
+        })
+    }
+
+    /// Number of barriers.
+    pub fn len(&self) -> usize {
+        self.barriers.len()
+    }
+
+    /// Whether the system declares no barrier.
+    pub fn is_empty(&self) -> bool {
+        self.barriers.is_empty()
+    }
+
+    /// The structure of barrier `k`.
+    ///
+    /// # Panics
+    /// If `k` is out of range.
+    pub fn structure(&self, k: usize) -> &BarrierStructure {
+        &self.barriers[k].structure
+    }
+
+    /// The structures of every barrier.
+    pub fn structures(&self) -> impl Iterator<Item = &BarrierStructure> {
+        self.barriers.iter().map(|b| &b.structure)
+    }
+
+    /// The highest derivative order any barrier needs of each disturbance channel
+    /// (the number of orders a source must provide).
+    pub fn required_orders(&self) -> Vec<usize> {
+        let channels = Sys::MODEL.disturbances.len();
+        (0..channels)
+            .map(|c| {
+                self.barriers
+                    .iter()
+                    .map(|b| b.structure.disturbance_orders[c])
+                    .max()
+                    .unwrap_or(0)
+            })
+            .collect()
+    }
+
+    /// The largest relative degree of all barriers.
+    pub fn max_relative_degree(&self) -> usize {
+        self.barriers
+            .iter()
+            .map(|b| b.structure.relative_degree)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The split of barrier `k` at state `x` with disturbance information `est`.
+    pub fn evaluate(
+        &mut self,
+        sys: &Sys,
+        k: usize,
+        x: &[f64],
+        est: &Estimates,
+    ) -> Result<&Split, DeriveError> {
+        let count = self.barriers.len();
+        let bd = self.barriers.get_mut(k).ok_or(DeriveError::NoSuchBarrier {
+            model: Sys::MODEL.name,
+            index: k,
+            count,
+        })?;
+        bd.evaluate(sys, x, est)
+    }
+
+    /// The split of barrier `k` from the last successful evaluation.
+    pub fn split(&self, k: usize) -> Option<&Split> {
+        self.barriers.get(k).map(|b| &b.split)
+    }
+
+    /// Checks that some input acts on barrier `k` at state `x`: `|beta_u| > tol`.
+    ///
+    /// If `beta_u` vanishes, looks one order higher: if the input appears there multiplied
+    /// by a disturbance, reports [`DeriveError::DisturbanceChangesRelativeDegree`],
+    /// otherwise [`DeriveError::VanishingInputGain`]. This diagnosis builds a second
+    /// engine and allocates; it is meant for set-up checks, not for the control loop.
+    pub fn require_input_authority(
+        &mut self,
+        sys: &Sys,
+        k: usize,
+        x: &[f64],
+        est: &Estimates,
+        tol: f64,
+    ) -> Result<(), DeriveError> {
+        let norm = self.evaluate(sys, k, x, est)?.input_gain_norm();
+        if norm > tol {
+            return Ok(());
+        }
+        let bd = &self.barriers[k];
+        let r = bd.structure.relative_degree;
+        let name = bd.structure.name;
+        let mut probe = BarrierDerivation::new(Sys::MODEL, k, Some(r + 1))?;
+        let mut wide = Estimates::new(Sys::MODEL.disturbances.len(), r + 1);
+        for c in 0..wide.channels() {
+            for j in 0..r + 1 {
+                wide.set(c, j, est.estimate(c, j), est.bound(c, j));
+            }
+        }
+        probe.expand(sys, x, &wide)?;
+        let n = r + 1;
+        let block_len = probe.tape.basis().block_len(n);
+        let row = &probe.block[n * block_len..(n + 1) * block_len];
+        let scale = row.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        for (a, &c) in row.iter().enumerate() {
+            if let Kind::Mixed {
+                input,
+                channel,
+                order,
+            } = probe.kinds[a]
+            {
+                if c.abs() > 1e-10 * scale.max(1e-300) {
+                    return Err(DeriveError::DisturbanceChangesRelativeDegree {
+                        barrier: name,
+                        order: r,
+                        next: n,
+                        input: Sys::MODEL.inputs[input],
+                        channel: Sys::MODEL.disturbances[channel].name,
+                        derivative: order,
+                    });
+                }
+            }
+        }
+        Err(DeriveError::VanishingInputGain {
+            barrier: name,
+            order: r,
+            norm,
+        })
+    }
+}
+
+/// Degrees of `beta_i` at a deterministic generic point (first point inside the domain).
+fn generic_degrees<Sys: System>(bd: &mut BarrierDerivation, sys: &Sys) -> Vec<Option<usize>> {
+    let model = Sys::MODEL;
+    let n = model.state_dim();
+    let mut est = Estimates::new(model.disturbances.len(), bd.order.max(1));
+    for c in 0..est.channels() {
+        for j in 0..est.orders() {
+            est.set(c, j, 0.31 + 0.17 * (c + 2 * j) as f64, 1.0);
+        }
+    }
+    for attempt in 0..4 {
+        let x: Vec<f64> = (0..n)
+            .map(|s| {
+                let u = ((s * 7 + attempt * 3) % 11) as f64 / 11.0;
+                (0.45 + 0.8 * u) * if attempt % 2 == 1 { 0.1 } else { 1.0 }
+            })
+            .collect();
+        if let Some(d) = bd.beta_degrees_at(sys, &x, &est) {
+            return d.into_iter().map(Some).collect();
+        }
+    }
+    vec![None; bd.order]
+}
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)]
+mod tests {
+    use super::*;
+    use crate::{BarrierDecl, Disturbance, InputEntry, Scalar};
+    use approx::assert_relative_eq;
+    use proptest::prelude::*;
+
+    /// The UAV of DESIGN §3 with the four box barriers and the circular obstacle of (6).
+    struct Uav {
+        va: f64,
+        xb: f64,
+        yb: f64,
+        xo: f64,
+        yo: f64,
+        ro: f64,
+    }
+
+    const UAV: Uav = Uav {
+        va: 15.0,
+        xb: 230.0,
+        yb: 40.0,
+        xo: 10.0,
+        yo: -5.0,
+        ro: 8.0,
+    };
+
+    impl System for Uav {
+        const MODEL: Model = Model {
+            name: "Uav",
+            states: &["px", "py", "psi", "theta", "theta_dot"],
+            inputs: &["u_psi", "u_theta"],
+            parameters: &[],
+            disturbances: &[
+                Disturbance {
+                    name: "wx",
+                    state: 0,
+                },
+                Disturbance {
+                    name: "wy",
+                    state: 1,
+                },
+            ],
+            drift_reads: &[&[2], &[2], &[], &[4], &[]],
+            input_entries: &[
+                InputEntry {
+                    state: 2,
+                    input: 0,
+                    reads: &[],
+                },
+                InputEntry {
+                    state: 4,
+                    input: 1,
+                    reads: &[],
+                },
+            ],
+            barriers: &[
+                BarrierDecl {
+                    name: "x_low",
+                    reads: &[0],
+                },
+                BarrierDecl {
+                    name: "x_high",
+                    reads: &[0],
+                },
+                BarrierDecl {
+                    name: "y_low",
+                    reads: &[1],
+                },
+                BarrierDecl {
+                    name: "y_high",
+                    reads: &[1],
+                },
+                BarrierDecl {
+                    name: "obstacle",
+                    reads: &[0, 1],
+                },
+            ],
+            lyapunov_reads: None,
+        };
+        fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
+            let va = x[0].constant(self.va);
+            f[0] = va * x[2].cos();
+            f[1] = va * x[2].sin();
+            f[2] = x[0].constant(0.0);
+            f[3] = x[4];
+            f[4] = x[0].constant(0.0);
+        }
+        fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) {
+            g[0] = x[0].constant(1.0);
+            g[1] = x[0].constant(1.0);
+        }
+        fn barrier<S: Scalar>(&self, index: usize, x: &[S]) -> S {
+            let c = |v| x[0].constant(v);
+            match index {
+                0 => c(self.xb) + x[0],
+                1 => c(self.xb) - x[0],
+                2 => c(self.yb) + x[1],
+                3 => c(self.yb) - x[1],
+                _ => {
+                    let dx = x[0] - c(self.xo);
+                    let dy = x[1] - c(self.yo);
+                    dx * dx + dy * dy - c(self.ro * self.ro)
+                }
+            }
+        }
+    }
+
+    fn uav_estimates(y: [f64; 4], eps: [f64; 4]) -> Estimates {
+        let mut est = Estimates::new(2, 2);
+        est.set(0, 0, y[0], eps[0]);
+        est.set(0, 1, y[1], eps[1]);
+        est.set(1, 0, y[2], eps[2]);
+        est.set(1, 1, y[3], eps[3]);
+        est
+    }
+
+    #[test]
+    fn uav_box_barriers_match_hand_worked_forms() {
+        let mut d = Derivation::new(&UAV).unwrap();
+        let x: [f64; 5] = [-120.0, 12.0, 0.4, 3.0, 0.2];
+        let (y, eps) = ([1.5, -0.7, 2.5, 0.3], [0.2, 0.9, 0.4, 1.1]);
+        let est = uav_estimates(y, eps);
+        let (s, c) = x[2].sin_cos();
+        let va = UAV.va;
+        // (sign, position, channel): b = xb + sign * p
+        let cases = [
+            (1.0, x[0], 0, UAV.xb, c, -s),
+            (-1.0, x[0], 0, UAV.xb, c, -s),
+            (1.0, x[1], 1, UAV.yb, s, c),
+            (-1.0, x[1], 1, UAV.yb, s, c),
+        ];
+        for (k, (sign, p, ch, bound, trig, dtrig)) in cases.into_iter().enumerate() {
+            let st = d.structure(k).clone();
+            assert_eq!(st.relative_degree, 2);
+            assert_eq!(st.disturbance_relative_degree, Some(1));
+            assert_eq!(st.inputs, vec![0]);
+            assert_eq!(st.beta_degrees, vec![Some(1), Some(1)]);
+            let split = d.evaluate(&UAV, k, &x, &est).unwrap();
+            assert_relative_eq!(split.b, bound + sign * p);
+            assert_relative_eq!(split.alpha[1], sign * va * trig, epsilon = 1e-12);
+            assert_relative_eq!(split.beta[1], sign * y[2 * ch], epsilon = 1e-12);
+            assert_relative_eq!(split.alpha[2], 0.0, epsilon = 1e-12);
+            assert_relative_eq!(split.beta[2], sign * y[2 * ch + 1], epsilon = 1e-12);
+            assert_relative_eq!(split.beta_u[0], sign * va * dtrig, epsilon = 1e-12);
+            assert_eq!(split.beta_u[1], 0.0);
+            // (30): mu = k1 eps_0 + eps_1 comes from Gamma_1 = eps_0, Gamma_2 = eps_1.
+            assert_relative_eq!(split.gamma[1], eps[2 * ch], epsilon = 1e-12);
+            assert_relative_eq!(split.gamma[2], eps[2 * ch + 1], epsilon = 1e-12);
+        }
+        let text = d.structure(0).to_string();
+        assert_eq!(
+            text,
+            "barrier `x_low`: r = 2, r_D = 1; inputs at order r: u_psi; needs wx, wx'; deg beta_i in y: beta_1:1 beta_2:1"
+        );
+    }
+
+    /// beta_2 of the circular obstacle (6) and its Gamma bound, worked by hand.
+    fn obstacle_closed_form(x: &[f64; 5], y: [f64; 4], eps: [f64; 4]) -> (f64, f64, f64, f64, f64) {
+        let (s, c) = x[2].sin_cos();
+        let va = UAV.va;
+        let (dx, dy) = (x[0] - UAV.xo, x[1] - UAV.yo);
+        let [wx, wx1, wy, wy1] = y;
+        let alpha1 = 2.0 * va * (dx * c + dy * s);
+        let alpha2 = 2.0 * va * va;
+        let beta2 = 4.0 * va * (wx * c + wy * s)
+            + 2.0 * wx * wx
+            + 2.0 * wy * wy
+            + 2.0 * dx * wx1
+            + 2.0 * dy * wy1;
+        let gamma2 = (4.0 * va * c + 4.0 * wx).abs() * eps[0]
+            + 2.0 * eps[0] * eps[0]
+            + (4.0 * va * s + 4.0 * wy).abs() * eps[2]
+            + 2.0 * eps[2] * eps[2]
+            + 2.0 * dx.abs() * eps[1]
+            + 2.0 * dy.abs() * eps[3];
+        let beta_u = 2.0 * va * (dy * c - dx * s);
+        (alpha1, alpha2, beta2, gamma2, beta_u)
+    }
+
+    #[test]
+    fn circular_obstacle_matches_equation_6() {
+        let mut d = Derivation::new(&UAV).unwrap();
+        let st = d.structure(4).clone();
+        assert_eq!(st.relative_degree, 2);
+        assert_eq!(st.beta_degrees, vec![Some(1), Some(2)]);
+        assert_eq!(st.disturbance_orders, vec![2, 2]);
+        let x = [3.0, 7.0, -0.8, 1.0, 0.0];
+        let (y, eps) = ([1.2, -0.4, -2.0, 0.6], [0.3, 0.5, 0.2, 0.7]);
+        let split = d.evaluate(&UAV, 4, &x, &uav_estimates(y, eps)).unwrap();
+        let (alpha1, alpha2, beta2, gamma2, beta_u) = obstacle_closed_form(&x, y, eps);
+        let (dx, dy) = (x[0] - UAV.xo, x[1] - UAV.yo);
+        assert_relative_eq!(split.alpha[1], alpha1, epsilon = 1e-10);
+        assert_relative_eq!(
+            split.beta[1],
+            2.0 * dx * y[0] + 2.0 * dy * y[2],
+            epsilon = 1e-10
+        );
+        assert_relative_eq!(
+            split.gamma[1],
+            2.0 * dx.abs() * eps[0] + 2.0 * dy.abs() * eps[2],
+            epsilon = 1e-10
+        );
+        assert_relative_eq!(split.alpha[2], alpha2, epsilon = 1e-10);
+        assert_relative_eq!(split.beta[2], beta2, epsilon = 1e-10);
+        assert_relative_eq!(split.gamma[2], gamma2, epsilon = 1e-10);
+        assert_relative_eq!(split.beta_u[0], beta_u, epsilon = 1e-10);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Gamma_i bounds |beta_i(y) - beta_i(y_hat)| over the box, with equality at a
+        /// vertex where beta_i is linear in y (the box barriers).
+        #[test]
+        fn gamma_bounds_the_estimation_error(
+            px in -200.0..200.0f64, py in -35.0..35.0f64, psi in -3.1..3.1f64,
+            y in proptest::array::uniform4(-3.0..3.0f64),
+            eps in proptest::array::uniform4(0.0..2.0f64),
+            t in proptest::array::uniform4(-1.0..1.0f64),
+        ) {
+            let mut d = Derivation::new(&UAV).unwrap();
+            let x = [px, py, psi, 0.0, 0.0];
+            let hat = uav_estimates(y, eps);
+            let truth: [f64; 4] = core::array::from_fn(|i| y[i] + t[i] * eps[i]);
+            let exact = uav_estimates(truth, [0.0; 4]);
+            for k in 0..5 {
+                let at_hat = d.evaluate(&UAV, k, &x, &hat).unwrap().clone();
+                let at_truth = d.evaluate(&UAV, k, &x, &exact).unwrap().clone();
+                for i in 1..=2 {
+                    // alpha does not depend on the estimates.
+                    prop_assert!((at_hat.alpha[i] - at_truth.alpha[i]).abs() <= 1e-9 * (1.0 + at_hat.alpha[i].abs()));
+                    let err = (at_truth.beta[i] - at_hat.beta[i]).abs();
+                    prop_assert!(err <= at_hat.gamma[i] * (1.0 + 1e-12) + 1e-9, "barrier {k} order {i}: {err} > {}", at_hat.gamma[i]);
+                }
+            }
+            // Attained at the vertex t = sign of the coefficients for the linear barriers.
+            let vertex = uav_estimates([y[0] + eps[0], y[1] + eps[1], y[2], y[3]], [0.0; 4]);
+            let at_hat = d.evaluate(&UAV, 0, &x, &hat).unwrap().clone();
+            let at_vertex = d.evaluate(&UAV, 0, &x, &vertex).unwrap().clone();
+            for i in 1..=2 {
+                prop_assert!(((at_vertex.beta[i] - at_hat.beta[i]).abs() - at_hat.gamma[i]).abs() < 1e-9);
+            }
+        }
+    }
+
+    /// A chain `x_k' = x_{k+1} + sin(x_k) / 2`, `x_r' = u`, disturbance on `x_1`,
+    /// barrier `b = x_1` of relative degree `r`.
+    struct Chain<const R: usize>;
+
+    const fn chain_reads<const R: usize>() -> [&'static [usize]; 6] {
+        [&[0, 1], &[1, 2], &[2, 3], &[3, 4], &[4, 5], &[5]]
+    }
+
+    impl<const R: usize> System for Chain<R> {
+        const MODEL: Model = Model {
+            name: "Chain",
+            states: &["x1", "x2", "x3", "x4", "x5", "x6"],
+            inputs: &["u"],
+            parameters: &[],
+            disturbances: &[Disturbance {
+                name: "d",
+                state: 0,
+            }],
+            drift_reads: &chain_reads::<R>(),
+            input_entries: &[InputEntry {
+                state: R - 1,
+                input: 0,
+                reads: &[],
+            }],
+            barriers: &[BarrierDecl {
+                name: "b",
+                reads: &[0],
+            }],
+            lyapunov_reads: None,
+        };
+        fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
+            let half = x[0].constant(0.5);
+            for k in 0..6 {
+                let next = if k + 1 < R {
+                    x[k + 1]
+                } else {
+                    x[0].constant(0.0)
+                };
+                f[k] = next + half * x[k].sin();
+            }
+        }
+        fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) {
+            g[0] = x[0].constant(1.0) + x[0].constant(0.0) * x[0];
+        }
+        fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S {
+            x[0]
+        }
+    }
+
+    fn chain_case<const R: usize>() {
+        let mut d = Derivation::new(&Chain::<R>).unwrap();
+        let st = d.structure(0).clone();
+        assert_eq!(st.relative_degree, R);
+        assert_eq!(st.disturbance_relative_degree, Some(1));
+        assert_eq!(st.disturbance_orders, vec![R]);
+        let x = [0.3, -0.2, 0.5, 0.1, -0.4, 0.2];
+        let mut est = Estimates::new(1, R);
+        for j in 0..R {
+            est.set(0, j, 0.1 * (j as f64 + 1.0), 0.01);
+        }
+        let split = d.evaluate(&Chain::<R>, 0, &x, &est).unwrap().clone();
+        assert_eq!(split.relative_degree(), R);
+        assert_relative_eq!(split.beta_u[0], 1.0, epsilon = 1e-12);
+        // Independent route: the same Taylor recursion written out on f64 series
+        // (coefficient lists) with the disturbance known exactly and u = 0.
+        let mut xs = vec![vec![0.0; R + 1]; 6];
+        for s in 0..6 {
+            xs[s][0] = x[s];
+        }
+        let mut fact = 1.0;
+        for k in 0..R {
+            if k > 0 {
+                fact *= k as f64;
+            }
+            for s in 0..6 {
+                let sin_k = series_sin(&xs[s], k);
+                let next = if s + 1 < R { xs[s + 1][k] } else { 0.0 };
+                let d = if s == 0 {
+                    est.estimate(0, k) / fact
+                } else {
+                    0.0
+                };
+                xs[s][k + 1] = (next + 0.5 * sin_k + d) / (k as f64 + 1.0);
+            }
+        }
+        let mut fact = 1.0;
+        for i in 1..=R {
+            fact *= i as f64;
+            assert_relative_eq!(
+                split.derivative(i),
+                fact * xs[0][i],
+                epsilon = 1e-10,
+                max_relative = 1e-10
+            );
+            assert!(split.gamma[i] > 0.0);
+        }
+    }
+
+    /// Coefficient `k` of `sin(a(t))` for a series `a` (known up to `k`).
+    fn series_sin(a: &[f64], k: usize) -> f64 {
+        // s' = c a', c' = -s a' with s_0 = sin a_0, c_0 = cos a_0.
+        let n = k + 1;
+        let mut s = vec![0.0; n];
+        let mut c = vec![0.0; n];
+        s[0] = a[0].sin();
+        c[0] = a[0].cos();
+        for m in 1..n {
+            let mut ss = 0.0;
+            let mut cc = 0.0;
+            for j in 1..=m {
+                ss += j as f64 * a[j] * c[m - j];
+                cc -= j as f64 * a[j] * s[m - j];
+            }
+            s[m] = ss / m as f64;
+            c[m] = cc / m as f64;
+        }
+        s[k]
+    }
+
+    #[test]
+    fn chains_of_relative_degree_one_to_six() {
+        chain_case::<1>();
+        chain_case::<2>();
+        chain_case::<3>();
+        chain_case::<4>();
+        chain_case::<5>();
+        chain_case::<6>();
+    }
+
+    /// `x1' = -x2 u + d1, x2' = x1 u + d2, x3' = x1^2 + x2^2`, barrier `x3`: the input
+    /// cancels at the structural order 2 and reappears at order 3 multiplied by `d`.
+    struct Rotor;
+
+    impl System for Rotor {
+        const MODEL: Model = Model {
+            name: "Rotor",
+            states: &["x1", "x2", "x3"],
+            inputs: &["u"],
+            parameters: &[],
+            disturbances: &[
+                Disturbance {
+                    name: "d1",
+                    state: 0,
+                },
+                Disturbance {
+                    name: "d2",
+                    state: 1,
+                },
+            ],
+            drift_reads: &[&[], &[], &[0, 1]],
+            input_entries: &[
+                InputEntry {
+                    state: 0,
+                    input: 0,
+                    reads: &[1],
+                },
+                InputEntry {
+                    state: 1,
+                    input: 0,
+                    reads: &[0],
+                },
+            ],
+            barriers: &[BarrierDecl {
+                name: "level",
+                reads: &[2],
+            }],
+            lyapunov_reads: None,
+        };
+        fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
+            f[0] = x[0].constant(0.0);
+            f[1] = x[0].constant(0.0);
+            f[2] = x[0] * x[0] + x[1] * x[1];
+        }
+        fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) {
+            g[0] = -x[1];
+            g[1] = x[0];
+        }
+        fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S {
+            x[2]
+        }
+    }
+
+    #[test]
+    fn disturbance_that_changes_the_relative_degree_is_refused() {
+        let mut d = Derivation::new(&Rotor).unwrap();
+        assert_eq!(d.structure(0).relative_degree, 2);
+        let mut est = Estimates::new(2, 2);
+        est.set(0, 0, 0.4, 0.1);
+        est.set(1, 0, -0.2, 0.1);
+        let x = [0.7, -0.3, 1.0];
+        let split = d.evaluate(&Rotor, 0, &x, &est).unwrap();
+        assert!(split.input_gain_norm() < 1e-12);
+        let err = d
+            .require_input_authority(&Rotor, 0, &x, &est, 1e-9)
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                DeriveError::DisturbanceChangesRelativeDegree {
+                    barrier: "level",
+                    order: 2,
+                    next: 3,
+                    input: "u",
+                    derivative: 0,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        // The UAV x barrier at psi = 0 has a vanishing beta_u but no disturbance coupling.
+        let mut du = Derivation::new(&UAV).unwrap();
+        let err = du
+            .require_input_authority(
+                &UAV,
+                0,
+                &[0.0, 0.0, 0.0, 0.0, 0.0],
+                &uav_estimates([0.0; 4], [0.0; 4]),
+                1e-9,
+            )
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                DeriveError::VanishingInputGain {
+                    barrier: "x_low",
+                    order: 2,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(
+            du.require_input_authority(
+                &UAV,
+                0,
+                &[0.0, 0.0, 0.5, 0.0, 0.0],
+                &uav_estimates([0.0; 4], [0.0; 4]),
+                1e-9
+            )
+            .is_ok()
+        );
+    }
+
+    #[test]
+    fn bad_inputs_give_typed_errors() {
+        let mut d = Derivation::new(&UAV).unwrap();
+        let est = uav_estimates([0.0; 4], [0.0; 4]);
+        let err = d
+            .evaluate(&UAV, 0, &[0.0, f64::NAN, 0.0, 0.0, 0.0], &est)
+            .unwrap_err();
+        assert_eq!(err.to_string(), "state `py` is not finite (NaN)");
+        let err = d.evaluate(&UAV, 0, &[0.0; 4], &est).unwrap_err();
+        assert!(matches!(
+            err,
+            DeriveError::StateDimension {
+                got: 4,
+                want: 5,
+                ..
+            }
+        ));
+        let err = d.evaluate(&UAV, 9, &[0.0; 5], &est).unwrap_err();
+        assert!(matches!(err, DeriveError::NoSuchBarrier { index: 9, .. }));
+        let short = Estimates::new(2, 1);
+        let err = d.evaluate(&UAV, 0, &[0.0; 5], &short).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "barrier `x_low` needs derivative order 1 of disturbance `wx`, the estimates hold orders below 1"
+        );
+        let mut bad = uav_estimates([0.0; 4], [0.0; 4]);
+        bad.set(1, 1, 0.0, -1.0);
+        let err = d.evaluate(&UAV, 2, &[0.0; 5], &bad).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "disturbance `wy`, derivative order 1: bound is -1"
+        );
+    }
+
+    #[test]
+    fn unreachable_barrier_is_refused() {
+        struct Stuck;
+        impl System for Stuck {
+            const MODEL: Model = Model {
+                name: "Stuck",
+                states: &["a", "b"],
+                inputs: &["u"],
+                parameters: &[],
+                disturbances: &[],
+                drift_reads: &[&[0], &[]],
+                input_entries: &[InputEntry {
+                    state: 1,
+                    input: 0,
+                    reads: &[],
+                }],
+                barriers: &[BarrierDecl {
+                    name: "a_pos",
+                    reads: &[0],
+                }],
+                lyapunov_reads: None,
+            };
+            fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
+                f[0] = -x[0];
+                f[1] = x[0].constant(0.0);
+            }
+            fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) {
+                g[0] = x[0].constant(1.0);
+            }
+            fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S {
+                x[0]
+            }
+        }
+        let err = Derivation::new(&Stuck).unwrap_err();
+        assert_eq!(err, DeriveError::Unreachable { barrier: "a_pos" });
+    }
+}

@@ -24,17 +24,17 @@
 //! one forward pass.
 #![deny(missing_docs)]
 
-pub mod scalar;
-pub mod system;
-pub mod taylor;
+pub mod barrier;
+pub mod bound;
+pub mod clf;
+pub mod controller;
 pub mod derivatives;
 pub mod observer;
-pub mod bound;
-pub mod barrier;
-pub mod clf;
 pub mod qp;
-pub mod controller;
+pub mod scalar;
 pub mod sim;
+pub mod system;
+pub mod taylor;
 
 pub use scalar::Scalar;
 pub use system::{BarrierDecl, Disturbance, InputEntry, Model, System};

@@ -1,1 +1,1015 @@
-//! (in progress)
+//! Forward-mode automatic differentiation by truncated Taylor series in time.
+//!
+//! The derivative split (7) needs, for a barrier of relative degree `r`, the total time
+//! derivatives `b^(1..r)` along (4) as functions of the state, the input `u` and the
+//! disturbance derivatives `y = {d_c^(j)}`. We propagate the state as a Taylor series in
+//! time,
+//!
+//! ```text
+//! x(t) = sum_k x_k t^k,   x_{k+1} = [f(x(t)) + g(x(t)) u + d(t)]_k / (k + 1),
+//! d_c(t) = sum_j (y_hat_{c,j} + e_{c,j}) t^j / j!,     u held constant,
+//! ```
+//!
+//! where every coefficient `x_k` is itself a polynomial in the estimation errors `e` and
+//! the inputs `u`. Then `b^(i) = i! [b(x(t))]_i` is a polynomial in `(e, u)` whose constant
+//! term is `alpha_i + beta_i(y_hat)`, whose `u`-linear terms give `beta_u` and whose pure
+//! `e` terms are the coefficients `c_a` of the Gamma bound (19) (DESIGN §2.2, §2.6).
+//!
+//! ## The ring
+//!
+//! A [`Jet`] lives in the ring of polynomials in `t` and in variables `v` (the `e` and `u`)
+//! truncated as follows. Each variable has a *weight*: `e_{c,j}` first enters the series of
+//! `x` at `t^(j+1)` and gets weight `j + 1`; an input enters at `t^1` and gets weight 1.
+//! The coefficient of `t^k` holds only monomials of weighted degree `<= k`, the degree in
+//! the inputs is truncated at 1 (working modulo `u^2` is a ring homomorphism, so the
+//! `u`-free and `u`-linear parts are exact), and `t^k` stops at the order `N`. Every
+//! monomial that truly occurs in `x_k` has weighted degree `<= k`, so the truncation by
+//! weight drops nothing: all results up to order `N` are exact.
+//!
+//! Since the `t^0` coefficient is a plain number `c`, the rest `n = a - c` is nilpotent
+//! (`n^(N+1) = 0`) and an elementary function is `phi(a) = sum_{k<=N} phi^(k)(c)/k! n^k`,
+//! evaluated by Horner's rule in the ring.
+//!
+//! ## Recording
+//!
+//! Jets are handles into a [`Tape`]: an arena of coefficient blocks that is made current
+//! for the duration of [`Tape::record`] and reused between evaluations, so evaluating
+//! allocates nothing once the arena has grown to its working size.
+
+// Series recurrences read neighbouring coefficients: index loops are clearer.
+#![allow(clippy::needless_range_loop)]
+
+use crate::Scalar;
+use core::cell::RefCell;
+use core::fmt;
+use core::ops::{Add, Div, Mul, Neg, Sub};
+use std::collections::HashMap;
+
+/// One variable of the jet ring.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Variable {
+    /// Weight: the lowest power of `t` the variable can multiply.
+    pub weight: usize,
+    /// Whether the variable is an input (its total degree is truncated at 1).
+    pub linear: bool,
+}
+
+/// The monomial basis of the jet ring for a given order and set of variables.
+#[derive(Clone, Debug, Default)]
+pub struct Basis {
+    order: usize,
+    variables: Vec<Variable>,
+    /// Exponents, `variables.len()` entries per monomial.
+    exponents: Vec<u8>,
+    weighted_degree: Vec<usize>,
+    /// `prefix[k]`: number of monomials of weighted degree `<= k`.
+    prefix: Vec<usize>,
+    /// `offsets[k]`: position of the `t^k` block in a jet; `offsets[order + 1]` = stride.
+    offsets: Vec<usize>,
+    /// Product triples `(a, b, a*b)` for each pair of blocks `(i, j)`, `i + j <= order`.
+    triples: Vec<[u32; 3]>,
+    triple_ranges: Vec<(usize, usize)>,
+    /// `times_input[v * monomials + a]`: index of `a * v` or `u32::MAX`.
+    times_variable: Vec<u32>,
+}
+
+impl Basis {
+    /// The basis for series up to `t^order` in the given variables.
+    ///
+    /// ```
+    /// use drcbf_core::taylor::{Basis, Variable};
+    /// // e_0 (weight 1), e_1 (weight 2), one input (weight 1, linear), order 2:
+    /// let basis = Basis::new(2, &[
+    ///     Variable { weight: 1, linear: false },
+    ///     Variable { weight: 2, linear: false },
+    ///     Variable { weight: 1, linear: true },
+    /// ]);
+    /// // t^0: 1; t^1: 1, e0, u; t^2: 1, e0, u, e1, e0^2, e0 u
+    /// assert_eq!(basis.block_len(2), 6);
+    /// ```
+    pub fn new(order: usize, variables: &[Variable]) -> Self {
+        let nv = variables.len();
+        let mut monomials: Vec<(usize, Vec<u8>)> = Vec::new();
+        let mut current = vec![0u8; nv];
+        enumerate(variables, order, 0, 0, false, &mut current, &mut monomials);
+        monomials.sort_by(|a, b| a.0.cmp(&b.0).then_with(|| b.1.cmp(&a.1)));
+        let index: HashMap<Vec<u8>, usize> = monomials
+            .iter()
+            .enumerate()
+            .map(|(i, (_, e))| (e.clone(), i))
+            .collect();
+        let count = monomials.len();
+        let weighted_degree: Vec<usize> = monomials.iter().map(|m| m.0).collect();
+        let prefix: Vec<usize> = (0..=order)
+            .map(|k| weighted_degree.iter().filter(|&&w| w <= k).count())
+            .collect();
+        let mut offsets = Vec::with_capacity(order + 2);
+        let mut acc = 0;
+        for &p in &prefix {
+            offsets.push(acc);
+            acc += p;
+        }
+        offsets.push(acc);
+        let exponents: Vec<u8> = monomials.iter().flat_map(|m| m.1.iter().copied()).collect();
+        let product = |a: usize, b: usize| -> Option<usize> {
+            let ea = &exponents[a * nv..(a + 1) * nv];
+            let eb = &exponents[b * nv..(b + 1) * nv];
+            let e: Vec<u8> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
+            index.get(&e).copied()
+        };
+        let mut triples = Vec::new();
+        let mut triple_ranges = vec![(0, 0); (order + 1) * (order + 1)];
+        for i in 0..=order {
+            for j in 0..=(order - i) {
+                let start = triples.len();
+                for a in 0..prefix[i] {
+                    for b in 0..prefix[j] {
+                        if let Some(c) = product(a, b) {
+                            triples.push([a as u32, b as u32, c as u32]);
+                        }
+                    }
+                }
+                triple_ranges[i * (order + 1) + j] = (start, triples.len());
+            }
+        }
+        let mut times_variable = vec![u32::MAX; nv * count];
+        for v in 0..nv {
+            let mut e = vec![0u8; nv];
+            e[v] = 1;
+            if let Some(&vm) = index.get(&e) {
+                for a in 0..count {
+                    if let Some(c) = product(a, vm) {
+                        times_variable[v * count + a] = c as u32;
+                    }
+                }
+            }
+        }
+        Basis {
+            order,
+            variables: variables.to_vec(),
+            exponents,
+            weighted_degree,
+            prefix,
+            offsets,
+            triples,
+            triple_ranges,
+            times_variable,
+        }
+    }
+
+    /// The highest power of `t` kept.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+    /// The variables of the ring.
+    pub fn variables(&self) -> &[Variable] {
+        &self.variables
+    }
+    /// Number of monomials in `(e, u)`.
+    pub fn monomial_count(&self) -> usize {
+        self.weighted_degree.len()
+    }
+    /// Number of coefficients of the `t^k` block.
+    pub fn block_len(&self, k: usize) -> usize {
+        self.prefix.get(k).copied().unwrap_or(0)
+    }
+    /// Number of coefficients of one jet.
+    pub fn stride(&self) -> usize {
+        self.offsets.last().copied().unwrap_or(0)
+    }
+    /// Exponents of monomial `a` (one entry per variable).
+    pub fn exponents(&self, a: usize) -> &[u8] {
+        let nv = self.variables.len();
+        &self.exponents[a * nv..(a + 1) * nv]
+    }
+    /// Weighted degree of monomial `a`.
+    pub fn weighted_degree(&self, a: usize) -> usize {
+        self.weighted_degree[a]
+    }
+    /// Index of the monomial that is the single variable `v`, if kept.
+    pub fn variable_monomial(&self, v: usize) -> Option<usize> {
+        let count = self.monomial_count();
+        let idx = *self.times_variable.get(v * count)?;
+        (idx != u32::MAX).then_some(idx as usize)
+    }
+    fn offset(&self, k: usize) -> usize {
+        self.offsets[k]
+    }
+}
+
+fn enumerate(
+    vars: &[Variable],
+    order: usize,
+    v: usize,
+    weight: usize,
+    has_linear: bool,
+    current: &mut Vec<u8>,
+    out: &mut Vec<(usize, Vec<u8>)>,
+) {
+    if v == vars.len() {
+        out.push((weight, current.clone()));
+        return;
+    }
+    let var = vars[v];
+    let max_power = if var.linear {
+        usize::from(!has_linear)
+    } else {
+        usize::MAX
+    };
+    let mut p = 0;
+    loop {
+        let w = weight + p * var.weight.max(1);
+        if w > order || p > max_power || p > u8::MAX as usize {
+            break;
+        }
+        current[v] = p as u8;
+        enumerate(
+            vars,
+            order,
+            v + 1,
+            w,
+            has_linear || (var.linear && p > 0),
+            current,
+            out,
+        );
+        p += 1;
+    }
+    current[v] = 0;
+}
+
+/// The arena behind a set of jets: coefficients of every recorded value.
+#[derive(Debug, Default)]
+struct Arena {
+    basis: Basis,
+    slots: Vec<f64>,
+    scratch: [Vec<f64>; 3],
+    /// Highest block computed by operations (`<= basis.order`).
+    active: usize,
+    /// Set when an operation met an invalid handle; results are then NaN.
+    poisoned: bool,
+}
+
+impl Arena {
+    const fn empty() -> Self {
+        Arena {
+            basis: Basis {
+                order: 0,
+                variables: Vec::new(),
+                exponents: Vec::new(),
+                weighted_degree: Vec::new(),
+                prefix: Vec::new(),
+                offsets: Vec::new(),
+                triples: Vec::new(),
+                triple_ranges: Vec::new(),
+                times_variable: Vec::new(),
+            },
+            slots: Vec::new(),
+            scratch: [Vec::new(), Vec::new(), Vec::new()],
+            active: 0,
+            poisoned: false,
+        }
+    }
+
+    fn stride(&self) -> usize {
+        self.basis.stride()
+    }
+
+    fn len(&self) -> u32 {
+        let s = self.stride();
+        self.slots.len().checked_div(s).unwrap_or(0) as u32
+    }
+
+    fn alloc(&mut self) -> u32 {
+        let id = self.len();
+        let s = self.stride();
+        self.slots.resize(self.slots.len() + s, 0.0);
+        id
+    }
+
+    fn valid(&mut self, id: u32) -> bool {
+        let ok = id < self.len();
+        if !ok {
+            self.poisoned = true;
+        }
+        ok
+    }
+
+    fn range(&self, id: u32) -> core::ops::Range<usize> {
+        let s = self.stride();
+        id as usize * s..(id as usize + 1) * s
+    }
+
+    /// Allocates a jet whose coefficients are computed by `op(out, arena)` reading the
+    /// (older) operands through `inputs`.
+    fn constant(&mut self, value: f64) -> u32 {
+        let id = self.alloc();
+        let r = self.range(id);
+        self.slots[r.start] = value;
+        id
+    }
+
+    fn linear(&mut self, a: u32, b: u32, sa: f64, sb: f64) -> u32 {
+        if !(self.valid(a) && self.valid(b)) {
+            return self.nan();
+        }
+        let id = self.alloc();
+        let n = self.basis.offset(self.active + 1);
+        let (ra, rb, ro) = (self.range(a), self.range(b), self.range(id));
+        for k in 0..n {
+            self.slots[ro.start + k] =
+                sa * self.slots[ra.start + k] + sb * self.slots[rb.start + k];
+        }
+        id
+    }
+
+    fn scale(&mut self, a: u32, s: f64) -> u32 {
+        if !self.valid(a) {
+            return self.nan();
+        }
+        let id = self.alloc();
+        let n = self.basis.offset(self.active + 1);
+        let (ra, ro) = (self.range(a), self.range(id));
+        for k in 0..n {
+            self.slots[ro.start + k] = s * self.slots[ra.start + k];
+        }
+        id
+    }
+
+    fn nan(&mut self) -> u32 {
+        self.poisoned = true;
+        self.constant(f64::NAN)
+    }
+
+    fn mul(&mut self, a: u32, b: u32) -> u32 {
+        if !(self.valid(a) && self.valid(b)) {
+            return self.nan();
+        }
+        let id = self.alloc();
+        let (ra, rb, ro) = (self.range(a), self.range(b), self.range(id));
+        let (old, new) = self.slots.split_at_mut(ro.start);
+        mul_into(
+            &self.basis,
+            self.active,
+            &old[ra],
+            &old[rb],
+            &mut new[..ro.len()],
+        );
+        id
+    }
+
+    /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!`.
+    fn series(&mut self, a: u32, coef: &[f64]) -> u32 {
+        if !self.valid(a) {
+            return self.nan();
+        }
+        let s = self.stride();
+        let k_max = self.active.min(coef.len().saturating_sub(1));
+        let ra = self.range(a);
+        let [n, r, t] = &mut self.scratch;
+        n.clear();
+        n.extend_from_slice(&self.slots[ra]);
+        n[0] = 0.0;
+        r.clear();
+        r.resize(s, 0.0);
+        t.clear();
+        t.resize(s, 0.0);
+        r[0] = coef[k_max];
+        for k in (0..k_max).rev() {
+            t.iter_mut().for_each(|v| *v = 0.0);
+            mul_into(&self.basis, self.active, r, n, t);
+            t[0] += coef[k];
+            core::mem::swap(r, t);
+        }
+        let id = self.alloc();
+        let ro = self.range(id);
+        self.slots[ro].copy_from_slice(&self.scratch[1]);
+        id
+    }
+}
+
+/// `out += a * b` over blocks `0..=active` (out must be zero or an accumulator).
+fn mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
+    let n1 = basis.order + 1;
+    for i in 0..=active {
+        let oa = basis.offsets[i];
+        for j in 0..=(active - i) {
+            let ob = basis.offsets[j];
+            let oc = basis.offsets[i + j];
+            let (s, e) = basis.triple_ranges[i * n1 + j];
+            for &[x, y, z] in &basis.triples[s..e] {
+                out[oc + z as usize] += a[oa + x as usize] * b[ob + y as usize];
+            }
+        }
+    }
+}
+
+thread_local! {
+    static ARENA: RefCell<Arena> = const { RefCell::new(Arena::empty()) };
+}
+
+fn with_arena<R>(f: impl FnOnce(&mut Arena) -> R) -> R {
+    ARENA.with(|cell| f(&mut cell.borrow_mut()))
+}
+
+/// A value of the jet ring: a handle into the [`Tape`] being recorded.
+///
+/// Jets exist only inside [`Tape::record`]; they implement [`Scalar`], so every function
+/// of a declared system evaluates on them.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Jet {
+    id: u32,
+}
+
+impl Default for Jet {
+    /// An invalid handle: operations on it yield NaN.
+    fn default() -> Self {
+        Jet { id: u32::MAX }
+    }
+}
+
+impl fmt::Debug for Jet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Jet({}: {})", self.id, self.value())
+    }
+}
+
+impl Jet {
+    /// Coefficient of monomial `a` in the `t^k` block.
+    pub fn coefficient(self, k: usize, a: usize) -> f64 {
+        with_arena(|ar| {
+            if self.id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
+                return 0.0;
+            }
+            let off = ar.range(self.id).start + ar.basis.offset(k) + a;
+            ar.slots[off]
+        })
+    }
+
+    fn unary(self, phi: impl FnOnce(f64, usize, &mut [f64; MAX_ORDER + 1])) -> Jet {
+        with_arena(|ar| {
+            let c = if self.id < ar.len() {
+                ar.slots[ar.range(self.id).start]
+            } else {
+                f64::NAN
+            };
+            let mut coef = [0.0; MAX_ORDER + 1];
+            let k = ar.active.min(MAX_ORDER);
+            phi(c, k, &mut coef);
+            Jet {
+                id: ar.series(self.id, &coef[..=k]),
+            }
+        })
+    }
+}
+
+/// The highest order of the jet ring (relative degrees up to this are supported).
+pub const MAX_ORDER: usize = 12;
+
+impl Add for Jet {
+    type Output = Jet;
+    fn add(self, rhs: Jet) -> Jet {
+        Jet {
+            id: with_arena(|ar| ar.linear(self.id, rhs.id, 1.0, 1.0)),
+        }
+    }
+}
+
+impl Sub for Jet {
+    type Output = Jet;
+    fn sub(self, rhs: Jet) -> Jet {
+        Jet {
+            id: with_arena(|ar| ar.linear(self.id, rhs.id, 1.0, -1.0)),
+        }
+    }
+}
+
+impl Neg for Jet {
+    type Output = Jet;
+    fn neg(self) -> Jet {
+        Jet {
+            id: with_arena(|ar| ar.scale(self.id, -1.0)),
+        }
+    }
+}
+
+impl Mul for Jet {
+    type Output = Jet;
+    fn mul(self, rhs: Jet) -> Jet {
+        Jet {
+            id: with_arena(|ar| ar.mul(self.id, rhs.id)),
+        }
+    }
+}
+
+impl Div for Jet {
+    type Output = Jet;
+    #[allow(clippy::suspicious_arithmetic_impl)]
+    fn div(self, rhs: Jet) -> Jet {
+        self * rhs.recip()
+    }
+}
+
+/// Falling factorial coefficients of `(c + h)^p`: `binom(p, k) c^(p - k)`.
+fn power_coefficients(c: f64, p: f64, k: usize, coef: &mut [f64]) {
+    coef[0] = c.powf(p);
+    for j in 1..=k {
+        coef[j] = coef[j - 1] * (p - (j as f64 - 1.0)) / (j as f64 * c);
+    }
+}
+
+impl Jet {
+    /// `1 / self`.
+    pub fn recip(self) -> Jet {
+        self.unary(|c, k, coef| {
+            let inv = 1.0 / c;
+            coef[0] = inv;
+            for j in 1..=k {
+                coef[j] = -coef[j - 1] * inv;
+            }
+        })
+    }
+}
+
+impl Scalar for Jet {
+    fn constant(self, value: f64) -> Self {
+        Jet {
+            id: with_arena(|ar| ar.constant(value)),
+        }
+    }
+
+    fn value(self) -> f64 {
+        self.coefficient(0, 0)
+    }
+
+    fn powi(self, n: i32) -> Self {
+        if n == 0 {
+            return self.constant(1.0);
+        }
+        let mut base = self;
+        let mut e = n.unsigned_abs();
+        let mut acc: Option<Jet> = None;
+        while e > 0 {
+            if e & 1 == 1 {
+                acc = Some(match acc {
+                    Some(a) => a * base,
+                    None => base,
+                });
+            }
+            e >>= 1;
+            if e > 0 {
+                base = base * base;
+            }
+        }
+        let p = acc.unwrap_or_else(|| self.constant(1.0));
+        if n < 0 { p.recip() } else { p }
+    }
+
+    fn powf(self, p: f64) -> Self {
+        self.unary(|c, k, coef| power_coefficients(c, p, k, coef))
+    }
+
+    fn sqrt(self) -> Self {
+        self.powf(0.5)
+    }
+
+    fn exp(self) -> Self {
+        self.unary(|c, k, coef| {
+            coef[0] = c.exp();
+            for j in 1..=k {
+                coef[j] = coef[j - 1] / j as f64;
+            }
+        })
+    }
+
+    fn ln(self) -> Self {
+        self.unary(|c, k, coef| {
+            coef[0] = c.ln();
+            let mut inv_pow = 1.0;
+            for j in 1..=k {
+                inv_pow /= c;
+                let sign = if j % 2 == 1 { 1.0 } else { -1.0 };
+                coef[j] = sign * inv_pow / j as f64;
+            }
+        })
+    }
+
+    fn sin(self) -> Self {
+        self.unary(|c, k, coef| trig_coefficients(c.sin(), c.cos(), k, coef))
+    }
+
+    fn cos(self) -> Self {
+        self.unary(|c, k, coef| trig_coefficients(c.cos(), -c.sin(), k, coef))
+    }
+
+    fn tan(self) -> Self {
+        self.sin() / self.cos()
+    }
+
+    fn atan(self) -> Self {
+        self.unary(|c, k, coef| {
+            coef[0] = c.atan();
+            if k == 0 {
+                return;
+            }
+            let q = 1.0 + c * c;
+            coef[1] = 1.0 / q;
+            // (1 + (c+h)^2) A'(h) = 1:  q (j+1) a_{j+1} + 2 c j a_j + (j-1) a_{j-1} = 0
+            for j in 1..k {
+                let jf = j as f64;
+                coef[j + 1] =
+                    -(2.0 * c * jf * coef[j] + (jf - 1.0) * coef[j - 1]) / (q * (jf + 1.0));
+            }
+        })
+    }
+
+    fn atan2(self, x: Self) -> Self {
+        let (y0, x0) = (self.value(), x.value());
+        let theta0 = y0.atan2(x0);
+        // tan(theta - theta0) = (x0 y - y0 x) / (x0 x + y0 y): zero constant term.
+        let num = self * x.constant(x0) - x * x.constant(y0);
+        let den = x * x.constant(x0) + self * x.constant(y0);
+        (num / den).atan() + x.constant(theta0)
+    }
+
+    fn sinh(self) -> Self {
+        self.unary(|c, k, coef| hyperbolic_coefficients(c.sinh(), c.cosh(), k, coef))
+    }
+
+    fn cosh(self) -> Self {
+        self.unary(|c, k, coef| hyperbolic_coefficients(c.cosh(), c.sinh(), k, coef))
+    }
+
+    fn tanh(self) -> Self {
+        self.sinh() / self.cosh()
+    }
+
+    fn hypot(self, other: Self) -> Self {
+        (self * self + other * other).sqrt()
+    }
+}
+
+/// Coefficients of `s(c + h)` where `s(c) = value`, `s'(c) = slope`, `s'' = -s`.
+fn trig_coefficients(value: f64, slope: f64, k: usize, coef: &mut [f64]) {
+    let cycle = [value, slope, -value, -slope];
+    let mut fact = 1.0;
+    for j in 0..=k {
+        if j > 0 {
+            fact *= j as f64;
+        }
+        coef[j] = cycle[j % 4] / fact;
+    }
+}
+
+/// Coefficients of `s(c + h)` where `s(c) = value`, `s'(c) = slope`, `s'' = s`.
+fn hyperbolic_coefficients(value: f64, slope: f64, k: usize, coef: &mut [f64]) {
+    let mut fact = 1.0;
+    for j in 0..=k {
+        if j > 0 {
+            fact *= j as f64;
+        }
+        coef[j] = if j % 2 == 0 { value } else { slope } / fact;
+    }
+}
+
+/// Error of [`Tape::record`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TapeError {
+    /// A tape is already being recorded on this thread.
+    #[error("a jet tape is already being recorded on this thread (nested evaluation)")]
+    Busy,
+}
+
+/// An arena of jets over one [`Basis`], reused between evaluations.
+#[derive(Debug, Default)]
+pub struct Tape {
+    arena: Arena,
+}
+
+impl Tape {
+    /// A tape for jets over `basis`.
+    pub fn new(basis: Basis) -> Self {
+        Tape {
+            arena: Arena {
+                basis,
+                ..Arena::empty()
+            },
+        }
+    }
+
+    /// The basis of this tape.
+    pub fn basis(&self) -> &Basis {
+        &self.arena.basis
+    }
+
+    /// Records the jets created by `f` on this tape (cleared first).
+    ///
+    /// ```
+    /// use drcbf_core::taylor::{Basis, Tape};
+    /// use drcbf_core::Scalar;
+    /// // d^k/dt^k sin(t) at t = 0.3 from the series of sin(0.3 + t):
+    /// let mut tape = Tape::new(Basis::new(3, &[]));
+    /// let c = tape.record(|rec| {
+    ///     let t = rec.time(0.3, 1.0);
+    ///     let s = t.sin();
+    ///     [s.coefficient(0, 0), s.coefficient(1, 0), s.coefficient(3, 0)]
+    /// }).unwrap();
+    /// assert!((c[1] - 0.3_f64.cos()).abs() < 1e-15);
+    /// assert!((c[2] + 0.3_f64.cos() / 6.0).abs() < 1e-15);
+    /// ```
+    pub fn record<R>(&mut self, f: impl FnOnce(&mut Recorder) -> R) -> Result<R, TapeError> {
+        self.arena.slots.clear();
+        self.arena.active = self.arena.basis.order;
+        self.arena.poisoned = false;
+        let swapped = ARENA.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut current) if current.basis.offsets.is_empty() => {
+                core::mem::swap(&mut *current, &mut self.arena);
+                true
+            }
+            _ => false,
+        });
+        if !swapped {
+            return Err(TapeError::Busy);
+        }
+        /// Hands the arena back to the tape even if `f` unwinds.
+        struct Restore<'a>(&'a mut Arena);
+        impl Drop for Restore<'_> {
+            fn drop(&mut self) {
+                ARENA.with(|cell| {
+                    if let Ok(mut current) = cell.try_borrow_mut() {
+                        core::mem::swap(&mut *current, self.0);
+                    }
+                });
+            }
+        }
+        let _restore = Restore(&mut self.arena);
+        let mut recorder = Recorder { _private: () };
+        let out = f(&mut recorder);
+        Ok(out)
+    }
+}
+
+/// Access to the tape being recorded (handed out by [`Tape::record`]).
+#[derive(Debug)]
+pub struct Recorder {
+    _private: (),
+}
+
+impl Recorder {
+    /// A constant jet.
+    pub fn constant(&mut self, value: f64) -> Jet {
+        Jet {
+            id: with_arena(|ar| ar.constant(value)),
+        }
+    }
+
+    /// The jet `value + rate t` (a time-like variable).
+    pub fn time(&mut self, value: f64, rate: f64) -> Jet {
+        let id = with_arena(|ar| {
+            let id = ar.constant(value);
+            if ar.basis.order >= 1 {
+                let start = ar.range(id).start + ar.basis.offset(1);
+                ar.slots[start] = rate;
+            }
+            id
+        });
+        Jet { id }
+    }
+
+    /// Limits operations to the blocks `t^0..t^k` (the rest is left zero).
+    pub fn set_active_order(&mut self, k: usize) {
+        with_arena(|ar| ar.active = k.min(ar.basis.order));
+    }
+
+    /// Number of jets recorded so far.
+    pub fn len(&self) -> u32 {
+        with_arena(|ar| ar.len())
+    }
+
+    /// Whether no jet has been recorded yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Drops every jet recorded after the first `len` (their handles become invalid).
+    pub fn truncate(&mut self, len: u32) {
+        with_arena(|ar| {
+            let s = ar.stride();
+            ar.slots.truncate(len as usize * s);
+        });
+    }
+
+    /// Whether an operation met an invalid handle (its results are NaN).
+    pub fn poisoned(&self) -> bool {
+        with_arena(|ar| ar.poisoned)
+    }
+
+    /// Adds `scale * coefficients of block k of `src` times the variable `v`` into the
+    /// `t^(k + shift)` block of `dst`, where `v = None` means no variable.
+    ///
+    /// This is the step `x_{k+1} += [g(x) u]_k / (k + 1)` of the series recursion.
+    pub fn accumulate_shifted(
+        &mut self,
+        dst: Jet,
+        src: Jet,
+        k: usize,
+        shift: usize,
+        variable: Option<usize>,
+        scale: f64,
+    ) {
+        with_arena(|ar| {
+            let order = ar.basis.order;
+            if k + shift > order || !ar.valid(dst.id) || !ar.valid(src.id) {
+                return;
+            }
+            let count = ar.basis.monomial_count();
+            let src_off = ar.range(src.id).start + ar.basis.offset(k);
+            let dst_off = ar.range(dst.id).start + ar.basis.offset(k + shift);
+            let limit = ar.basis.block_len(k + shift);
+            for a in 0..ar.basis.block_len(k) {
+                let target = match variable {
+                    None => a,
+                    Some(v) => {
+                        let t = ar.basis.times_variable[v * count + a];
+                        if t == u32::MAX {
+                            continue;
+                        }
+                        t as usize
+                    }
+                };
+                if target < limit {
+                    let val = ar.slots[src_off + a];
+                    ar.slots[dst_off + target] += scale * val;
+                }
+            }
+        });
+    }
+
+    /// Adds `value` to coefficient `a` of block `k` of `dst`.
+    pub fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
+        with_arena(|ar| {
+            if k <= ar.basis.order && a < ar.basis.block_len(k) && ar.valid(dst.id) {
+                let off = ar.range(dst.id).start + ar.basis.offset(k) + a;
+                ar.slots[off] += value;
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn univariate(order: usize, x0: f64, f: impl FnOnce(Jet) -> Jet) -> Vec<f64> {
+        let mut tape = Tape::new(Basis::new(order, &[]));
+        tape.record(|rec| {
+            let t = rec.time(x0, 1.0);
+            let y = f(t);
+            (0..=order).map(|k| y.coefficient(k, 0)).collect()
+        })
+        .unwrap()
+    }
+
+    /// Taylor coefficients by central finite differences of a scalar function.
+    fn fd_coefficients(f: impl Fn(f64) -> f64, x0: f64) -> [f64; 3] {
+        let h = 1e-3;
+        let d1 = (f(x0 + h) - f(x0 - h)) / (2.0 * h);
+        let d2 = (f(x0 + h) - 2.0 * f(x0) + f(x0 - h)) / (h * h);
+        [f(x0), d1, d2 / 2.0]
+    }
+
+    #[test]
+    fn elementary_functions_match_finite_differences() {
+        type Case = (&'static str, fn(Jet) -> Jet, fn(f64) -> f64, f64);
+        let cases: [Case; 14] = [
+            ("exp", |x| x.exp(), f64::exp, 0.4),
+            ("ln", |x| x.ln(), f64::ln, 1.7),
+            ("sin", |x| x.sin(), f64::sin, 0.9),
+            ("cos", |x| x.cos(), f64::cos, 0.9),
+            ("tan", |x| x.tan(), f64::tan, 0.6),
+            ("atan", |x| x.atan(), f64::atan, 0.8),
+            ("sinh", |x| x.sinh(), f64::sinh, 0.5),
+            ("cosh", |x| x.cosh(), f64::cosh, 0.5),
+            ("tanh", |x| x.tanh(), f64::tanh, 0.5),
+            ("sqrt", |x| x.sqrt(), f64::sqrt, 2.5),
+            ("powf", |x| x.powf(1.7), |x| x.powf(1.7), 1.3),
+            ("powi", |x| x.powi(-3), |x| x.powi(-3), 1.3),
+            (
+                "atan2",
+                |x| x.atan2(x * x - x.constant(3.0)),
+                |x| x.atan2(x * x - 3.0),
+                0.7,
+            ),
+            ("hypot", |x| x.hypot(x.sin()), |x| x.hypot(x.sin()), 0.7),
+        ];
+        for (name, jet_fn, f, x0) in cases {
+            let got = univariate(2, x0, jet_fn);
+            let want = fd_coefficients(f, x0);
+            for k in 0..3 {
+                assert!(
+                    (got[k] - want[k]).abs() < 1e-5 * (1.0 + want[k].abs()),
+                    "{name} coefficient {k}: {} vs {}",
+                    got[k],
+                    want[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn high_order_series_are_exact() {
+        // exp(t) = sum t^k / k!, 1/(1 - t) = sum t^k, atan(t) = t - t^3/3 + t^5/5 ...
+        let e = univariate(8, 0.0, |t| t.exp());
+        let mut fact = 1.0;
+        for (k, c) in e.iter().enumerate() {
+            if k > 0 {
+                fact *= k as f64;
+            }
+            assert_relative_eq!(*c, 1.0 / fact, epsilon = 1e-15);
+        }
+        let g = univariate(8, 0.0, |t| (t.constant(1.0) - t).recip());
+        for c in g {
+            assert_relative_eq!(c, 1.0, epsilon = 1e-14);
+        }
+        let a = univariate(7, 0.0, |t| t.atan());
+        let want = [0.0, 1.0, 0.0, -1.0 / 3.0, 0.0, 0.2, 0.0, -1.0 / 7.0];
+        for (c, w) in a.iter().zip(want) {
+            assert_relative_eq!(*c, w, epsilon = 1e-14);
+        }
+        // sqrt(1 + t)^2 = 1 + t exactly
+        let s = univariate(6, 0.0, |t| {
+            let r = (t + t.constant(1.0)).sqrt();
+            r * r
+        });
+        assert_relative_eq!(s[1], 1.0, epsilon = 1e-14);
+        for c in &s[2..] {
+            assert!(c.abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn multivariate_truncation_is_a_ring_homomorphism() {
+        // One input u (weight 1, linear) and one error e (weight 1): (1 + u t)^2 keeps the
+        // u-linear part only, (1 + e t)^2 keeps e^2.
+        let basis = Basis::new(
+            2,
+            &[
+                Variable {
+                    weight: 1,
+                    linear: true,
+                },
+                Variable {
+                    weight: 1,
+                    linear: false,
+                },
+            ],
+        );
+        let u = basis.variable_monomial(0).unwrap();
+        let e = basis.variable_monomial(1).unwrap();
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let one = rec.constant(1.0);
+            let tu = rec.constant(0.0);
+            rec.add_coefficient(tu, 1, u, 1.0);
+            let te = rec.constant(0.0);
+            rec.add_coefficient(te, 1, e, 1.0);
+            let a = (one + tu) * (one + tu);
+            assert_eq!(a.coefficient(1, u), 2.0);
+            // u^2 t^2 is dropped: block 2 has no u^2 monomial and nothing else.
+            for m in 0..6 {
+                assert_eq!(a.coefficient(2, m), 0.0);
+            }
+            let b = (one + te) * (one + te);
+            let e2 = (0..6)
+                .find(|&m| rec_exponents_eq(m, &[0, 2]))
+                .expect("e^2 monomial");
+            assert_eq!(b.coefficient(2, e2), 1.0);
+        })
+        .unwrap();
+    }
+
+    fn rec_exponents_eq(m: usize, want: &[u8]) -> bool {
+        let basis = Basis::new(
+            2,
+            &[
+                Variable {
+                    weight: 1,
+                    linear: true,
+                },
+                Variable {
+                    weight: 1,
+                    linear: false,
+                },
+            ],
+        );
+        m < basis.monomial_count() && basis.exponents(m) == want
+    }
+
+    #[test]
+    fn nested_recording_is_refused() {
+        let mut outer = Tape::new(Basis::new(1, &[]));
+        let mut inner = Tape::new(Basis::new(1, &[]));
+        let r = outer.record(|_| inner.record(|_| ()));
+        assert_eq!(r, Ok(Err(TapeError::Busy)));
+    }
+}
