@@ -377,17 +377,18 @@ enum Kind {
     },
 }
 
-/// The derivation engine of one barrier: its structure, its jet tape and its split.
+/// One Taylor expansion of `x(t)` shared by a set of barriers: the jet ring over the
+/// union of their variables, up to the highest order any of them needs.
 #[derive(Debug)]
-pub struct BarrierDerivation {
-    structure: BarrierStructure,
+struct Engine {
     model: Model,
     order: usize,
-    vars: Vec<Var>,
-    /// For each disturbance channel and derivative order, the variable's monomial.
+    /// The barriers expanded and the order each needs.
+    barriers: Vec<(usize, usize)>,
+    /// `error_monomial[c * order + j]`: the monomial of `e_{c,j}`, if in the ring.
     error_monomial: Vec<Option<usize>>,
-    orders_stride: usize,
     input_var: Vec<Option<usize>>,
+    vars: Vec<Var>,
     kinds: Vec<Kind>,
     /// `(variable, exponent)` factors of the pure error monomials.
     factors: Vec<(usize, i32)>,
@@ -395,52 +396,74 @@ pub struct BarrierDerivation {
     x: Vec<Jet>,
     f: Vec<Jet>,
     g: Vec<Jet>,
-    block: Vec<f64>,
+    /// `block_len(order)`: width of one row of a derivative table.
+    width: usize,
+    /// Per barrier, `(order + 1) x width`: row `i` holds the coefficients of `b^(i)`.
+    tables: Vec<f64>,
+    /// Per variable: `eps`, then `-y_hat`.
     var_values: Vec<f64>,
-    split: Split,
+    /// Per barrier, per channel: the number of derivative orders it needs.
+    needs: Vec<Vec<usize>>,
 }
 
-impl BarrierDerivation {
-    fn new(model: Model, index: usize, order_override: Option<usize>) -> Result<Self, DeriveError> {
-        let mut structure = analyse(&model, index)?;
-        let r = structure.relative_degree;
-        let order = order_override.unwrap_or(r);
+impl Engine {
+    /// `barriers`: `(index, order)` pairs; the ring keeps the inputs and error variables
+    /// that reach one of them by its order.
+    fn new(model: Model, barriers: Vec<(usize, usize)>) -> Result<Self, DeriveError> {
+        let order = barriers.iter().map(|b| b.1).max().unwrap_or(0);
         if order > MAX_ORDER {
+            let name = barriers
+                .iter()
+                .find(|b| b.1 == order)
+                .map_or("?", |b| model.barriers[b.0].name);
             return Err(DeriveError::OrderTooHigh {
-                barrier: structure.name,
+                barrier: name,
                 order,
                 max: MAX_ORDER,
             });
         }
-        let dist = distances(&model, index);
-        // Variables: inputs that reach by `order`, error variables e_{c,j} that reach.
+        let dists: Vec<Vec<Option<usize>>> = barriers
+            .iter()
+            .map(|&(k, _)| distances(&model, k))
+            .collect();
+        let reaches = |state: usize, extra: usize| {
+            barriers
+                .iter()
+                .zip(&dists)
+                .any(|(&(_, r), d)| d[state].is_some_and(|ds| ds + extra < r))
+        };
+        let needs: Vec<Vec<usize>> = barriers
+            .iter()
+            .zip(&dists)
+            .map(|(&(_, r), d)| {
+                model
+                    .disturbances
+                    .iter()
+                    .map(|dc| d[dc.state].map_or(0, |ds| r.saturating_sub(ds)))
+                    .collect()
+            })
+            .collect();
         let mut vars = Vec::new();
         let mut input_var = vec![None; model.input_dim()];
         for (j, slot) in input_var.iter_mut().enumerate() {
-            let reaches = model
+            if model
                 .input_entries
                 .iter()
-                .any(|e| e.input == j && dist[e.state].is_some_and(|d| d < order));
-            if reaches {
+                .any(|e| e.input == j && reaches(e.state, 0))
+            {
                 *slot = Some(vars.len());
                 vars.push(Var::Input(j));
             }
         }
-        let channels = model.disturbances.len();
-        let mut orders_needed = vec![0usize; channels];
         for (c, d) in model.disturbances.iter().enumerate() {
-            if let Some(ds) = dist[d.state] {
-                orders_needed[c] = order.saturating_sub(ds);
+            for j in 0..order {
+                if reaches(d.state, j) {
+                    vars.push(Var::Error {
+                        channel: c,
+                        order: j,
+                    });
+                }
             }
-            for j in 0..orders_needed[c] {
-                vars.push(Var::Error {
-                    channel: c,
-                    order: j,
-                });
-            }
-        }
-        if order_override.is_none() {
-            structure.disturbance_orders = orders_needed.clone();
         }
         let variables: Vec<Variable> = vars
             .iter()
@@ -456,36 +479,30 @@ impl BarrierDerivation {
             })
             .collect();
         let basis = Basis::new(order, &variables);
-        let orders_stride = order;
-        let mut error_monomial = vec![None; channels * orders_stride];
+        let mut error_monomial = vec![None; model.disturbances.len() * order];
         for (v, var) in vars.iter().enumerate() {
             if let Var::Error { channel, order: j } = *var {
-                error_monomial[channel * orders_stride + j] = basis.variable_monomial(v);
+                error_monomial[channel * order + j] = basis.variable_monomial(v);
             }
         }
         let mut kinds = Vec::with_capacity(basis.monomial_count());
         let mut factors = Vec::new();
         for a in 0..basis.monomial_count() {
             let exps = basis.exponents(a);
-            let input = exps
-                .iter()
-                .enumerate()
-                .find(|&(v, &p)| p > 0 && matches!(vars[v], Var::Input(_)))
-                .map(|(v, _)| v);
-            let first_error = exps
-                .iter()
-                .enumerate()
-                .find(|&(v, &p)| p > 0 && matches!(vars[v], Var::Error { .. }))
-                .map(|(v, _)| v);
-            let input = input.and_then(|v| match vars[v] {
-                Var::Input(j) => Some(j),
-                Var::Error { .. } => None,
-            });
-            let first_error = first_error.and_then(|v| match vars[v] {
-                Var::Error { channel, order } => Some((channel, order)),
-                Var::Input(_) => None,
-            });
-            kinds.push(match (input, first_error) {
+            let mut input = None;
+            let mut error = None;
+            for (v, &p) in exps.iter().enumerate() {
+                if p == 0 {
+                    continue;
+                }
+                match vars[v] {
+                    Var::Input(j) => input = Some(j),
+                    Var::Error { channel, order } => {
+                        error.get_or_insert((channel, order));
+                    }
+                }
+            }
+            kinds.push(match (input, error) {
                 (None, None) => Kind::Constant,
                 (Some(j), None) => Kind::Input(j),
                 (Some(j), Some((channel, order))) => Kind::Mixed {
@@ -505,46 +522,31 @@ impl BarrierDerivation {
             });
         }
         let n = model.state_dim();
-        let block_len = basis.block_len(order);
+        let width = basis.block_len(order);
         let nvars = vars.len();
-        Ok(BarrierDerivation {
-            structure,
+        let tables = vec![0.0; barriers.len() * (order + 1) * width];
+        Ok(Engine {
             model,
             order,
-            vars,
+            barriers,
             error_monomial,
-            orders_stride,
             input_var,
+            vars,
             kinds,
             factors,
             tape: Tape::new(basis),
             x: vec![Jet::default(); n],
             f: vec![Jet::default(); n],
             g: vec![Jet::default(); model.input_entries.len()],
-            block: vec![0.0; (order + 1) * block_len],
+            width,
+            tables,
             var_values: vec![0.0; 2 * nvars],
-            split: Split::new(order, model.input_dim()),
+            needs,
         })
     }
 
-    /// The structural facts of the barrier.
-    pub fn structure(&self) -> &BarrierStructure {
-        &self.structure
-    }
-
-    /// The split computed by the last successful [`BarrierDerivation::evaluate`].
-    pub fn split(&self) -> &Split {
-        &self.split
-    }
-
-    /// Expands `b(x(t))` and fills the coefficient table `self.block` (block `i` scaled
-    /// by `i!`, so it holds the coefficients of `b^(i)`).
-    fn expand<Sys: System>(
-        &mut self,
-        sys: &Sys,
-        x: &[f64],
-        est: &Estimates,
-    ) -> Result<(), DeriveError> {
+    /// Checks the state and the estimates the ring needs.
+    fn check_inputs(&self, x: &[f64], est: &Estimates) -> Result<(), DeriveError> {
         let model = self.model;
         if x.len() != model.state_dim() {
             return Err(DeriveError::StateDimension {
@@ -553,25 +555,29 @@ impl BarrierDerivation {
                 want: model.state_dim(),
             });
         }
-        for (s, &v) in x.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(DeriveError::NonFiniteState {
-                    state: model.states[s],
-                    value: v,
-                });
-            }
+        if let Some((s, &v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(DeriveError::NonFiniteState {
+                state: model.states[s],
+                value: v,
+            });
         }
-        // Every needed estimate must be present and finite.
         for (c, d) in model.disturbances.iter().enumerate() {
-            let needed = (0..self.orders_stride)
-                .filter(|&j| self.error_monomial[c * self.orders_stride + j].is_some())
+            let needed = (0..self.order)
+                .filter(|&j| self.error_monomial[c * self.order + j].is_some())
                 .count();
-            if needed > est.orders() || c >= est.channels() && needed > 0 {
+            if needed == 0 {
+                continue;
+            }
+            if c >= est.channels() || needed > est.orders() {
+                let available = if c < est.channels() { est.orders() } else { 0 };
+                let slot = (0..self.barriers.len())
+                    .find(|&b| self.needs[b][c] > available)
+                    .unwrap_or(0);
                 return Err(DeriveError::MissingOrder {
-                    barrier: self.structure.name,
+                    barrier: model.barriers[self.barriers[slot].0].name,
                     channel: d.name,
-                    order: needed - 1,
-                    available: if c < est.channels() { est.orders() } else { 0 },
+                    order: self.needs[slot][c].max(1) - 1,
+                    available,
                 });
             }
             for j in 0..needed {
@@ -594,13 +600,23 @@ impl BarrierDerivation {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Expands `x(t)` once and fills the derivative table of every barrier.
+    fn expand<Sys: System>(
+        &mut self,
+        sys: &Sys,
+        x: &[f64],
+        est: &Estimates,
+    ) -> Result<(), DeriveError> {
+        self.check_inputs(x, est)?;
+        let model = self.model;
         let order = self.order;
-        let index = self.structure.index;
         let (xs, fs, gs) = (&mut self.x, &mut self.f, &mut self.g);
-        let (error_monomial, stride, input_var) =
-            (&self.error_monomial, self.orders_stride, &self.input_var);
-        let block = &mut self.block;
-        let block_len = self.tape.basis().block_len(order);
+        let (error_monomial, input_var) = (&self.error_monomial, &self.input_var);
+        let (barriers, tables) = (&self.barriers, &mut self.tables);
+        let table_len = (order + 1) * self.width;
         let poisoned = self.tape.record(|rec| {
             for (s, &v) in x.iter().enumerate() {
                 xs[s] = rec.constant(v);
@@ -624,7 +640,7 @@ impl BarrierDerivation {
                     }
                 }
                 for (c, d) in model.disturbances.iter().enumerate() {
-                    if let Some(m) = error_monomial.get(c * stride + k).copied().flatten() {
+                    if let Some(m) = error_monomial[c * order + k] {
                         let scale = inv / factorial;
                         rec.add_coefficient(xs[d.state], k + 1, 0, est.estimate(c, k) * scale);
                         rec.add_coefficient(xs[d.state], k + 1, m, scale);
@@ -633,26 +649,19 @@ impl BarrierDerivation {
                 rec.truncate(mark);
             }
             rec.set_active_order(order);
-            let b = sys.barrier(index, xs);
-            let mut fact = 1.0;
-            for i in 0..=order {
-                if i > 0 {
-                    fact *= i as f64;
-                }
-                for a in 0..block_len {
-                    block[i * block_len + a] = fact * b.coefficient(i, a);
-                }
+            for (slot, &(k, _)) in barriers.iter().enumerate() {
+                let b = sys.barrier(k, xs);
+                rec.derivative_table(b, &mut tables[slot * table_len..(slot + 1) * table_len]);
             }
             rec.poisoned()
         })?;
         if poisoned {
             return Err(DeriveError::NonFiniteTerm {
-                barrier: self.structure.name,
+                barrier: model.barriers[self.barriers[0].0].name,
                 order: 0,
                 term: "b",
             });
         }
-        // Per-variable values: eps and -y_hat.
         let nv = self.vars.len();
         for (v, var) in self.vars.iter().enumerate() {
             if let Var::Error { channel, order } = *var {
@@ -663,23 +672,23 @@ impl BarrierDerivation {
         Ok(())
     }
 
-    /// Computes the split at state `x` with estimates `est`.
-    pub fn evaluate<Sys: System>(
-        &mut self,
-        sys: &Sys,
-        x: &[f64],
-        est: &Estimates,
-    ) -> Result<&Split, DeriveError> {
-        self.expand(sys, x, est)?;
-        let r = self.order;
-        let name = self.structure.name;
+    /// Row `i` of the derivative table of the barrier in `slot`.
+    fn row(&self, slot: usize, i: usize) -> &[f64] {
+        let table_len = (self.order + 1) * self.width;
+        let start = slot * table_len + i * self.width;
+        &self.tables[start..start + self.width]
+    }
+
+    /// The split (7) and the bounds (19) of the barrier in `slot` from its table.
+    fn split(&self, slot: usize, split: &mut Split) -> Result<(), DeriveError> {
+        let (k, r) = self.barriers[slot];
+        let name = self.model.barriers[k].name;
         let nv = self.vars.len();
-        let block_len = self.tape.basis().block_len(r);
-        let scale_r = self.block[r * block_len..(r + 1) * block_len]
+        let scale_r = self
+            .row(slot, r)
             .iter()
             .fold(0.0_f64, |m, v| m.max(v.abs()));
-        let split = &mut self.split;
-        split.b = self.block[0];
+        split.b = self.row(slot, 0)[0];
         if !split.b.is_finite() {
             return Err(DeriveError::NonFiniteTerm {
                 barrier: name,
@@ -690,19 +699,16 @@ impl BarrierDerivation {
         split.alpha[0] = split.b;
         split.beta_u.iter_mut().for_each(|v| *v = 0.0);
         for i in 1..=r {
-            let row = &self.block[i * block_len..(i + 1) * block_len];
-            let mut constant = 0.0;
-            let mut alpha = 0.0;
-            let mut gamma = 0.0;
-            for (a, &c) in row.iter().enumerate().take(self.tape.basis().block_len(i)) {
+            let (mut constant, mut alpha, mut gamma) = (0.0, 0.0, 0.0);
+            let len = self.tape.basis().block_len(i);
+            for (a, &c) in self.row(slot, i).iter().enumerate().take(len) {
                 match self.kinds[a] {
                     Kind::Constant => {
                         constant += c;
                         alpha += c;
                     }
                     Kind::Error(s, e) => {
-                        let mut eps_pow = 1.0;
-                        let mut y_pow = 1.0;
+                        let (mut eps_pow, mut y_pow) = (1.0, 1.0);
                         for &(v, p) in &self.factors[s..e] {
                             eps_pow *= self.var_values[v].powi(p);
                             y_pow *= self.var_values[nv + v].powi(p);
@@ -718,22 +724,21 @@ impl BarrierDerivation {
                             relative_degree: r,
                         });
                     }
-                    Kind::Input(j) => split.beta_u[j] = c,
+                    Kind::Input(j) if i == r => split.beta_u[j] = c,
                     Kind::Mixed {
-                        input: j,
+                        input,
                         channel,
                         order,
-                    } => {
-                        if c.abs() > 1e-10 * scale_r.max(1e-300) {
-                            return Err(DeriveError::InputGainDependsOnDisturbance {
-                                barrier: name,
-                                order: i,
-                                input: self.model.inputs[j],
-                                channel: self.model.disturbances[channel].name,
-                                derivative: order,
-                            });
-                        }
+                    } if i == r && c.abs() > 1e-10 * scale_r.max(1e-300) => {
+                        return Err(DeriveError::InputGainDependsOnDisturbance {
+                            barrier: name,
+                            order: i,
+                            input: self.model.inputs[input],
+                            channel: self.model.disturbances[channel].name,
+                            derivative: order,
+                        });
                     }
+                    Kind::Input(_) | Kind::Mixed { .. } => {}
                 }
             }
             split.alpha[i] = alpha;
@@ -760,23 +765,16 @@ impl BarrierDerivation {
                 term: "beta_u",
             });
         }
-        Ok(&self.split)
+        Ok(())
     }
 
-    /// Degree in `y` of each `beta_i`, `i = 1..=r`, at a state (coefficients below
-    /// `1e-12` of the largest are taken as zero).
-    fn beta_degrees_at<Sys: System>(
-        &mut self,
-        sys: &Sys,
-        x: &[f64],
-        est: &Estimates,
-    ) -> Option<Vec<usize>> {
-        self.expand(sys, x, est).ok()?;
-        let r = self.order;
-        let block_len = self.tape.basis().block_len(r);
+    /// Degree in `y` of `beta_i`, `i = 1..=r`, for the barrier in `slot` (coefficients
+    /// below `1e-12` of the row's largest are taken as zero); `None` if not finite.
+    fn beta_degrees(&self, slot: usize) -> Option<Vec<usize>> {
+        let r = self.barriers[slot].1;
         let mut degrees = Vec::with_capacity(r);
         for i in 1..=r {
-            let row = &self.block[i * block_len..(i + 1) * block_len];
+            let row = self.row(slot, i);
             if row.iter().any(|v| !v.is_finite()) {
                 return None;
             }
@@ -971,44 +969,71 @@ fn analyse(model: &Model, index: usize) -> Result<BarrierStructure, DeriveError>
 /// assert_eq!(split.alpha[1], -0.5);
 /// ```
 pub struct Derivation<Sys> {
-    barriers: Vec<BarrierDerivation>,
+    structures: Vec<BarrierStructure>,
+    engine: Option<Engine>,
+    splits: Vec<Split>,
     _system: PhantomData<fn(&Sys)>,
 }
 
 impl<Sys> fmt::Debug for Derivation<Sys> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Derivation")
-            .field("barriers", &self.barriers)
+            .field("structures", &self.structures)
+            .field("splits", &self.splits)
             .finish()
     }
 }
 
 impl<Sys: System> Derivation<Sys> {
-    /// Analyses every barrier of the system and builds its engine.
+    /// Analyses every barrier of the system and builds the shared expansion.
     ///
     /// Fails if a barrier is unreachable by the inputs or the model data is inconsistent.
+    /// Evaluates once at a generic point to size the tape and to find the degree of each
+    /// `beta_i`, so later evaluations allocate nothing.
     pub fn new(sys: &Sys) -> Result<Self, DeriveError> {
         let model = Sys::MODEL;
-        let mut barriers = Vec::with_capacity(model.barriers.len());
+        validate(&model)?;
+        let mut structures = Vec::with_capacity(model.barriers.len());
         for k in 0..model.barriers.len() {
-            let mut bd = BarrierDerivation::new(model, k, None)?;
-            bd.structure.beta_degrees = generic_degrees(&mut bd, sys);
-            barriers.push(bd);
+            structures.push(analyse(&model, k)?);
         }
+        let splits = structures
+            .iter()
+            .map(|st| Split::new(st.relative_degree, model.input_dim()))
+            .collect();
+        let engine = if structures.is_empty() {
+            None
+        } else {
+            let list = structures
+                .iter()
+                .map(|st| (st.index, st.relative_degree))
+                .collect();
+            let mut engine = Engine::new(model, list)?;
+            for (st, needs) in structures.iter_mut().zip(&engine.needs) {
+                st.disturbance_orders = needs.clone();
+            }
+            let degrees = generic_degrees(&mut engine, sys);
+            for (st, d) in structures.iter_mut().zip(degrees) {
+                st.beta_degrees = d;
+            }
+            Some(engine)
+        };
         Ok(Derivation {
-            barriers,
+            structures,
+            engine,
+            splits,
             _system: PhantomData,
         })
     }
 
     /// Number of barriers.
     pub fn len(&self) -> usize {
-        self.barriers.len()
+        self.structures.len()
     }
 
     /// Whether the system declares no barrier.
     pub fn is_empty(&self) -> bool {
-        self.barriers.is_empty()
+        self.structures.is_empty()
     }
 
     /// The structure of barrier `k`.
@@ -1016,23 +1041,22 @@ impl<Sys: System> Derivation<Sys> {
     /// # Panics
     /// If `k` is out of range.
     pub fn structure(&self, k: usize) -> &BarrierStructure {
-        &self.barriers[k].structure
+        &self.structures[k]
     }
 
     /// The structures of every barrier.
-    pub fn structures(&self) -> impl Iterator<Item = &BarrierStructure> {
-        self.barriers.iter().map(|b| &b.structure)
+    pub fn structures(&self) -> &[BarrierStructure] {
+        &self.structures
     }
 
-    /// The highest derivative order any barrier needs of each disturbance channel
-    /// (the number of orders a source must provide).
+    /// The number of derivative orders of each disturbance channel that some barrier
+    /// needs (what a source of disturbance information must provide).
     pub fn required_orders(&self) -> Vec<usize> {
-        let channels = Sys::MODEL.disturbances.len();
-        (0..channels)
+        (0..Sys::MODEL.disturbances.len())
             .map(|c| {
-                self.barriers
+                self.structures
                     .iter()
-                    .map(|b| b.structure.disturbance_orders[c])
+                    .map(|st| st.disturbance_orders[c])
                     .max()
                     .unwrap_or(0)
             })
@@ -1041,14 +1065,31 @@ impl<Sys: System> Derivation<Sys> {
 
     /// The largest relative degree of all barriers.
     pub fn max_relative_degree(&self) -> usize {
-        self.barriers
+        self.structures
             .iter()
-            .map(|b| b.structure.relative_degree)
+            .map(|st| st.relative_degree)
             .max()
             .unwrap_or(0)
     }
 
-    /// The split of barrier `k` at state `x` with disturbance information `est`.
+    /// The splits of every barrier at state `x` with disturbance information `est`,
+    /// from one shared Taylor expansion.
+    pub fn evaluate_all(
+        &mut self,
+        sys: &Sys,
+        x: &[f64],
+        est: &Estimates,
+    ) -> Result<&[Split], DeriveError> {
+        if let Some(engine) = self.engine.as_mut() {
+            engine.expand(sys, x, est)?;
+            for (slot, split) in self.splits.iter_mut().enumerate() {
+                engine.split(slot, split)?;
+            }
+        }
+        Ok(&self.splits)
+    }
+
+    /// The split of barrier `k` (computed with all others: the expansion is shared).
     pub fn evaluate(
         &mut self,
         sys: &Sys,
@@ -1056,18 +1097,19 @@ impl<Sys: System> Derivation<Sys> {
         x: &[f64],
         est: &Estimates,
     ) -> Result<&Split, DeriveError> {
-        let count = self.barriers.len();
-        let bd = self.barriers.get_mut(k).ok_or(DeriveError::NoSuchBarrier {
-            model: Sys::MODEL.name,
-            index: k,
-            count,
-        })?;
-        bd.evaluate(sys, x, est)
+        if k >= self.structures.len() {
+            return Err(DeriveError::NoSuchBarrier {
+                model: Sys::MODEL.name,
+                index: k,
+                count: self.structures.len(),
+            });
+        }
+        Ok(&self.evaluate_all(sys, x, est)?[k])
     }
 
     /// The split of barrier `k` from the last successful evaluation.
     pub fn split(&self, k: usize) -> Option<&Split> {
-        self.barriers.get(k).map(|b| &b.split)
+        self.splits.get(k)
     }
 
     /// Checks that some input acts on barrier `k` at state `x`: `|beta_u| > tol`.
@@ -1075,7 +1117,7 @@ impl<Sys: System> Derivation<Sys> {
     /// If `beta_u` vanishes, looks one order higher: if the input appears there multiplied
     /// by a disturbance, reports [`DeriveError::DisturbanceChangesRelativeDegree`],
     /// otherwise [`DeriveError::VanishingInputGain`]. This diagnosis builds a second
-    /// engine and allocates; it is meant for set-up checks, not for the control loop.
+    /// expansion and allocates; it is meant for set-up checks, not for the control loop.
     pub fn require_input_authority(
         &mut self,
         sys: &Sys,
@@ -1088,20 +1130,18 @@ impl<Sys: System> Derivation<Sys> {
         if norm > tol {
             return Ok(());
         }
-        let bd = &self.barriers[k];
-        let r = bd.structure.relative_degree;
-        let name = bd.structure.name;
-        let mut probe = BarrierDerivation::new(Sys::MODEL, k, Some(r + 1))?;
-        let mut wide = Estimates::new(Sys::MODEL.disturbances.len(), r + 1);
+        let r = self.structures[k].relative_degree;
+        let name = self.structures[k].name;
+        let n = r + 1;
+        let mut probe = Engine::new(Sys::MODEL, vec![(k, n)])?;
+        let mut wide = Estimates::new(Sys::MODEL.disturbances.len(), n);
         for c in 0..wide.channels() {
-            for j in 0..r + 1 {
+            for j in 0..n {
                 wide.set(c, j, est.estimate(c, j), est.bound(c, j));
             }
         }
         probe.expand(sys, x, &wide)?;
-        let n = r + 1;
-        let block_len = probe.tape.basis().block_len(n);
-        let row = &probe.block[n * block_len..(n + 1) * block_len];
+        let row = probe.row(0, n);
         let scale = row.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
         for (a, &c) in row.iter().enumerate() {
             if let Kind::Mixed {
@@ -1130,16 +1170,19 @@ impl<Sys: System> Derivation<Sys> {
     }
 }
 
-/// Degrees of `beta_i` at a deterministic generic point (first point inside the domain).
-fn generic_degrees<Sys: System>(bd: &mut BarrierDerivation, sys: &Sys) -> Vec<Option<usize>> {
+/// Degrees of every `beta_i` at a deterministic generic point (the first of a few that
+/// lies inside the domain of the declared functions).
+fn generic_degrees<Sys: System>(engine: &mut Engine, sys: &Sys) -> Vec<Vec<Option<usize>>> {
     let model = Sys::MODEL;
     let n = model.state_dim();
-    let mut est = Estimates::new(model.disturbances.len(), bd.order.max(1));
+    let mut est = Estimates::new(model.disturbances.len(), engine.order.max(1));
     for c in 0..est.channels() {
         for j in 0..est.orders() {
             est.set(c, j, 0.31 + 0.17 * (c + 2 * j) as f64, 1.0);
         }
     }
+    let slots = engine.barriers.len();
+    let mut found: Vec<Option<Vec<usize>>> = vec![None; slots];
     for attempt in 0..4 {
         let x: Vec<f64> = (0..n)
             .map(|s| {
@@ -1147,11 +1190,25 @@ fn generic_degrees<Sys: System>(bd: &mut BarrierDerivation, sys: &Sys) -> Vec<Op
                 (0.45 + 0.8 * u) * if attempt % 2 == 1 { 0.1 } else { 1.0 }
             })
             .collect();
-        if let Some(d) = bd.beta_degrees_at(sys, &x, &est) {
-            return d.into_iter().map(Some).collect();
+        if engine.expand(sys, &x, &est).is_ok() {
+            for (slot, f) in found.iter_mut().enumerate() {
+                if f.is_none() {
+                    *f = engine.beta_degrees(slot);
+                }
+            }
+        }
+        if found.iter().all(Option::is_some) {
+            break;
         }
     }
-    vec![None; bd.order]
+    found
+        .into_iter()
+        .zip(&engine.barriers)
+        .map(|(f, &(_, r))| match f {
+            Some(d) => d.into_iter().map(Some).collect(),
+            None => vec![None; r],
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -66,9 +66,12 @@ pub struct Basis {
     prefix: Vec<usize>,
     /// `offsets[k]`: position of the `t^k` block in a jet; `offsets[order + 1]` = stride.
     offsets: Vec<usize>,
-    /// Product triples `(a, b, a*b)` for each pair of blocks `(i, j)`, `i + j <= order`.
-    triples: Vec<[u32; 3]>,
-    triple_ranges: Vec<(usize, usize)>,
+    /// Products of the monomials of block pairs `(i, j)`, `i + j <= order`, grouped by
+    /// the left factor: `groups[g] = (a, start, end)` with `pairs[start..end] = (b, a*b)`,
+    /// and `group_ranges[i * (order + 1) + j]` the groups of the pair.
+    groups: Vec<(u32, u32, u32)>,
+    pairs: Vec<[u32; 2]>,
+    group_ranges: Vec<(u32, u32)>,
     /// `times_input[v * monomials + a]`: index of `a * v` or `u32::MAX`.
     times_variable: Vec<u32>,
 }
@@ -117,19 +120,24 @@ impl Basis {
             let e: Vec<u8> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
             index.get(&e).copied()
         };
-        let mut triples = Vec::new();
-        let mut triple_ranges = vec![(0, 0); (order + 1) * (order + 1)];
+        let mut groups = Vec::new();
+        let mut pairs = Vec::new();
+        let mut group_ranges = vec![(0, 0); (order + 1) * (order + 1)];
         for i in 0..=order {
             for j in 0..=(order - i) {
-                let start = triples.len();
+                let first_group = groups.len() as u32;
                 for a in 0..prefix[i] {
+                    let start = pairs.len() as u32;
                     for b in 0..prefix[j] {
                         if let Some(c) = product(a, b) {
-                            triples.push([a as u32, b as u32, c as u32]);
+                            pairs.push([b as u32, c as u32]);
                         }
                     }
+                    if pairs.len() as u32 > start {
+                        groups.push((a as u32, start, pairs.len() as u32));
+                    }
                 }
-                triple_ranges[i * (order + 1) + j] = (start, triples.len());
+                group_ranges[i * (order + 1) + j] = (first_group, groups.len() as u32);
             }
         }
         let mut times_variable = vec![u32::MAX; nv * count];
@@ -151,8 +159,9 @@ impl Basis {
             weighted_degree,
             prefix,
             offsets,
-            triples,
-            triple_ranges,
+            groups,
+            pairs,
+            group_ranges,
             times_variable,
         }
     }
@@ -259,8 +268,9 @@ impl Arena {
                 weighted_degree: Vec::new(),
                 prefix: Vec::new(),
                 offsets: Vec::new(),
-                triples: Vec::new(),
-                triple_ranges: Vec::new(),
+                groups: Vec::new(),
+                pairs: Vec::new(),
+                group_ranges: Vec::new(),
                 times_variable: Vec::new(),
             },
             slots: Vec::new(),
@@ -376,7 +386,7 @@ impl Arena {
         r[0] = coef[k_max];
         for k in (0..k_max).rev() {
             t.iter_mut().for_each(|v| *v = 0.0);
-            mul_into(&self.basis, self.active, r, n, t);
+            mul_into(&self.basis, self.active, n, r, t);
             t[0] += coef[k];
             core::mem::swap(r, t);
         }
@@ -388,16 +398,25 @@ impl Arena {
 }
 
 /// `out += a * b` over blocks `0..=active` (out must be zero or an accumulator).
+///
+/// Zero coefficients of `a` are skipped, so pass the sparser factor first.
 fn mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
     let n1 = basis.order + 1;
     for i in 0..=active {
-        let oa = basis.offsets[i];
+        let a_blk = &a[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
         for j in 0..=(active - i) {
-            let ob = basis.offsets[j];
+            let b_blk = &b[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
             let oc = basis.offsets[i + j];
-            let (s, e) = basis.triple_ranges[i * n1 + j];
-            for &[x, y, z] in &basis.triples[s..e] {
-                out[oc + z as usize] += a[oa + x as usize] * b[ob + y as usize];
+            let out_blk = &mut out[oc..oc + basis.prefix[i + j]];
+            let (gs, ge) = basis.group_ranges[i * n1 + j];
+            for &(ma, start, end) in &basis.groups[gs as usize..ge as usize] {
+                let av = a_blk[ma as usize];
+                if av == 0.0 {
+                    continue;
+                }
+                for &[mb, mc] in &basis.pairs[start as usize..end as usize] {
+                    out_blk[mc as usize] += av * b_blk[mb as usize];
+                }
             }
         }
     }
@@ -840,6 +859,32 @@ impl Recorder {
                     let val = ar.slots[src_off + a];
                     ar.slots[dst_off + target] += scale * val;
                 }
+            }
+        });
+    }
+
+    /// Copies every block of `jet` into `out`, block `k` scaled by `k!` (so `out` holds
+    /// the coefficients of the time derivatives), laid out `block_len(order)` apart.
+    pub fn derivative_table(&mut self, jet: Jet, out: &mut [f64]) {
+        with_arena(|ar| {
+            let order = ar.basis.order;
+            let width = ar.basis.block_len(order);
+            if !ar.valid(jet.id) || out.len() < (order + 1) * width {
+                return;
+            }
+            let base = ar.range(jet.id).start;
+            let mut fact = 1.0;
+            for k in 0..=order {
+                if k > 0 {
+                    fact *= k as f64;
+                }
+                let len = ar.basis.block_len(k);
+                let src = &ar.slots[base + ar.basis.offset(k)..base + ar.basis.offset(k) + len];
+                let dst = &mut out[k * width..(k + 1) * width];
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d = fact * s;
+                }
+                dst[len..].iter_mut().for_each(|d| *d = 0.0);
             }
         });
     }
