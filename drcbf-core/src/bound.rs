@@ -1,1 +1,1508 @@
-//! (in progress)
+//! Estimation-error bounds (11) of the observer (9), saturation (12)-(13) and Theorem 1.
+//!
+//! The error `e = w - w_hat` of an order-`q` observer obeys `e' = A_bar e + sigma`
+//! (10) with `A_bar = A - L C`, `sigma = [0, ..., 0, d^(q)]`, and starts inside the box
+//! `|e(0)| <= delta_bar(0) = [delta_0, ..., delta_(q-1)]` because `w_hat(0) = 0`. Under
+//! Assumption 1 (`|d^(j)| <= delta_j`, `j = 0..q`) two upper bounds on `|e(t)|` are
+//! offered ([`BoundMethod`]):
+//!
+//! - **Diagonalisation** (11), for distinct eigenvalues, `A_bar = P Lambda P^-1`:
+//!
+//!   ```text
+//!   eps(t) = |P e^(Lambda t) P^-1| delta_bar(0) + |P| D(t) |P^-1| delta_sigma           (11)
+//!   D(t)   = diag( (1 - e^(Re(lambda_j) t)) / (-Re(lambda_j)) ),  delta_sigma = [0, .., 0, delta_q]
+//!   ```
+//!
+//!   `|.|` is the element-wise modulus. For real eigenvalues `D(t)` is the paper's
+//!   `|Lambda^-1| - |Lambda^-1 e^(Lambda t)|`; the `Re` form also covers complex pairs,
+//!   because `|int_0^t e^(lambda s) ds| <= int_0^t e^(Re(lambda) s) ds`. The eigenvectors
+//!   of the companion matrix are known in closed form (see [`DiagonalizationBound`]). A
+//!   repeated eigenvalue leaves a companion matrix with one eigenvector for it (it is not
+//!   diagonalisable), so repeated or nearly repeated poles are refused.
+//!
+//! - **Worst case**: the exact supremum of `|e_j(t)|` over the box of initial errors and
+//!   all `|d^(q)| <= delta_q`, term by term,
+//!
+//!   ```text
+//!   eps(t) = |e^(A_bar t)| delta_bar(0) + delta_q int_0^t |e^(A_bar s) e_q| ds
+//!   ```
+//!
+//!   (the first term is attained by `e(0)` at a corner of the box, the second by a
+//!   bang-bang `d^(q)`). Its free part equals that of (11) (`P e^(Lambda t) P^-1 =
+//!   e^(A_bar t)`); its forced part avoids the triangle inequality through `P`. For the
+//!   UAV observer (poles -40, -60, `delta = (4, 3, 2)`) the steady state is 5x smaller than
+//!   (11) for `d` and 2.6x smaller for `d'`. It needs no diagonalisation, so repeated poles
+//!   are fine. See [`WorstCaseBound`] for the quadrature and why the tabulated value is an
+//!   upper bound.
+//!
+//! Saturation (12)-(13) and Theorem 1:
+//!
+//! ```text
+//! w_hat_sat_j = sat_(delta_j)(w_hat_j)                                       (12)
+//! eps_sat_j   = sat_(2 delta_j)(eps_j)                                       (13)
+//! |d^(j) - w_hat_sat_j| <= eps_sat_j                                         (Theorem 1, (14))
+//! ```
+//!
+//! with `sat_M(x) = x` if `|x| < M`, else `M sign(x)`. Theorem 1 holds because clipping onto
+//! `[-delta_j, delta_j]` is a projection onto an interval that contains `d^(j)`: it never
+//! increases the distance to `d^(j)` (so `<= |e_j| <= eps_j`), and both points lie in that
+//! interval (so `<= 2 delta_j`). Derivative orders a barrier needs but the observer does
+//! not estimate (`j >= q`) get estimate 0 and bound `delta_j` ([`ChannelEstimator`]).
+
+use std::borrow::Cow;
+
+use nalgebra::{Complex, DMatrix, DVector};
+use thiserror::Error;
+
+use crate::observer::{DisturbanceObserver, Observer, ObserverError, ObserverGains};
+
+/// Relative eigenvalue separation `|lambda_i - lambda_j| / max_k |lambda_k|` at or below
+/// which the diagonalisation bound refuses the eigenvalues as repeated.
+pub const REPEATED_EIGENVALUE_TOLERANCE: f64 = 1e-6;
+
+/// Relative margin added to every tabulated worst-case value to cover floating-point
+/// rounding in the matrix exponentials and products (about `1e-13` relative).
+const WORST_CASE_ROUNDING_MARGIN: f64 = 1e-9;
+
+/// First cell of the worst-case table, as a fraction of `1 / max |lambda|`.
+const WORST_CASE_FIRST_STEP: f64 = 1e-3;
+
+/// Number of step doublings available to the worst-case table.
+const WORST_CASE_LEVELS: usize = 60;
+
+/// Errors of bound construction and evaluation.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum BoundError {
+    /// An Assumption-1 bound is not a finite positive number.
+    #[error(
+        "delta_{order} = {value} must be finite and positive (Assumption 1: \
+         |d^({order})| <= delta_{order})"
+    )]
+    InvalidDelta {
+        /// Derivative order `j` of the bound `delta_j`.
+        order: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// Fewer than `q + 1` Assumption-1 bounds were given.
+    #[error(
+        "an observer of order {order} needs the Assumption-1 bounds delta_0..delta_{order} \
+         ({needed} entries; delta_{order} bounds the input d^({order}) of the error dynamics \
+         (10)), got {given}"
+    )]
+    TooFewDeltas {
+        /// The observer order `q`.
+        order: usize,
+        /// `q + 1`.
+        needed: usize,
+        /// The number of bounds given.
+        given: usize,
+    },
+    /// The diagonalisation bound (11) needs distinct eigenvalues.
+    #[error(
+        "A - L C has the repeated (or nearly repeated) eigenvalues {}{:+}i and {}{:+}i \
+         (relative separation {separation:.2e} <= 1e-6): a companion matrix has one \
+         eigenvector per distinct eigenvalue, so with a repeated eigenvalue it is not \
+         diagonalisable and the bound (11) does not exist; choose distinct poles or \
+         BoundMethod::WorstCase",
+        first.re, first.im, second.re, second.im
+    )]
+    RepeatedEigenvalue {
+        /// One of the two eigenvalues.
+        first: Complex<f64>,
+        /// The other one.
+        second: Complex<f64>,
+        /// `|first - second| / max_k |lambda_k|`.
+        separation: f64,
+    },
+    /// The worst-case table would need more cells than allowed.
+    #[error(
+        "the worst-case bound needs more than {max_cells} cells to reach the tail of \
+         e^((A - L C) t) (reached t = {reached} s); the observer is too lightly damped for \
+         the settings: raise max_cells or tolerance"
+    )]
+    TooManyCells {
+        /// The cell budget of the settings.
+        max_cells: usize,
+        /// How far the table got.
+        reached: f64,
+    },
+    /// A setting of [`WorstCaseSettings`] is out of range.
+    #[error("worst-case setting `{field}` = {value} is out of range: {reason}")]
+    InvalidSettings {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The admissible range.
+        reason: &'static str,
+    },
+    /// A matrix exponential in the worst-case table is not finite.
+    #[error("e^((A - L C) h) is not finite for the worst-case cell h = {step}")]
+    NonFiniteExponential {
+        /// The cell length.
+        step: f64,
+    },
+    /// The evaluation time is negative or not finite.
+    #[error(
+        "the bound is evaluated at t = {t}: t is the time since the observer started and \
+         must be finite and >= 0"
+    )]
+    InvalidTime {
+        /// The offending time.
+        t: f64,
+    },
+    /// A slice has the wrong length.
+    #[error("`{what}` has length {found}, expected {expected}")]
+    DimensionMismatch {
+        /// Name of the argument.
+        what: &'static str,
+        /// The length required.
+        expected: usize,
+        /// The length passed.
+        found: usize,
+    },
+    /// A derivative order is needed for which no Assumption-1 bound was given.
+    #[error(
+        "channel `{channel}`: derivative order {order} is needed but no bound delta_{order} \
+         was given (orders at or above the observer order use estimate 0 and bound \
+         delta_j, so delta_{order} must be declared)"
+    )]
+    MissingBound {
+        /// The disturbance channel.
+        channel: Cow<'static, str>,
+        /// The derivative order without a bound.
+        order: usize,
+    },
+    /// An error of the channel named here.
+    #[error("channel `{channel}`: {source}")]
+    InChannel {
+        /// The disturbance channel.
+        channel: Cow<'static, str>,
+        /// What went wrong.
+        source: Box<BoundError>,
+    },
+    /// An observer error.
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+}
+
+/// `sat_M(x)`: `x` if `|x| < M`, else `M sign(x)` (12)-(13). NaN stays NaN.
+///
+/// ```
+/// use drcbf_core::bound::sat;
+/// assert_eq!(sat(0.5, 1.0), 0.5);
+/// assert_eq!(sat(-3.0, 1.0), -1.0);
+/// assert_eq!(sat(3.0, 1.0), 1.0);
+/// ```
+pub fn sat(x: f64, limit: f64) -> f64 {
+    if x > limit {
+        limit
+    } else if x < -limit {
+        -limit
+    } else {
+        x
+    }
+}
+
+/// Saturated estimates (12): `out_j = sat_(delta_j)(w_hat_j)`.
+///
+/// `out.len() == w_hat.len() <= delta.len()`.
+pub fn saturate_estimates(w_hat: &[f64], delta: &[f64], out: &mut [f64]) -> Result<(), BoundError> {
+    check_saturation_lengths(w_hat.len(), delta.len(), out.len())?;
+    for ((o, &w), &d) in out.iter_mut().zip(w_hat).zip(delta) {
+        *o = sat(w, d);
+    }
+    Ok(())
+}
+
+/// Saturated bounds (13): `out_j = sat_(2 delta_j)(eps_j)`.
+///
+/// `out.len() == eps.len() <= delta.len()`.
+pub fn saturate_bounds(eps: &[f64], delta: &[f64], out: &mut [f64]) -> Result<(), BoundError> {
+    check_saturation_lengths(eps.len(), delta.len(), out.len())?;
+    for ((o, &e), &d) in out.iter_mut().zip(eps).zip(delta) {
+        *o = sat(e, 2.0 * d);
+    }
+    Ok(())
+}
+
+fn check_saturation_lengths(n: usize, n_delta: usize, n_out: usize) -> Result<(), BoundError> {
+    check_len("out", n, n_out)?;
+    if n_delta < n {
+        return Err(BoundError::DimensionMismatch {
+            what: "delta",
+            expected: n,
+            found: n_delta,
+        });
+    }
+    Ok(())
+}
+
+fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), BoundError> {
+    if expected == found {
+        Ok(())
+    } else {
+        Err(BoundError::DimensionMismatch {
+            what,
+            expected,
+            found,
+        })
+    }
+}
+
+/// Checks Assumption-1 bounds for an observer of order `q`: at least `q + 1` entries,
+/// each finite and positive.
+fn validate_deltas(q: usize, delta: &[f64]) -> Result<(), BoundError> {
+    if let Some((order, &value)) = delta
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+    {
+        return Err(BoundError::InvalidDelta { order, value });
+    }
+    if delta.len() < q + 1 {
+        return Err(BoundError::TooFewDeltas {
+            order: q,
+            needed: q + 1,
+            given: delta.len(),
+        });
+    }
+    Ok(())
+}
+
+fn check_time(t: f64) -> Result<(), BoundError> {
+    if t.is_finite() && t >= 0.0 {
+        Ok(())
+    } else {
+        Err(BoundError::InvalidTime { t })
+    }
+}
+
+/// Which estimation-error bound to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum BoundMethod {
+    /// The paper's bound (11) through `A - L C = P Lambda P^-1`; distinct poles only.
+    Diagonalization,
+    /// The exact worst case over the Assumption-1 box, tabulated with a guaranteed upper
+    /// quadrature ([`WorstCaseBound`]).
+    #[default]
+    WorstCase,
+}
+
+/// The diagonalisation-based bound (11).
+///
+/// The companion matrix `A_bar` of (10) has, for an eigenvalue `lambda` (a root of
+/// `p(s) = s^q + l_1 s^(q-1) + ... + l_q`), the right eigenvector `v` with `v_1 = 1`,
+/// `v_(k+1) = lambda v_k + l_k` (the partial Horner sums of `p`) and the left eigenvector
+/// `[lambda^(q-1), ..., lambda, 1]`, whose product with `v` is `p'(lambda)`. So
+/// `P = [v(lambda_1), ..., v(lambda_q)]` and row `j` of `P^-1` is
+/// `[lambda_j^(q-1), ..., 1] / p'(lambda_j)`: no numerical eigenvector routine is needed.
+///
+/// ```
+/// use drcbf_core::bound::DiagonalizationBound;
+/// use drcbf_core::observer::ObserverGains;
+/// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
+/// let bound = DiagonalizationBound::new(&gains, &[4.0, 3.0, 2.0])?;
+/// let mut eps = [0.0; 2];
+/// bound.steady_state(&mut eps)?;
+/// // By hand: P = [[1, 1], [60, 40]], P^-1 = [[-2, 0.05], [3, -0.05]].
+/// assert!((eps[0] - 2.0 * 0.05 * (1.0 / 40.0 + 1.0 / 60.0)).abs() < 1e-12);
+/// assert!((eps[1] - 2.0 * 0.05 * (60.0 / 40.0 + 40.0 / 60.0)).abs() < 1e-12);
+/// # Ok::<(), drcbf_core::bound::BoundError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct DiagonalizationBound {
+    q: usize,
+    delta_bar: Vec<f64>,
+    lambda: Vec<Complex<f64>>,
+    /// `P`, row-major.
+    p: Vec<Complex<f64>>,
+    /// `P^-1`, row-major.
+    p_inv: Vec<Complex<f64>>,
+    /// `|P_ik| |P^-1_(k,q)| delta_q`, row-major `(i, k)`.
+    forced: Vec<f64>,
+}
+
+impl DiagonalizationBound {
+    /// The bound (11) for an observer with `gains` and Assumption-1 bounds
+    /// `delta = [delta_0, ..., delta_q, ...]` (entries beyond `delta_q` are not used).
+    pub fn new(gains: &ObserverGains, delta: &[f64]) -> Result<Self, BoundError> {
+        let q = gains.order();
+        validate_deltas(q, delta)?;
+        let lambda = gains.poles().to_vec();
+        let scale = lambda.iter().map(|z| z.norm()).fold(0.0, f64::max);
+        for (i, &a) in lambda.iter().enumerate() {
+            for &b in &lambda[i + 1..] {
+                let separation = (a - b).norm() / scale;
+                if separation <= REPEATED_EIGENVALUE_TOLERANCE {
+                    return Err(BoundError::RepeatedEigenvalue {
+                        first: a,
+                        second: b,
+                        separation,
+                    });
+                }
+            }
+        }
+        let l = gains.gains();
+        let mut p = vec![Complex::new(0.0, 0.0); q * q];
+        let mut p_inv = vec![Complex::new(0.0, 0.0); q * q];
+        for (k, &lam) in lambda.iter().enumerate() {
+            // Column k of P: partial Horner sums.
+            let mut v = Complex::new(1.0, 0.0);
+            for i in 0..q {
+                p[i * q + k] = v;
+                if i + 1 < q {
+                    v = v * lam + l[i];
+                }
+            }
+            // Row k of P^-1: [lambda^(q-1), ..., 1] / p'(lambda).
+            let dp = gains_derivative(l, lam);
+            let mut pow = Complex::new(1.0, 0.0);
+            for j in (0..q).rev() {
+                p_inv[k * q + j] = pow / dp;
+                pow *= lam;
+            }
+        }
+        let delta_q = delta[q];
+        let mut forced = vec![0.0; q * q];
+        for i in 0..q {
+            for k in 0..q {
+                forced[i * q + k] = p[i * q + k].norm() * p_inv[k * q + q - 1].norm() * delta_q;
+            }
+        }
+        Ok(Self {
+            q,
+            delta_bar: delta[..q].to_vec(),
+            lambda,
+            p,
+            p_inv,
+            forced,
+        })
+    }
+
+    /// The observer order `q`.
+    pub fn order(&self) -> usize {
+        self.q
+    }
+
+    /// The eigenvalues `lambda_j` of `A - L C`, in the order of the columns of `P`.
+    pub fn eigenvalues(&self) -> &[Complex<f64>] {
+        &self.lambda
+    }
+
+    /// The eigenvector matrix `P` (columns: right eigenvectors, first entry 1).
+    pub fn eigenvectors(&self) -> DMatrix<Complex<f64>> {
+        DMatrix::from_row_slice(self.q, self.q, &self.p)
+    }
+
+    /// `P^-1` in closed form.
+    pub fn eigenvectors_inverse(&self) -> DMatrix<Complex<f64>> {
+        DMatrix::from_row_slice(self.q, self.q, &self.p_inv)
+    }
+
+    /// `eps(t)` of (11) into `eps` (`eps.len() == q`); `t` is the time since the observer
+    /// started with `w_hat(0) = 0`. Allocates nothing.
+    pub fn bound_at(&self, t: f64, eps: &mut [f64]) -> Result<(), BoundError> {
+        check_time(t)?;
+        check_len("eps", self.q, eps.len())?;
+        let q = self.q;
+        for (i, out) in eps.iter_mut().enumerate() {
+            let mut free = 0.0;
+            for (j, &dj) in self.delta_bar.iter().enumerate() {
+                let mut entry = Complex::new(0.0, 0.0);
+                for (k, &lam) in self.lambda.iter().enumerate() {
+                    entry += self.p[i * q + k] * (lam * t).exp() * self.p_inv[k * q + j];
+                }
+                free += entry.norm() * dj;
+            }
+            let forced: f64 = self
+                .lambda
+                .iter()
+                .enumerate()
+                .map(|(k, lam)| self.forced[i * q + k] * (lam.re * t).exp_m1() / lam.re)
+                .sum();
+            *out = free + forced;
+        }
+        Ok(())
+    }
+
+    /// `lim_(t -> inf) eps(t) = |P| |Re(Lambda)|^-1 |P^-1| delta_sigma` into `eps`.
+    pub fn steady_state(&self, eps: &mut [f64]) -> Result<(), BoundError> {
+        check_len("eps", self.q, eps.len())?;
+        let q = self.q;
+        for (i, out) in eps.iter_mut().enumerate() {
+            *out = self
+                .lambda
+                .iter()
+                .enumerate()
+                .map(|(k, lam)| self.forced[i * q + k] / (-lam.re))
+                .sum();
+        }
+        Ok(())
+    }
+}
+
+/// `p'(s)` for `p(s) = s^q + l_1 s^(q-1) + ... + l_q`.
+fn gains_derivative(l: &[f64], s: Complex<f64>) -> Complex<f64> {
+    let mut p = Complex::new(1.0, 0.0);
+    let mut dp = Complex::new(0.0, 0.0);
+    for &lk in l {
+        dp = dp * s + p;
+        p = p * s + lk;
+    }
+    dp
+}
+
+/// Accuracy and size settings of [`WorstCaseBound`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorstCaseSettings {
+    /// Target relative size of the curvature term of a cell (how much the table may
+    /// exceed the exact worst case); in `(0, 0.1]`.
+    pub tolerance: f64,
+    /// The table ends at the first node `t_H` where `|e^(A_bar t_H)| delta_bar <=
+    /// tail_ratio delta_bar` element-wise; in `(0, 0.5]`.
+    pub tail_ratio: f64,
+    /// Maximum number of cells before construction fails.
+    pub max_cells: usize,
+}
+
+impl Default for WorstCaseSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-5,
+            tail_ratio: 1e-12,
+            max_cells: 1_000_000,
+        }
+    }
+}
+
+impl WorstCaseSettings {
+    fn validate(&self) -> Result<(), BoundError> {
+        if !(self.tolerance > 0.0 && self.tolerance <= 0.1) {
+            return Err(BoundError::InvalidSettings {
+                field: "tolerance",
+                value: self.tolerance,
+                reason: "must lie in (0, 0.1]",
+            });
+        }
+        if !(self.tail_ratio > 0.0 && self.tail_ratio <= 0.5) {
+            return Err(BoundError::InvalidSettings {
+                field: "tail_ratio",
+                value: self.tail_ratio,
+                reason: "must lie in (0, 0.5]",
+            });
+        }
+        if self.max_cells == 0 {
+            return Err(BoundError::InvalidSettings {
+                field: "max_cells",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The exact worst-case bound `|e^(A_bar t)| delta_bar(0) + delta_q int_0^t |e^(A_bar s)
+/// e_q| ds`, tabulated at construction so that every evaluation is an upper bound.
+///
+/// # Construction
+///
+/// `M(t) = e^(A_bar t)` is marched over cells `[t_k, t_k + h_k]` with
+/// `M_(k+1) = e^(A_bar h_k) M_k` (nalgebra's Pade exponential, computed once per cell
+/// length; cell lengths are `h_0 2^m`, halved or doubled so that the curvature term below
+/// stays near `tolerance` relative to `|M_k| delta_bar`). On a cell every entry `y` of
+/// `M` satisfies, with `tau = t - t_k`, `theta = tau / h`:
+///
+/// ```text
+/// |y(t)| <= (1 - theta) |y(t_k)| + theta |y(t_(k+1))| + theta (1 - theta) h^2 / 2 * B
+/// int_cell |y| <= h * int_0^1 |(1 - s) y(t_k) + s y(t_(k+1))| ds + h^3 / 12 * B
+/// B = (E_h |A_bar^2 M_k|)_entry  >=  sup_cell |y''|
+/// ```
+///
+/// (linear interpolation error `tau (h - tau) / 2 sup |y''|`; `y'' = (e^(A_bar tau) A_bar^2
+/// M_k)_entry`, and `E_h >= sup_(0 <= tau <= h) |e^(A_bar tau)|` element-wise, with
+/// `E_(h_0) = e^(|A_bar| h_0)` (the series of `e^(|A| tau)` dominates that of
+/// `e^(A tau)` term by term) and `E_(2h) = max(E_h, E_h |e^(A_bar h)|)`). The integral of
+/// the modulus of the linear interpolant is exact, also across a sign change. So the
+/// tabulated free part, the running integral of the last column and its partial-cell
+/// value are upper bounds of the exact quantities; the evaluation interpolates with the
+/// first two lines (monotone in `t` for the forced part, capped by the next node's value).
+///
+/// # Tail
+///
+/// The table ends at the first node `t_H` with `r = max_i (R delta_bar)_i / delta_bar_i
+/// <= tail_ratio`, `R = |e^(A_bar t_H)|`. For `t` in `[m t_H, (m + 1) t_H)`, `m >= 1`,
+/// `|e^(A_bar t)| <= S_0 R^m` with `S_0 >= sup_[0, t_H] |e^(A_bar s)|` (from the cells), and
+/// `R^m delta_bar <= r^m delta_bar`. Hence for `t >= t_H`
+///
+/// ```text
+/// free(t)   <= r^m S_0 delta_bar           for t in [m t_H, (m + 1) t_H)
+/// forced(t) <= forced(t_H) + delta_q c / (1 - r) J_0 delta_bar,
+/// c = max_i (R e_q)_i / delta_bar_i,  J_0 >= int_0^t_H |e^(A_bar s)| ds (from the cells)
+/// ```
+///
+/// and the steady state reported is `forced(t_H) + delta_q c / (1 - r) J_0 delta_bar`.
+/// A relative margin of `1e-9` on top covers floating-point rounding.
+///
+/// ```
+/// use drcbf_core::bound::{DiagonalizationBound, WorstCaseBound};
+/// use drcbf_core::observer::ObserverGains;
+/// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
+/// let delta = [4.0, 3.0, 2.0];
+/// let exact = WorstCaseBound::new(&gains, &delta)?;
+/// let diag = DiagonalizationBound::new(&gains, &delta)?;
+/// let (mut e, mut d) = ([0.0; 2], [0.0; 2]);
+/// exact.steady_state(&mut e)?;
+/// diag.steady_state(&mut d)?;
+/// assert!((d[0] / e[0] - 5.0).abs() < 1e-3);
+/// assert!((d[1] / e[1] - 2.6).abs() < 1e-3);
+/// # Ok::<(), drcbf_core::bound::BoundError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorstCaseBound {
+    q: usize,
+    settings: WorstCaseSettings,
+    /// Node times `t_0 = 0 < t_1 < ... < t_N = t_H`.
+    times: Vec<f64>,
+    /// `|M_k| delta_bar`, node-major.
+    free: Vec<f64>,
+    /// `h_k^2 / 2 * B_k delta_bar`, cell-major.
+    free_curvature: Vec<f64>,
+    /// `delta_q |M_k e_q|`, node-major.
+    column: Vec<f64>,
+    /// `delta_q h_k^3 / 2 * B_k e_q`, cell-major.
+    column_curvature: Vec<f64>,
+    /// Upper bound of `delta_q int_0^t_k |M e_q|`, node-major.
+    forced: Vec<f64>,
+    /// `r = max_i (|e^(A_bar t_H)| delta_bar)_i / delta_bar_i`.
+    tail_decay: f64,
+    /// `S_0 delta_bar`: the free part for `t` in `[m t_H, (m + 1) t_H)` is at most
+    /// `r^m S_0 delta_bar`.
+    tail_free: Vec<f64>,
+    /// The steady state.
+    steady: Vec<f64>,
+}
+
+/// One cell length of the worst-case table.
+struct Level {
+    h: f64,
+    /// `e^(A_bar h)`.
+    phi: DMatrix<f64>,
+    /// `>= sup_(0 <= tau <= h) |e^(A_bar tau)|` element-wise.
+    sup: DMatrix<f64>,
+}
+
+fn finite_matrix(m: &DMatrix<f64>, step: f64) -> Result<(), BoundError> {
+    if m.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(BoundError::NonFiniteExponential { step })
+    }
+}
+
+/// `int_0^1 |(1 - s) a + s b| ds`.
+fn abs_linear_integral(a: f64, b: f64) -> f64 {
+    let (aa, ab) = (a.abs(), b.abs());
+    if a * b >= 0.0 {
+        0.5 * (aa + ab)
+    } else {
+        0.5 * (a * a + b * b) / (aa + ab)
+    }
+}
+
+impl WorstCaseBound {
+    /// The worst-case bound with [`WorstCaseSettings::default`].
+    pub fn new(gains: &ObserverGains, delta: &[f64]) -> Result<Self, BoundError> {
+        Self::with_settings(gains, delta, WorstCaseSettings::default())
+    }
+
+    /// The worst-case bound for an observer with `gains` and Assumption-1 bounds
+    /// `delta = [delta_0, ..., delta_q, ...]` (entries beyond `delta_q` are not used).
+    pub fn with_settings(
+        gains: &ObserverGains,
+        delta: &[f64],
+        settings: WorstCaseSettings,
+    ) -> Result<Self, BoundError> {
+        let q = gains.order();
+        validate_deltas(q, delta)?;
+        settings.validate()?;
+        let delta_q = delta[q];
+        let db = DVector::from_column_slice(&delta[..q]);
+        let a = gains.error_matrix();
+        let a2 = &a * &a;
+        let a_abs = a.abs();
+        let rho = gains.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
+        let h0 = WORST_CASE_FIRST_STEP / rho;
+
+        let phi0 = (&a * h0).exp();
+        let sup0 = (&a_abs * h0).exp();
+        finite_matrix(&phi0, h0)?;
+        finite_matrix(&sup0, h0)?;
+        let mut levels = vec![Level {
+            h: h0,
+            phi: phi0,
+            sup: sup0,
+        }];
+
+        let mut times = vec![0.0];
+        let mut free: Vec<f64> = db.iter().copied().collect();
+        let mut column = vec![0.0; q];
+        column[q - 1] = delta_q;
+        let mut forced = vec![0.0; q];
+        let mut free_curvature = Vec::new();
+        let mut column_curvature = Vec::new();
+        let mut s0 = DMatrix::<f64>::identity(q, q);
+        let mut j0 = DMatrix::<f64>::zeros(q, q);
+
+        let tol = settings.tolerance;
+        let mut m = DMatrix::<f64>::identity(q, q);
+        let mut t = 0.0;
+        let mut level = 0;
+        loop {
+            if times.len() > settings.max_cells {
+                return Err(BoundError::TooManyCells {
+                    max_cells: settings.max_cells,
+                    reached: t,
+                });
+            }
+            let fm = m.abs() * &db;
+            let a2m = (&a2 * &m).abs();
+            // Pick the cell length: shrink while the curvature term is too large.
+            let (b, indicator) = loop {
+                let lev = &levels[level];
+                let b = &lev.sup * &a2m;
+                let bd = &b * &db;
+                let indicator = bd
+                    .iter()
+                    .zip(fm.iter())
+                    .map(|(c, f)| lev.h * lev.h * c / (8.0 * f))
+                    .fold(0.0, f64::max);
+                if indicator > tol && level > 0 {
+                    level -= 1;
+                    continue;
+                }
+                break (b, indicator);
+            };
+            let h = levels[level].h;
+            let m1 = &levels[level].phi * &m;
+            let bd = &b * &db;
+
+            // Cell data.
+            free_curvature.extend(bd.iter().map(|v| 0.5 * h * h * v));
+            column_curvature.extend((0..q).map(|i| delta_q * 0.5 * h * h * h * b[(i, q - 1)]));
+            let m1_abs = m1.abs();
+            free.extend((&m1_abs * &db).iter());
+            column.extend((0..q).map(|i| delta_q * m1_abs[(i, q - 1)]));
+            let base = forced.len() - q;
+            for i in 0..q {
+                let cell = h * abs_linear_integral(m[(i, q - 1)], m1[(i, q - 1)])
+                    + h * h * h / 12.0 * b[(i, q - 1)];
+                let next = forced[base + i] + delta_q * cell;
+                forced.push(next);
+            }
+            for i in 0..q {
+                for j in 0..q {
+                    let (y0, y1, bij) = (m[(i, j)], m1[(i, j)], b[(i, j)]);
+                    j0[(i, j)] += h * abs_linear_integral(y0, y1) + h * h * h / 12.0 * bij;
+                    let sup = y0.abs().max(y1.abs()) + h * h / 8.0 * bij;
+                    s0[(i, j)] = s0[(i, j)].max(sup);
+                }
+            }
+            t += h;
+            times.push(t);
+            m = m1;
+
+            let r_db = m.abs() * &db;
+            let r = r_db
+                .iter()
+                .zip(db.iter())
+                .map(|(x, d)| x / d)
+                .fold(0.0, f64::max);
+            if r <= settings.tail_ratio {
+                break;
+            }
+            if indicator < tol / 8.0 && level + 1 < WORST_CASE_LEVELS {
+                level += 1;
+                if levels.len() <= level {
+                    let prev = &levels[level - 1];
+                    let h_next = 2.0 * prev.h;
+                    let phi = (&a * h_next).exp();
+                    let sup = prev.sup.sup(&(&prev.sup * prev.phi.abs()));
+                    finite_matrix(&phi, h_next)?;
+                    finite_matrix(&sup, h_next)?;
+                    levels.push(Level {
+                        h: h_next,
+                        phi,
+                        sup,
+                    });
+                }
+            }
+        }
+
+        // Tail beyond t_H.
+        let r_mat = m.abs();
+        let r = (&r_mat * &db)
+            .iter()
+            .zip(db.iter())
+            .map(|(x, d)| x / d)
+            .fold(0.0, f64::max);
+        let c = (0..q)
+            .map(|i| r_mat[(i, q - 1)] / db[i])
+            .fold(0.0, f64::max);
+        let tail_free: Vec<f64> = (&s0 * &db).iter().copied().collect();
+        let tail_forced = (&j0 * &db) * (delta_q * c / (1.0 - r));
+        let last = forced.len() - q;
+        let steady: Vec<f64> = (0..q).map(|i| forced[last + i] + tail_forced[i]).collect();
+        Ok(Self {
+            q,
+            settings,
+            times,
+            free,
+            free_curvature,
+            column,
+            column_curvature,
+            forced,
+            tail_decay: r,
+            tail_free,
+            steady,
+        })
+    }
+
+    /// The observer order `q`.
+    pub fn order(&self) -> usize {
+        self.q
+    }
+
+    /// The settings used.
+    pub fn settings(&self) -> WorstCaseSettings {
+        self.settings
+    }
+
+    /// `t_H`: the end of the table, beyond which the constant tail value is returned.
+    pub fn horizon(&self) -> f64 {
+        self.times.last().copied().unwrap_or(0.0)
+    }
+
+    /// Number of cells of the table.
+    pub fn cells(&self) -> usize {
+        self.times.len().saturating_sub(1)
+    }
+
+    /// An upper bound of the worst-case error at `t` (time since the observer started)
+    /// into `eps` (`eps.len() == q`). Allocates nothing (a binary search and `O(q)` work).
+    pub fn bound_at(&self, t: f64, eps: &mut [f64]) -> Result<(), BoundError> {
+        check_time(t)?;
+        check_len("eps", self.q, eps.len())?;
+        let q = self.q;
+        let n = self.cells();
+        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
+        let t_h = self.horizon();
+        if t >= t_h || n == 0 {
+            // t in [m t_H, (m + 1) t_H): free part <= r^m S_0 delta_bar.
+            let m = if t_h > 0.0 { (t / t_h).floor() } else { 1.0 };
+            let decay = self.tail_decay.powf(m.max(1.0));
+            for ((o, s), f) in eps.iter_mut().zip(&self.steady).zip(&self.tail_free) {
+                *o = (s + decay * f) * scale;
+            }
+            return Ok(());
+        }
+        let k = self.times.partition_point(|&tk| tk <= t).saturating_sub(1);
+        let (t0, t1) = (self.times[k], self.times[k + 1]);
+        let h = t1 - t0;
+        let theta = ((t - t0) / h).clamp(0.0, 1.0);
+        let (a, b) = (k * q, (k + 1) * q);
+        for (i, o) in eps.iter_mut().enumerate() {
+            let free = (1.0 - theta) * self.free[a + i]
+                + theta * self.free[b + i]
+                + theta * (1.0 - theta) * self.free_curvature[a + i];
+            let (c0, c1) = (self.column[a + i], self.column[b + i]);
+            let partial = self.forced[a + i]
+                + h * (theta * c0 + 0.5 * theta * theta * (c1 - c0))
+                + self.column_curvature[a + i] * theta * theta * (0.5 - theta / 3.0);
+            let forced = partial.min(self.forced[b + i]);
+            *o = (free + forced) * scale;
+        }
+        Ok(())
+    }
+
+    /// An upper bound of `lim_(t -> inf)` of the worst-case error, `delta_q int_0^inf
+    /// |e^(A_bar s) e_q| ds`, into `eps`.
+    pub fn steady_state(&self, eps: &mut [f64]) -> Result<(), BoundError> {
+        check_len("eps", self.q, eps.len())?;
+        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
+        for (o, v) in eps.iter_mut().zip(&self.steady) {
+            *o = v * scale;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum BoundKind {
+    Diagonalization(DiagonalizationBound),
+    WorstCase(WorstCaseBound),
+}
+
+/// An estimation-error bound of either [`BoundMethod`].
+///
+/// ```
+/// use drcbf_core::bound::{BoundMethod, ErrorBound};
+/// use drcbf_core::observer::ObserverGains;
+/// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
+/// let bound = ErrorBound::new(&gains, &[4.0, 3.0, 2.0], BoundMethod::Diagonalization)?;
+/// let mut eps = [0.0; 2];
+/// bound.bound_at(0.0, &mut eps)?; // e(0) lies in the box: eps(0) = delta_bar(0)
+/// assert!((eps[0] - 4.0).abs() < 1e-12 && (eps[1] - 3.0).abs() < 1e-12);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct ErrorBound {
+    kind: BoundKind,
+}
+
+impl ErrorBound {
+    /// The bound of `method` for an observer with `gains` and Assumption-1 bounds
+    /// `delta = [delta_0, ..., delta_q, ...]`.
+    pub fn new(
+        gains: &ObserverGains,
+        delta: &[f64],
+        method: BoundMethod,
+    ) -> Result<Self, BoundError> {
+        let kind = match method {
+            BoundMethod::Diagonalization => {
+                BoundKind::Diagonalization(DiagonalizationBound::new(gains, delta)?)
+            }
+            BoundMethod::WorstCase => BoundKind::WorstCase(WorstCaseBound::new(gains, delta)?),
+        };
+        Ok(Self { kind })
+    }
+
+    /// The method of this bound.
+    pub fn method(&self) -> BoundMethod {
+        match self.kind {
+            BoundKind::Diagonalization(_) => BoundMethod::Diagonalization,
+            BoundKind::WorstCase(_) => BoundMethod::WorstCase,
+        }
+    }
+
+    /// The observer order `q`.
+    pub fn order(&self) -> usize {
+        match &self.kind {
+            BoundKind::Diagonalization(b) => b.order(),
+            BoundKind::WorstCase(b) => b.order(),
+        }
+    }
+
+    /// `eps(t)` into `eps` (`eps.len() == q`), `t` the time since the observer started.
+    pub fn bound_at(&self, t: f64, eps: &mut [f64]) -> Result<(), BoundError> {
+        match &self.kind {
+            BoundKind::Diagonalization(b) => b.bound_at(t, eps),
+            BoundKind::WorstCase(b) => b.bound_at(t, eps),
+        }
+    }
+
+    /// `lim_(t -> inf) eps(t)` into `eps`.
+    pub fn steady_state(&self, eps: &mut [f64]) -> Result<(), BoundError> {
+        match &self.kind {
+            BoundKind::Diagonalization(b) => b.steady_state(eps),
+            BoundKind::WorstCase(b) => b.steady_state(eps),
+        }
+    }
+}
+
+/// One disturbed channel: observer, bound, Assumption-1 bounds and saturation.
+///
+/// [`Self::fill`] writes, for derivative orders `j = 0..needed`, the saturated estimate
+/// (12) and the saturated bound (13) for `j < q`, and estimate 0 with bound `delta_j`
+/// for `j >= q`. The observer itself is advanced by the caller (continuous:
+/// [`DisturbanceObserver::rate`]; sampled: [`crate::observer::DiscreteObserver::step`]).
+///
+/// ```
+/// use drcbf_core::bound::{BoundMethod, ChannelEstimator};
+/// use drcbf_core::observer::{DisturbanceObserver, ObserverGains};
+/// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
+/// let mut wx = ChannelEstimator::new(
+///     "wx",
+///     DisturbanceObserver::new(gains),
+///     &[4.0, 3.0, 2.0],
+///     BoundMethod::WorstCase,
+/// )?;
+/// wx.reset(-220.0);
+/// let (mut w_sat, mut eps_sat) = ([0.0; 3], [0.0; 3]);
+/// wx.fill(-220.0, 0.0, &mut w_sat, &mut eps_sat)?;
+/// assert_eq!(w_sat, [0.0, 0.0, 0.0]);
+/// assert!((eps_sat[0] - 4.0).abs() < 1e-6 && (eps_sat[1] - 3.0).abs() < 1e-6);
+/// assert_eq!(eps_sat[2], 2.0); // order 2 >= q: bound delta_2
+/// // Order 3 has no declared bound.
+/// let err = wx.fill(-220.0, 0.0, &mut [0.0; 4], &mut [0.0; 4]).unwrap_err();
+/// assert_eq!(err.to_string().split(':').next(), Some("channel `wx`"));
+/// # Ok::<(), drcbf_core::bound::BoundError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelEstimator<O: Observer = DisturbanceObserver> {
+    channel: Cow<'static, str>,
+    observer: O,
+    bound: ErrorBound,
+    delta: Vec<f64>,
+    w_hat: Vec<f64>,
+    eps: Vec<f64>,
+}
+
+impl<O: Observer> ChannelEstimator<O> {
+    /// An estimator for the channel named `channel`, with Assumption-1 bounds
+    /// `delta = [delta_0, ..., delta_K]` (`K >= q`; every entry finite and positive).
+    /// Errors name the channel.
+    pub fn new(
+        channel: impl Into<Cow<'static, str>>,
+        observer: O,
+        delta: &[f64],
+        method: BoundMethod,
+    ) -> Result<Self, BoundError> {
+        let channel = channel.into();
+        let q = observer.order();
+        let wrap = |e: BoundError| BoundError::InChannel {
+            channel: channel.clone(),
+            source: Box::new(e),
+        };
+        validate_deltas(q, delta).map_err(wrap)?;
+        let bound = ErrorBound::new(observer.gains(), delta, method).map_err(wrap)?;
+        Ok(Self {
+            channel,
+            observer,
+            bound,
+            delta: delta.to_vec(),
+            w_hat: vec![0.0; q],
+            eps: vec![0.0; q],
+        })
+    }
+
+    /// The channel name.
+    pub fn channel(&self) -> &str {
+        &self.channel
+    }
+
+    /// The observer order `q`.
+    pub fn order(&self) -> usize {
+        self.observer.order()
+    }
+
+    /// The Assumption-1 bounds `delta_0..delta_K`.
+    pub fn deltas(&self) -> &[f64] {
+        &self.delta
+    }
+
+    /// The observer.
+    pub fn observer(&self) -> &O {
+        &self.observer
+    }
+
+    /// The observer, to advance it.
+    pub fn observer_mut(&mut self) -> &mut O {
+        &mut self.observer
+    }
+
+    /// The error bound.
+    pub fn bound(&self) -> &ErrorBound {
+        &self.bound
+    }
+
+    /// Restart the observer with `w_hat = 0` at measurement `x_i` (the bound's `t = 0`).
+    pub fn reset(&mut self, x_i: f64) {
+        self.observer.reset(x_i);
+    }
+
+    /// Saturated estimates and bounds for orders `j = 0..w_sat.len()` at measurement
+    /// `x_i` and time `t` since the reset. `eps_sat.len()` must equal `w_sat.len()`; an
+    /// order without a declared `delta_j` is refused with [`BoundError::MissingBound`].
+    /// Allocates nothing.
+    pub fn fill(
+        &mut self,
+        x_i: f64,
+        t: f64,
+        w_sat: &mut [f64],
+        eps_sat: &mut [f64],
+    ) -> Result<(), BoundError> {
+        let needed = w_sat.len();
+        check_len("eps_sat", needed, eps_sat.len())?;
+        if needed > self.delta.len() {
+            return Err(BoundError::MissingBound {
+                channel: self.channel.clone(),
+                order: self.delta.len(),
+            });
+        }
+        self.observer.estimate(x_i, &mut self.w_hat)?;
+        self.bound.bound_at(t, &mut self.eps)?;
+        let q = self.w_hat.len();
+        for (j, ((w, e), &d)) in w_sat
+            .iter_mut()
+            .zip(eps_sat.iter_mut())
+            .zip(&self.delta)
+            .enumerate()
+        {
+            if j < q {
+                *w = sat(self.w_hat[j], d);
+                *e = sat(self.eps[j], 2.0 * d);
+            } else {
+                *w = 0.0;
+                *e = d;
+            }
+        }
+        Ok(())
+    }
+
+    /// The raw estimate `w_hat` of the last [`Self::fill`].
+    pub fn raw_estimate(&self) -> &[f64] {
+        &self.w_hat
+    }
+
+    /// The raw bound `eps` of the last [`Self::fill`].
+    pub fn raw_bound(&self) -> &[f64] {
+        &self.eps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn c(re: f64, im: f64) -> Complex<f64> {
+        Complex::new(re, im)
+    }
+
+    fn uav() -> ObserverGains {
+        ObserverGains::from_real_poles(&[-40.0, -60.0]).unwrap()
+    }
+
+    /// Brute force: `|e^(A t)| delta_bar + delta_q int_0^t |e^(A s) e_q| ds` with the
+    /// exponential from nalgebra at `t` and the integral by a sign-aware trapezoid rule
+    /// on `n` sub-intervals of the last column propagated by `e^(A t / n)`.
+    fn brute_worst_case(gains: &ObserverGains, delta: &[f64], t: f64, n: usize) -> Vec<f64> {
+        let q = gains.order();
+        let a = gains.error_matrix();
+        let et = (&a * t).exp().abs();
+        let free = et * DVector::from_column_slice(&delta[..q]);
+        let step = (&a * (t / n as f64)).exp();
+        let mut col = DVector::zeros(q);
+        col[q - 1] = 1.0;
+        let mut integral = vec![0.0; q];
+        for _ in 0..n {
+            let next = &step * &col;
+            for i in 0..q {
+                integral[i] += t / n as f64 * abs_linear_integral(col[i], next[i]);
+            }
+            col = next;
+        }
+        (0..q).map(|i| free[i] + delta[q] * integral[i]).collect()
+    }
+
+    #[test]
+    fn closed_form_eigenvectors_of_the_uav_observer() {
+        let b = DiagonalizationBound::new(&uav(), &[4.0, 3.0, 2.0]).unwrap();
+        let p = b.eigenvectors();
+        let p_inv = b.eigenvectors_inverse();
+        let want_p = [[1.0, 1.0], [60.0, 40.0]];
+        let want_inv = [[-2.0, 0.05], [3.0, -0.05]];
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((p[(i, j)] - c(want_p[i][j], 0.0)).norm() < 1e-12);
+                assert!((p_inv[(i, j)] - c(want_inv[i][j], 0.0)).norm() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn closed_form_eigenvectors_diagonalise() {
+        for poles in [
+            vec![c(-40.0, 0.0), c(-60.0, 0.0)],
+            vec![c(-3.0, 4.0), c(-3.0, -4.0)],
+            vec![
+                c(-10.0, 0.0),
+                c(-20.0, 15.0),
+                c(-20.0, -15.0),
+                c(-35.0, 0.0),
+            ],
+        ] {
+            let g = ObserverGains::from_poles(&poles).unwrap();
+            let delta = vec![1.0; g.order() + 1];
+            let b = DiagonalizationBound::new(&g, &delta).unwrap();
+            let (p, p_inv) = (b.eigenvectors(), b.eigenvectors_inverse());
+            let q = g.order();
+            let id = &p * &p_inv;
+            let lam = DMatrix::from_diagonal(&DVector::from_column_slice(b.eigenvalues()));
+            let a = (&p * lam * &p_inv).map(|z| z.re);
+            let a_bar = g.error_matrix();
+            for i in 0..q {
+                for j in 0..q {
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    assert!((id[(i, j)] - c(want, 0.0)).norm() < 1e-10, "{poles:?}");
+                    assert!((a[(i, j)] - a_bar[(i, j)]).abs() < 1e-9 * (1.0 + a_bar[(i, j)].abs()));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn uav_steady_states_and_ratios() {
+        let g = uav();
+        let delta = [4.0, 3.0, 2.0];
+        let (mut d, mut e) = ([0.0; 2], [0.0; 2]);
+        DiagonalizationBound::new(&g, &delta)
+            .unwrap()
+            .steady_state(&mut d)
+            .unwrap();
+        let wc = WorstCaseBound::new(&g, &delta).unwrap();
+        wc.steady_state(&mut e).unwrap();
+        // By hand: e^(A s) e_2 = 0.05 (e^-40s - e^-60s, 60 e^-40s - 40 e^-60s), both >= 0.
+        let exact = [
+            2.0 * 0.05 * (1.0 / 40.0 - 1.0 / 60.0),
+            2.0 * 0.05 * (1.5 - 40.0 / 60.0),
+        ];
+        let diag = [
+            2.0 * 0.05 * (1.0 / 40.0 + 1.0 / 60.0),
+            2.0 * 0.05 * (1.5 + 40.0 / 60.0),
+        ];
+        for i in 0..2 {
+            assert!((d[i] - diag[i]).abs() < 1e-12 * diag[i]);
+            assert!(
+                e[i] >= exact[i] && e[i] <= exact[i] * (1.0 + 1e-4),
+                "{e:?} vs {exact:?}"
+            );
+        }
+        let ratios = [d[0] / e[0], d[1] / e[1]];
+        assert!(
+            (ratios[0] - 5.0).abs() < 1e-3 && (ratios[1] - 2.6).abs() < 1e-3,
+            "{ratios:?}"
+        );
+        // The bounds at t = 10 s are the steady states.
+        let mut at = [0.0; 2];
+        wc.bound_at(10.0, &mut at).unwrap();
+        for i in 0..2 {
+            assert!(
+                at[i] >= e[i] && at[i] <= e[i] * (1.0 + 1e-9),
+                "{at:?} vs {e:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn first_order_observer_closed_form() {
+        // q = 1: eps(t) = delta_0 e^(-l t) + delta_1 (1 - e^(-l t)) / l for both methods.
+        let g = ObserverGains::new(&[25.0]).unwrap();
+        let delta = [3.0, 7.0];
+        let diag = DiagonalizationBound::new(&g, &delta).unwrap();
+        let wc = WorstCaseBound::new(&g, &delta).unwrap();
+        let mut e = [0.0];
+        for k in 0..200 {
+            let t = k as f64 * 0.0073;
+            let want = 3.0 * (-25.0 * t).exp() + 7.0 * (1.0 - (-25.0 * t).exp()) / 25.0;
+            diag.bound_at(t, &mut e).unwrap();
+            assert!((e[0] - want).abs() < 1e-12 * want);
+            wc.bound_at(t, &mut e).unwrap();
+            assert!(
+                e[0] >= want && e[0] <= want * (1.0 + 1e-4),
+                "t = {t}: {} vs {want}",
+                e[0]
+            );
+        }
+    }
+
+    #[test]
+    fn worst_case_matches_brute_force_and_lies_below_the_diagonalisation() {
+        let cases: Vec<(Vec<Complex<f64>>, Vec<f64>)> = vec![
+            (vec![c(-40.0, 0.0), c(-60.0, 0.0)], vec![4.0, 3.0, 2.0]),
+            (vec![c(-5.0, 20.0), c(-5.0, -20.0)], vec![1.0, 2.0, 5.0]),
+            (
+                vec![c(-30.0, 0.0), c(-20.0, 10.0), c(-20.0, -10.0)],
+                vec![7.0, 4.5, 3.0, 2.0],
+            ),
+        ];
+        for (poles, delta) in cases {
+            let g = ObserverGains::from_poles(&poles).unwrap();
+            let q = g.order();
+            let wc = WorstCaseBound::new(&g, &delta).unwrap();
+            let diag = DiagonalizationBound::new(&g, &delta).unwrap();
+            let (mut e, mut d) = (vec![0.0; q], vec![0.0; q]);
+            for &t in &[0.0, 1e-4, 3.3e-3, 0.0171, 0.05, 0.123, 0.4, 1.0] {
+                let brute = brute_worst_case(&g, &delta, t, 20_000);
+                wc.bound_at(t, &mut e).unwrap();
+                diag.bound_at(t, &mut d).unwrap();
+                for i in 0..q {
+                    assert!(
+                        e[i] >= brute[i] * (1.0 - 1e-9),
+                        "{poles:?} t={t} {i}: {e:?} {brute:?}"
+                    );
+                    assert!(
+                        e[i] <= brute[i] * (1.0 + 1e-4),
+                        "{poles:?} t={t} {i}: {e:?} {brute:?}"
+                    );
+                    assert!(
+                        d[i] >= brute[i] * (1.0 - 1e-9),
+                        "{poles:?} t={t} {i}: {d:?} {brute:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn worst_case_is_attained_by_a_corner_and_bang_bang_input() {
+        // Simulate (10) with e(0) at the corner sign(e^(A t*))_i. delta_bar and
+        // d^(q)(s) = delta_q sign((e^(A (t* - s)))_(i, q)); e_i(t*) must reach the bound.
+        let g =
+            ObserverGains::from_poles(&[c(-30.0, 0.0), c(-20.0, 10.0), c(-20.0, -10.0)]).unwrap();
+        let delta = [7.0, 4.5, 3.0, 2.0];
+        let a = g.error_matrix();
+        let wc = WorstCaseBound::new(&g, &delta).unwrap();
+        let (t_star, n) = (0.2, 40_000);
+        let h = t_star / n as f64;
+        let step = (&a * h).exp();
+        let mut eps = [0.0; 3];
+        wc.bound_at(t_star, &mut eps).unwrap();
+        for i in 0..3 {
+            let et = (&a * t_star).exp();
+            let mut e = DVector::from_fn(3, |j, _| delta[j] * et[(i, j)].signum());
+            // Exact ZOH of the piecewise-constant input on each sub-interval.
+            let gamma = {
+                let mut m = DMatrix::zeros(4, 4);
+                m.view_mut((0, 0), (3, 3)).copy_from(&a);
+                m[(2, 3)] = 1.0;
+                let em = (m * h).exp();
+                DVector::from_fn(3, |r, _| em[(r, 3)])
+            };
+            for k in 0..n {
+                let mid = t_star - (k as f64 + 0.5) * h;
+                let s = (&a * mid).exp()[(i, 2)].signum();
+                e = &step * e + &gamma * (delta[3] * s);
+            }
+            assert!(
+                e[i] <= eps[i] && e[i] >= eps[i] * (1.0 - 1e-4),
+                "{i}: {} vs {}",
+                e[i],
+                eps[i]
+            );
+        }
+    }
+
+    #[test]
+    fn repeated_poles_refused_by_diagonalisation_only() {
+        let g = ObserverGains::from_real_poles(&[-50.0, -50.0]).unwrap();
+        assert_eq!(g.gains(), &[100.0, 2500.0]);
+        let err = DiagonalizationBound::new(&g, &[4.0, 3.0, 2.0]).unwrap_err();
+        assert!(matches!(err, BoundError::RepeatedEigenvalue { .. }));
+        assert!(err.to_string().contains("not diagonalisable"));
+        // From gains the double root comes back nearly repeated: also refused.
+        let g2 = ObserverGains::new(&[100.0, 2500.0]).unwrap();
+        assert!(matches!(
+            ErrorBound::new(&g2, &[4.0, 3.0, 2.0], BoundMethod::Diagonalization),
+            Err(BoundError::RepeatedEigenvalue { .. })
+        ));
+        // The worst case handles the Jordan block: compare with brute force.
+        let wc = WorstCaseBound::new(&g, &[4.0, 3.0, 2.0]).unwrap();
+        let mut e = [0.0; 2];
+        for &t in &[0.0, 0.004, 0.03, 0.2] {
+            let brute = brute_worst_case(&g, &[4.0, 3.0, 2.0], t, 20_000);
+            wc.bound_at(t, &mut e).unwrap();
+            for i in 0..2 {
+                assert!(e[i] >= brute[i] * (1.0 - 1e-9) && e[i] <= brute[i] * (1.0 + 1e-4));
+            }
+        }
+        // Steady state by hand: for l = (100, 2500) the last column of e^(A s) is
+        // (s e^-50s, (1 + 50 s) e^-50s) (1/(s+50)^2 and its image through e_1 = e_0' +
+        // 100 e_0); both are positive, with integrals 1/2500 and 2/50.
+        wc.steady_state(&mut e).unwrap();
+        let want = [2.0 / 2500.0, 2.0 * 2.0 / 50.0];
+        for i in 0..2 {
+            assert!(
+                e[i] >= want[i] && e[i] <= want[i] * (1.0 + 1e-4),
+                "{e:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn delta_validation_names_the_order() {
+        let g = uav();
+        for (delta, order) in [
+            (vec![4.0, f64::NAN, 2.0], 1),
+            (vec![4.0, 3.0, 0.0], 2),
+            (vec![-4.0, 3.0, 2.0], 0),
+            (vec![4.0, 3.0, 2.0, f64::INFINITY], 3),
+        ] {
+            for method in [BoundMethod::Diagonalization, BoundMethod::WorstCase] {
+                match ErrorBound::new(&g, &delta, method) {
+                    Err(BoundError::InvalidDelta { order: o, .. }) => assert_eq!(o, order),
+                    other => panic!("{delta:?}: {other:?}"),
+                }
+            }
+        }
+        assert_eq!(
+            ErrorBound::new(&g, &[4.0, 3.0], BoundMethod::WorstCase),
+            Err(BoundError::TooFewDeltas {
+                order: 2,
+                needed: 3,
+                given: 2
+            })
+        );
+    }
+
+    #[test]
+    fn evaluation_errors() {
+        for method in [BoundMethod::Diagonalization, BoundMethod::WorstCase] {
+            let b = ErrorBound::new(&uav(), &[4.0, 3.0, 2.0], method).unwrap();
+            assert_eq!(b.method(), method);
+            assert_eq!(b.order(), 2);
+            for t in [-1e-9, f64::NAN, f64::INFINITY] {
+                assert!(matches!(
+                    b.bound_at(t, &mut [0.0; 2]),
+                    Err(BoundError::InvalidTime { .. })
+                ));
+            }
+            assert!(matches!(
+                b.bound_at(0.1, &mut [0.0; 3]),
+                Err(BoundError::DimensionMismatch {
+                    what: "eps",
+                    expected: 2,
+                    found: 3
+                })
+            ));
+            assert!(b.steady_state(&mut [0.0; 1]).is_err());
+        }
+        let bad = WorstCaseSettings {
+            tolerance: 0.0,
+            ..WorstCaseSettings::default()
+        };
+        assert!(matches!(
+            WorstCaseBound::with_settings(&uav(), &[4.0, 3.0, 2.0], bad),
+            Err(BoundError::InvalidSettings {
+                field: "tolerance",
+                ..
+            })
+        ));
+        let tiny = WorstCaseSettings {
+            max_cells: 10,
+            ..WorstCaseSettings::default()
+        };
+        assert!(matches!(
+            WorstCaseBound::with_settings(&uav(), &[4.0, 3.0, 2.0], tiny),
+            Err(BoundError::TooManyCells { max_cells: 10, .. })
+        ));
+    }
+
+    #[test]
+    fn worst_case_table_is_small() {
+        let wc = WorstCaseBound::new(&uav(), &[4.0, 3.0, 2.0]).unwrap();
+        assert!(wc.cells() < 10_000, "{} cells", wc.cells());
+        assert!(
+            wc.horizon() > 0.5 && wc.horizon() < 2.0,
+            "t_H = {}",
+            wc.horizon()
+        );
+    }
+
+    #[test]
+    fn saturation_helpers() {
+        assert_eq!(sat(2.0, 2.0), 2.0);
+        assert_eq!(sat(-2.5, 2.0), -2.0);
+        assert!(sat(f64::NAN, 1.0).is_nan());
+        let mut out = [0.0; 2];
+        saturate_estimates(&[5.0, -0.5], &[4.0, 3.0, 2.0], &mut out).unwrap();
+        assert_eq!(out, [4.0, -0.5]);
+        saturate_bounds(&[9.0, 0.5], &[4.0, 3.0], &mut out).unwrap();
+        assert_eq!(out, [8.0, 0.5]);
+        assert!(saturate_bounds(&[9.0, 0.5], &[4.0], &mut out).is_err());
+        assert!(saturate_bounds(&[9.0], &[4.0], &mut out).is_err());
+    }
+
+    #[test]
+    fn channel_estimator_orders_and_errors() {
+        let g = uav();
+        let obs = DisturbanceObserver::new(g.clone());
+        let err = ChannelEstimator::new("wy", obs.clone(), &[7.0, 4.5], BoundMethod::WorstCase)
+            .unwrap_err();
+        match &err {
+            BoundError::InChannel { channel, source } => {
+                assert_eq!(channel, "wy");
+                assert!(matches!(
+                    **source,
+                    BoundError::TooFewDeltas { order: 2, .. }
+                ));
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(err.to_string().starts_with("channel `wy`: "));
+        let err =
+            ChannelEstimator::new("wy", obs.clone(), &[7.0, -4.5, 3.0], BoundMethod::WorstCase)
+                .unwrap_err();
+        assert!(err.to_string().contains("delta_1 = -4.5"), "{err}");
+        let err = ChannelEstimator::new(
+            String::from("gust"),
+            DisturbanceObserver::new(ObserverGains::from_real_poles(&[-50.0, -50.0]).unwrap()),
+            &[7.0, 4.5, 3.0],
+            BoundMethod::Diagonalization,
+        )
+        .unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("channel `gust`: A - L C has the repeated")
+        );
+
+        let mut est = ChannelEstimator::new(
+            "wy",
+            obs,
+            &[7.0, 4.5, 3.0, 1.5],
+            BoundMethod::Diagonalization,
+        )
+        .unwrap();
+        assert_eq!(
+            (est.channel(), est.order(), est.deltas().len()),
+            ("wy", 2, 4)
+        );
+        // Force a large raw estimate: w_hat = xi + L x with x = 0.
+        est.observer_mut()
+            .xi_mut()
+            .copy_from_slice(&[100.0, -100.0]);
+        let (mut w, mut e) = ([0.0; 4], [0.0; 4]);
+        est.fill(0.0, 0.0, &mut w, &mut e).unwrap();
+        assert_eq!(est.raw_estimate(), &[100.0, -100.0]);
+        assert_eq!(w, [7.0, -4.5, 0.0, 0.0]);
+        assert!((e[0] - 7.0).abs() < 1e-12 && (e[1] - 4.5).abs() < 1e-12);
+        assert_eq!(&e[2..], &[3.0, 1.5]);
+        // Early on eps_1 of (11) exceeds 2 delta_1 and is clipped.
+        est.fill(0.0, 0.01, &mut w, &mut e).unwrap();
+        assert!(
+            est.raw_bound()[1] > 9.0 && e[1] == 9.0,
+            "{:?}",
+            est.raw_bound()
+        );
+        // Fewer orders than q are fine; more than declared are not.
+        est.fill(0.0, 0.01, &mut w[..1], &mut e[..1]).unwrap();
+        assert_eq!(
+            est.fill(0.0, 0.01, &mut [0.0; 5], &mut [0.0; 5]),
+            Err(BoundError::MissingBound {
+                channel: "wy".into(),
+                order: 4
+            })
+        );
+        assert!(est.fill(0.0, 0.01, &mut [0.0; 2], &mut [0.0; 3]).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The projection argument behind Theorem 1, on arbitrary numbers.
+        #[test]
+        fn saturation_keeps_the_bound(
+            delta in 0.01..10.0f64,
+            d_frac in -1.0..1.0f64,
+            w_hat in -50.0..50.0f64,
+            slack in 0.0..5.0f64,
+        ) {
+            let d = d_frac * delta;
+            let eps = (d - w_hat).abs() + slack;
+            prop_assert!((d - sat(w_hat, delta)).abs() <= sat(eps, 2.0 * delta) + 1e-12);
+        }
+    }
+}
