@@ -208,7 +208,7 @@ impl Cascade {
             let eta: f64 = (0..=i).map(|j| k[j] * split.derivative(j)).sum();
             let mu: f64 = (1..=i).map(|j| k[j] * split.gamma[j]).sum();
             let margin = eta - mu;
-            if !(margin > 0.0) {
+            if margin.is_nan() || margin <= 0.0 {
                 return Err(BarrierError::StartCondition {
                     barrier: self.barrier,
                     level: i,
