@@ -1,0 +1,1172 @@
+//! Meaning of a declaration: names, the affine split of the dynamics and the structure.
+//!
+//! For every state `x_i` with equation `dot(x_i) = e_i`, the checker splits `e_i` into
+//!
+//! ```text
+//! e_i = f_i(x) + sum_j g_ij(x) u_j + d_k     (the term d_k only if `d_k -> x_i`)
+//! ```
+//!
+//! by a symbolic pass over the tree (sums, differences and negation combine; a product
+//! needs one input-free factor; a quotient an input-free denominator; elementary
+//! functions need input-free arguments). The disturbance must be one additive term with
+//! coefficient +1 in its own channel and nowhere else; it is removed from the drift,
+//! the library adds it back as `d` in (4).
+//!
+//! Every rule below is checked and all violations are reported together, each with a
+//! span on the offending token:
+//!
+//! - sections: `states`, `inputs` and `dynamics` required, each section at most once;
+//! - names: no duplicates across parameters, states, inputs, disturbances and barriers;
+//!   `PI` and `E` reserved; only doc comments as attributes inside the declaration;
+//! - parameters: type `f64` and a constant default (literals, `PI`, `E`);
+//! - dynamics: one equation per state, none for an undeclared state; every name known;
+//!   only supported operations; inputs enter affinely; every input enters somewhere;
+//! - disturbances: declared on a known state, at most one per state, present in that
+//!   state's equation exactly once as `+ d`, absent from every other equation;
+//! - barriers and the Lyapunov function: read no input and no disturbance;
+//! - reachability: some input can influence each barrier. With `R_0` the states the
+//!   barrier reads and `R_{k+1} = R_k ∪ reads(f_s) ∪ reads(g_s·)` for `s ∈ R_k`, the
+//!   closure must contain a state with a non-zero entry of `g`; otherwise the barrier
+//!   has no finite input relative degree;
+//! - `powi` takes an integer literal, `powf` a constant exponent.
+
+use std::collections::{BTreeSet, HashMap};
+
+use quote::ToTokens;
+use syn::ext::IdentExt;
+use syn::{Attribute, Ident, Visibility};
+
+use crate::expr::{Entity, Kind, Loc, Lowerer, Node, Op, Scope, Var};
+use crate::parse::{Declaration, Equation, SectionBody};
+
+/// Collects errors and reports them together (as serde_derive's `Ctxt`).
+#[derive(Default)]
+pub struct Ctxt {
+    errors: Vec<syn::Error>,
+}
+
+impl Ctxt {
+    /// Records an error spanning `tokens`.
+    pub fn error_spanned(&mut self, tokens: &impl ToTokens, message: impl std::fmt::Display) {
+        self.errors.push(syn::Error::new_spanned(tokens, message));
+    }
+
+    /// Records an error at `loc`.
+    pub fn error_at(&mut self, loc: Loc, message: impl std::fmt::Display) {
+        self.errors.push(loc.error(message));
+    }
+
+    /// Number of errors so far.
+    pub fn len(&self) -> usize {
+        self.errors.len()
+    }
+
+    /// All errors combined into one, or `Ok` if there are none.
+    pub fn check(self) -> syn::Result<()> {
+        let mut iter = self.errors.into_iter();
+        match iter.next() {
+            None => Ok(()),
+            Some(mut first) => {
+                for e in iter {
+                    first.combine(e);
+                }
+                Err(first)
+            }
+        }
+    }
+}
+
+/// A parameter: a `pub f64` field with a default.
+pub struct ParamInfo {
+    /// Doc comments of the field.
+    pub docs: Vec<Attribute>,
+    /// Field name.
+    pub name: Ident,
+    /// Default value (a constant tree).
+    pub default: Node,
+}
+
+/// A structurally non-zero coefficient `g[state][input]`.
+pub struct Entry {
+    /// Row.
+    pub state: usize,
+    /// Column.
+    pub input: usize,
+    /// The coefficient, free of inputs and disturbances.
+    pub coef: Node,
+    /// States it reads, ascending.
+    pub reads: Vec<usize>,
+}
+
+/// A barrier or the Lyapunov function.
+pub struct Function {
+    /// Name (the barrier's, or `lyapunov`).
+    pub name: Ident,
+    /// The expression, reading only states and parameters.
+    pub expr: Node,
+    /// States it reads, ascending.
+    pub reads: Vec<usize>,
+}
+
+/// A fully checked declaration, ready for code generation.
+pub struct Analysis {
+    /// Attributes on the struct.
+    pub attrs: Vec<Attribute>,
+    /// Visibility of the struct.
+    pub vis: Visibility,
+    /// Name of the struct.
+    pub name: Ident,
+    /// Parameters in declaration order.
+    pub params: Vec<ParamInfo>,
+    /// States in declaration order.
+    pub states: Vec<Ident>,
+    /// Inputs in declaration order.
+    pub inputs: Vec<Ident>,
+    /// Disturbances with the index of the state they enter.
+    pub disturbances: Vec<(Ident, usize)>,
+    /// Drift `f_i` per state (`None`: structurally zero).
+    pub drift: Vec<Option<Node>>,
+    /// States read by each `f_i`, ascending.
+    pub drift_reads: Vec<Vec<usize>>,
+    /// Non-zero entries of `g`, row-major (by state, then by input).
+    pub entries: Vec<Entry>,
+    /// Barriers in declaration order.
+    pub barriers: Vec<Function>,
+    /// The Lyapunov function, if declared.
+    pub lyapunov: Option<Function>,
+}
+
+/// The affine form `drift + sum_j gains[j] u_j` of a sub-expression.
+struct Affine {
+    drift: Option<Node>,
+    gains: Vec<Option<Node>>,
+}
+
+impl Affine {
+    fn zero(m: usize) -> Affine {
+        Affine {
+            drift: None,
+            gains: vec![None; m],
+        }
+    }
+
+    fn constant(node: &Node, m: usize) -> Affine {
+        Affine {
+            drift: Some(node.clone()),
+            gains: vec![None; m],
+        }
+    }
+
+    fn input_free(&self) -> bool {
+        self.gains.iter().all(Option::is_none)
+    }
+
+    fn first_input(&self) -> Option<usize> {
+        self.gains.iter().position(Option::is_some)
+    }
+
+    fn map(self, f: impl Fn(Node) -> Node) -> Affine {
+        Affine {
+            drift: self.drift.map(&f),
+            gains: self.gains.into_iter().map(|g| g.map(&f)).collect(),
+        }
+    }
+
+    fn combine(
+        self,
+        other: Affine,
+        f: impl Fn(Option<Node>, Option<Node>) -> Option<Node>,
+    ) -> Affine {
+        Affine {
+            drift: f(self.drift, other.drift),
+            gains: self
+                .gains
+                .into_iter()
+                .zip(other.gains)
+                .map(|(a, b)| f(a, b))
+                .collect(),
+        }
+    }
+}
+
+fn add(a: Option<Node>, b: Option<Node>, loc: Loc) -> Option<Node> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Node::new(Kind::Bin(Op::Add, Box::new(a), Box::new(b)), loc)),
+        (a, None) => a,
+        (None, b) => b,
+    }
+}
+
+fn sub(a: Option<Node>, b: Option<Node>, loc: Loc) -> Option<Node> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Node::new(Kind::Bin(Op::Sub, Box::new(a), Box::new(b)), loc)),
+        (a, None) => a,
+        (None, Some(b)) => Some(b.negated(loc)),
+    }
+}
+
+fn is_doc(attr: &Attribute) -> bool {
+    attr.path().is_ident("doc")
+}
+
+fn name_of(ident: &Ident) -> String {
+    ident.unraw().to_string()
+}
+
+/// A name being declared, for the duplicate check.
+struct Declared<'a> {
+    ident: &'a Ident,
+    entity: Entity,
+}
+
+/// Checks `decl` and computes its structure, reporting every error together.
+pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
+    let mut cx = Ctxt::default();
+    let Declaration {
+        attrs,
+        vis,
+        name,
+        sections,
+    } = decl;
+
+    // Sections: at most once each; states, inputs, dynamics required.
+    let mut params = None;
+    let mut states = None;
+    let mut inputs = None;
+    let mut disturbances = None;
+    let mut dynamics = None;
+    let mut barriers = None;
+    let mut lyapunov = None;
+    let mut seen: HashMap<String, Ident> = HashMap::new();
+    for section in sections {
+        let key = section.keyword.to_string();
+        if seen.contains_key(&key) {
+            cx.error_spanned(
+                &section.keyword,
+                format!("section `{key}` appears more than once"),
+            );
+            continue;
+        }
+        seen.insert(key, section.keyword.clone());
+        match section.body {
+            SectionBody::Params(p) => params = Some(p),
+            SectionBody::States(s) => states = Some((section.keyword, s)),
+            SectionBody::Inputs(i) => inputs = Some((section.keyword, i)),
+            SectionBody::Disturbances(d) => disturbances = Some(d),
+            SectionBody::Dynamics(d) => dynamics = Some(d),
+            SectionBody::Barriers(b) => barriers = Some(b),
+            SectionBody::Lyapunov(l) => lyapunov = Some((section.keyword, l)),
+        }
+    }
+    for (required, example) in [
+        ("states", "states { x, v }"),
+        ("inputs", "inputs { u }"),
+        ("dynamics", "dynamics { dot(x) = v; dot(v) = u; }"),
+    ] {
+        if !seen.contains_key(required) {
+            cx.error_spanned(
+                &name,
+                format!("`{name}` has no `{required}` section; add one, e.g. `{example}`"),
+            );
+        }
+    }
+    let params = params.unwrap_or_default();
+    let (states_kw, state_decls) = states.unwrap_or_else(|| (name.clone(), Vec::new()));
+    let (inputs_kw, input_decls) = inputs.unwrap_or_else(|| (name.clone(), Vec::new()));
+    let disturbances = disturbances.unwrap_or_default();
+    let dynamics = dynamics.unwrap_or_default();
+    let barriers = barriers.unwrap_or_default();
+
+    // Attributes inside the declaration: doc comments only.
+    let mut item_attrs: Vec<&Attribute> = Vec::new();
+    item_attrs.extend(params.iter().flat_map(|p| &p.attrs));
+    item_attrs.extend(state_decls.iter().flat_map(|s| &s.attrs));
+    item_attrs.extend(input_decls.iter().flat_map(|s| &s.attrs));
+    item_attrs.extend(disturbances.iter().flat_map(|d| &d.attrs));
+    item_attrs.extend(dynamics.iter().flat_map(|e| &e.attrs));
+    item_attrs.extend(barriers.iter().flat_map(|b| &b.attrs));
+    for attr in item_attrs {
+        if !is_doc(attr) {
+            cx.error_spanned(
+                attr,
+                "only doc comments are allowed on items inside a declaration",
+            );
+        }
+    }
+
+    // Names: first declaration wins, later duplicates are reported and dropped.
+    let mut declared: Vec<Declared> = Vec::new();
+    let mut param_list = Vec::new();
+    let mut state_list: Vec<Ident> = Vec::new();
+    let mut input_list: Vec<Ident> = Vec::new();
+    let mut dist_list: Vec<&crate::parse::DisturbanceDecl> = Vec::new();
+    let mut barrier_list = Vec::new();
+    let mut scope = Scope {
+        names: HashMap::new(),
+    };
+    let mut declare =
+        |cx: &mut Ctxt, ident: &Ident, entity: Entity, declared: &mut Vec<Declared>| {
+            let n = name_of(ident);
+            if n == "PI" || n == "E" {
+                cx.error_spanned(
+                    ident,
+                    format!("`{n}` is reserved for the built-in constant; choose another name"),
+                );
+                return false;
+            }
+            if let Some(previous) = declared.iter().find(|d| name_of(d.ident) == n) {
+                cx.error_spanned(
+                    ident,
+                    format!(
+                        "duplicate name `{n}`: already declared as {}",
+                        previous.entity.describe()
+                    ),
+                );
+                return false;
+            }
+            scope.names.insert(n, entity);
+            true
+        };
+    for p in &params {
+        let entity = Entity::Var(Var::Param(param_list.len()));
+        if declare(&mut cx, &p.name, entity, &mut declared) {
+            declared.push(Declared {
+                ident: &p.name,
+                entity,
+            });
+            param_list.push(p);
+        }
+    }
+    for s in &state_decls {
+        let entity = Entity::Var(Var::State(state_list.len()));
+        if declare(&mut cx, &s.name, entity, &mut declared) {
+            declared.push(Declared {
+                ident: &s.name,
+                entity,
+            });
+            state_list.push(s.name.clone());
+        }
+    }
+    for s in &input_decls {
+        let entity = Entity::Var(Var::Input(input_list.len()));
+        if declare(&mut cx, &s.name, entity, &mut declared) {
+            declared.push(Declared {
+                ident: &s.name,
+                entity,
+            });
+            input_list.push(s.name.clone());
+        }
+    }
+    for d in &disturbances {
+        let entity = Entity::Var(Var::Dist(dist_list.len()));
+        if declare(&mut cx, &d.name, entity, &mut declared) {
+            declared.push(Declared {
+                ident: &d.name,
+                entity,
+            });
+            dist_list.push(d);
+        }
+    }
+    for b in &barriers {
+        if declare(&mut cx, &b.name, Entity::Barrier, &mut declared) {
+            declared.push(Declared {
+                ident: &b.name,
+                entity: Entity::Barrier,
+            });
+            barrier_list.push(b);
+        }
+    }
+    if seen.contains_key("states") && state_list.is_empty() && state_decls.is_empty() {
+        cx.error_spanned(&states_kw, "declare at least one state");
+    }
+    if seen.contains_key("inputs") && input_list.is_empty() && input_decls.is_empty() {
+        cx.error_spanned(&inputs_kw, "declare at least one input");
+    }
+    let n = state_list.len();
+    let m = input_list.len();
+    let state_index = |ident: &Ident| {
+        let n = name_of(ident);
+        state_list.iter().position(|s| name_of(s) == n)
+    };
+    let state_hint = |ident: &Ident| {
+        let names: Vec<String> = state_list.iter().map(name_of).collect();
+        crate::expr::closest(&name_of(ident), names.iter())
+            .map(|c| format!("; did you mean `{c}`?"))
+            .unwrap_or_default()
+    };
+
+    // Parameters: f64 with a constant default.
+    let mut param_infos = Vec::new();
+    for p in &param_list {
+        let pname = name_of(&p.name);
+        let is_f64 =
+            matches!(&p.ty, syn::Type::Path(t) if t.qself.is_none() && t.path.is_ident("f64"));
+        if !is_f64 {
+            cx.error_spanned(
+                &p.ty,
+                format!(
+                    "parameter `{pname}` has type `{}`; parameters must be `f64`",
+                    p.ty.to_token_stream()
+                ),
+            );
+        }
+        let Some(default) = &p.default else {
+            cx.error_spanned(
+                &p.name,
+                format!("parameter `{pname}` has no default; write `{pname}: f64 = <value>`"),
+            );
+            continue;
+        };
+        let lowered = Lowerer::new(&scope, &mut cx.errors).lower(default);
+        if let Some(node) = lowered {
+            let mut vars = Vec::new();
+            node.vars(&mut vars);
+            let mut constant = true;
+            for (v, loc) in vars {
+                constant = false;
+                cx.error_at(
+                    loc,
+                    format!(
+                        "the default of `{pname}` must be a constant made of literals, `PI` and \
+                         `E`; `{}` is {}",
+                        var_name(v, &param_list, &state_list, &input_list, &dist_list),
+                        Entity::Var(v).describe()
+                    ),
+                );
+            }
+            if constant {
+                param_infos.push(ParamInfo {
+                    docs: p.attrs.iter().filter(|a| is_doc(a)).cloned().collect(),
+                    name: p.name.clone(),
+                    default: node,
+                });
+            }
+        }
+    }
+
+    // Disturbances: a known state, at most one per state.
+    let mut dist_infos: Vec<(Ident, Option<usize>)> = Vec::new();
+    let mut channel_of_state: HashMap<usize, String> = HashMap::new();
+    for d in &dist_list {
+        let dname = name_of(&d.name);
+        let state = state_index(&d.state);
+        match state {
+            None => cx.error_spanned(
+                &d.state,
+                format!(
+                    "disturbance `{dname}` enters unknown state `{}`{}",
+                    name_of(&d.state),
+                    state_hint(&d.state)
+                ),
+            ),
+            Some(i) => {
+                if let Some(other) = channel_of_state.get(&i) {
+                    cx.error_spanned(
+                        &d.name,
+                        format!(
+                            "state `{}` already carries disturbance `{other}`; a state carries at \
+                             most one disturbance (sum them into one)",
+                            name_of(&state_list[i])
+                        ),
+                    );
+                } else {
+                    channel_of_state.insert(i, dname);
+                }
+            }
+        }
+        dist_infos.push((d.name.clone(), state));
+    }
+
+    // Dynamics: one equation per known state.
+    let mut equations: Vec<Option<&Equation>> = vec![None; n];
+    let mut lowered_eqs: Vec<Option<Node>> = vec![None; n];
+    let mut dynamics_ok = true;
+    for eq in &dynamics {
+        let before = cx.len();
+        let lowered = Lowerer::new(&scope, &mut cx.errors).lower(&eq.rhs);
+        if cx.len() > before || lowered.is_none() {
+            dynamics_ok = false;
+        }
+        match state_index(&eq.state) {
+            None => {
+                dynamics_ok = false;
+                cx.error_spanned(
+                    &eq.state,
+                    format!(
+                        "dynamics for unknown state `{}`{}",
+                        name_of(&eq.state),
+                        state_hint(&eq.state)
+                    ),
+                );
+            }
+            Some(i) if equations[i].is_some() => {
+                dynamics_ok = false;
+                cx.error_spanned(
+                    &eq.state,
+                    format!(
+                        "duplicate dynamics: `dot({})` is already defined",
+                        name_of(&eq.state)
+                    ),
+                );
+            }
+            Some(i) => {
+                equations[i] = Some(eq);
+                lowered_eqs[i] = lowered;
+            }
+        }
+    }
+    for (i, s) in state_list.iter().enumerate() {
+        if equations[i].is_none() {
+            dynamics_ok = false;
+            let sname = name_of(s);
+            cx.error_spanned(
+                s,
+                format!("state `{sname}` has no dynamics; add `dot({sname}) = ...;`"),
+            );
+        }
+    }
+
+    // Disturbance placement, then the affine split of each equation.
+    let mut dist_seen = vec![false; dist_infos.len()];
+    let mut drift = vec![None; n];
+    let mut gains: Vec<Vec<Option<Node>>> = vec![vec![None; m]; n];
+    for i in 0..n {
+        let Some(node) = &lowered_eqs[i] else {
+            continue;
+        };
+        let sname = name_of(&state_list[i]);
+        let before = cx.len();
+        let mut occurrences = Vec::new();
+        disturbance_terms(node, true, None, &mut occurrences);
+        let mut additive_seen: HashMap<usize, ()> = HashMap::new();
+        for occ in occurrences {
+            let (dident, channel) = &dist_infos[occ.dist];
+            let dname = name_of(dident);
+            let Some(channel) = *channel else {
+                continue;
+            };
+            if channel != i {
+                cx.error_at(
+                    occ.loc,
+                    format!(
+                        "disturbance `{dname}` enters `{}` (declared `{dname} -> {}`); it cannot \
+                         appear in `dot({sname})`",
+                        name_of(&state_list[channel]),
+                        name_of(&state_list[channel]),
+                    ),
+                );
+                continue;
+            }
+            dist_seen[occ.dist] = true;
+            if let Some(term) = occ.term {
+                cx.error_at(
+                    term,
+                    format!(
+                        "disturbance `{dname}` must enter `dot({sname})` additively with \
+                         coefficient +1, as `... + {dname}`; here it is part of a larger term"
+                    ),
+                );
+            } else if !occ.positive {
+                cx.error_at(
+                    occ.loc,
+                    format!(
+                        "disturbance `{dname}` enters `dot({sname})` with coefficient -1; it must \
+                         enter additively with coefficient +1, as `... + {dname}` (flip the sign \
+                         of the disturbance instead)"
+                    ),
+                );
+            } else if additive_seen.insert(occ.dist, ()).is_some() {
+                cx.error_at(
+                    occ.loc,
+                    format!(
+                        "disturbance `{dname}` appears more than once in `dot({sname})`; it must \
+                         enter exactly once, as `... + {dname}`"
+                    ),
+                );
+            }
+        }
+        powf_exponents(
+            node,
+            &mut cx,
+            &param_list,
+            &state_list,
+            &input_list,
+            &dist_list,
+        );
+        let split = affine(node, m, &sname, &input_list, &mut cx);
+        if cx.len() > before {
+            dynamics_ok = false;
+        }
+        drift[i] = split.drift;
+        gains[i] = split.gains;
+    }
+    for (k, (dident, channel)) in dist_infos.iter().enumerate() {
+        if let Some(i) = channel
+            && lowered_eqs[*i].is_some()
+            && !dist_seen[k]
+        {
+            let dname = name_of(dident);
+            let sname = name_of(&state_list[*i]);
+            cx.error_spanned(
+                dident,
+                format!(
+                    "disturbance `{dname}` is declared to enter `{sname}`, but `dot({sname})` does \
+                     not contain it; add `+ {dname}` to `dot({sname})`"
+                ),
+            );
+        }
+    }
+
+    // Every input enters some equation.
+    if lowered_eqs.iter().all(Option::is_some) {
+        for (j, input) in input_list.iter().enumerate() {
+            let used = lowered_eqs
+                .iter()
+                .flatten()
+                .any(|e| e.any_var(&|v| v == Var::Input(j)));
+            if !used {
+                dynamics_ok = false;
+                cx.error_spanned(
+                    input,
+                    format!(
+                        "input `{}` does not enter any dynamics equation",
+                        name_of(input)
+                    ),
+                );
+            }
+        }
+    }
+
+    let mut drift_reads = Vec::with_capacity(n);
+    for f in &drift {
+        let mut reads = BTreeSet::new();
+        if let Some(f) = f {
+            f.state_reads(&mut reads);
+        }
+        drift_reads.push(reads.into_iter().collect::<Vec<_>>());
+    }
+    let mut entries = Vec::new();
+    for (i, row) in gains.into_iter().enumerate() {
+        for (j, g) in row.into_iter().enumerate() {
+            if let Some(coef) = g {
+                let mut reads = BTreeSet::new();
+                coef.state_reads(&mut reads);
+                entries.push(Entry {
+                    state: i,
+                    input: j,
+                    coef,
+                    reads: reads.into_iter().collect(),
+                });
+            }
+        }
+    }
+
+    // Barriers and the Lyapunov function.
+    let lower_function = |cx: &mut Ctxt, fname: &Ident, what: &str, expr: &syn::Expr| {
+        let lowered = Lowerer::new(&scope, &mut cx.errors).lower(expr)?;
+        let mut vars = Vec::new();
+        lowered.vars(&mut vars);
+        let mut ok = true;
+        for (v, loc) in vars {
+            if matches!(v, Var::Input(_) | Var::Dist(_)) {
+                ok = false;
+                cx.error_at(
+                    loc,
+                    format!(
+                        "{what} reads {} `{}`; barriers and the Lyapunov function may read only \
+                         states and parameters",
+                        Entity::Var(v).noun(),
+                        var_name(v, &param_list, &state_list, &input_list, &dist_list),
+                    ),
+                );
+            }
+        }
+        let before = cx.len();
+        powf_exponents(
+            &lowered,
+            cx,
+            &param_list,
+            &state_list,
+            &input_list,
+            &dist_list,
+        );
+        if !ok || cx.len() > before {
+            return None;
+        }
+        let mut reads = BTreeSet::new();
+        lowered.state_reads(&mut reads);
+        Some(Function {
+            name: fname.clone(),
+            expr: lowered,
+            reads: reads.into_iter().collect(),
+        })
+    };
+    let mut barrier_fns = Vec::new();
+    for b in &barrier_list {
+        let what = format!("barrier `{}`", name_of(&b.name));
+        if let Some(f) = lower_function(&mut cx, &b.name, &what, &b.expr) {
+            barrier_fns.push(f);
+        }
+    }
+    let lyapunov_fn = lyapunov
+        .as_ref()
+        .and_then(|(kw, e)| lower_function(&mut cx, kw, "the Lyapunov function", e));
+
+    // Reachability, once the structure of f and g is known to be right.
+    if dynamics_ok {
+        let driven: BTreeSet<usize> = entries.iter().map(|e| e.state).collect();
+        for b in &barrier_fns {
+            let closure = influence_closure(&b.reads, &drift_reads, &entries);
+            if closure.is_disjoint(&driven) {
+                let read_names: Vec<String> = b
+                    .reads
+                    .iter()
+                    .map(|&i| format!("`{}`", name_of(&state_list[i])))
+                    .collect();
+                let reason = if read_names.is_empty() {
+                    "it reads no state".to_string()
+                } else {
+                    format!(
+                        "it reads {}, and no input drives these states or any state their \
+                         dynamics depend on",
+                        read_names.join(", ")
+                    )
+                };
+                cx.error_spanned(
+                    &b.name,
+                    format!(
+                        "barrier `{}` can never be influenced by an input: {reason}",
+                        name_of(&b.name)
+                    ),
+                );
+            }
+        }
+    }
+
+    cx.check()?;
+    Ok(Analysis {
+        attrs,
+        vis,
+        name,
+        params: param_infos,
+        states: state_list,
+        inputs: input_list,
+        disturbances: dist_infos
+            .into_iter()
+            .map(|(d, s)| (d, s.unwrap_or_default()))
+            .collect(),
+        drift,
+        drift_reads,
+        entries,
+        barriers: barrier_fns,
+        lyapunov: lyapunov_fn,
+    })
+}
+
+/// The states that can influence the states in `start` along `f` and `g`
+/// (the closure `R` of the module docs).
+fn influence_closure(
+    start: &[usize],
+    drift_reads: &[Vec<usize>],
+    entries: &[Entry],
+) -> BTreeSet<usize> {
+    let mut closure: BTreeSet<usize> = start.iter().copied().collect();
+    let mut frontier: Vec<usize> = start.to_vec();
+    while let Some(s) = frontier.pop() {
+        let from_g = entries
+            .iter()
+            .filter(|e| e.state == s)
+            .flat_map(|e| e.reads.iter());
+        let from_f = drift_reads.get(s).into_iter().flatten();
+        for &r in from_f.chain(from_g) {
+            if closure.insert(r) {
+                frontier.push(r);
+            }
+        }
+    }
+    closure
+}
+
+/// The declared name of `v`.
+fn var_name(
+    v: Var,
+    params: &[&crate::parse::Param],
+    states: &[Ident],
+    inputs: &[Ident],
+    dists: &[&crate::parse::DisturbanceDecl],
+) -> String {
+    let ident = match v {
+        Var::Param(i) => params.get(i).map(|p| &p.name),
+        Var::State(i) => states.get(i),
+        Var::Input(i) => inputs.get(i),
+        Var::Dist(i) => dists.get(i).map(|d| &d.name),
+    };
+    ident.map(name_of).unwrap_or_default()
+}
+
+/// Reports every non-constant name in the exponent of a `powf`.
+fn powf_exponents(
+    node: &Node,
+    cx: &mut Ctxt,
+    params: &[&crate::parse::Param],
+    states: &[Ident],
+    inputs: &[Ident],
+    dists: &[&crate::parse::DisturbanceDecl],
+) {
+    if let Kind::Powf(_, exponent) = &node.kind {
+        let mut vars = Vec::new();
+        exponent.vars(&mut vars);
+        for (v, loc) in vars {
+            if !matches!(v, Var::Param(_)) {
+                cx.error_at(
+                    loc,
+                    format!(
+                        "the exponent of `powf` must be constant (parameters and literals); `{}` \
+                         is {}",
+                        var_name(v, params, states, inputs, dists),
+                        Entity::Var(v).describe()
+                    ),
+                );
+            }
+        }
+    }
+    for child in node.children() {
+        powf_exponents(child, cx, params, states, inputs, dists);
+    }
+}
+
+/// One occurrence of a disturbance in an equation.
+struct Occurrence {
+    dist: usize,
+    loc: Loc,
+    /// Sign of the occurrence when it is an additive term.
+    positive: bool,
+    /// The enclosing non-additive term, if the occurrence is inside one.
+    term: Option<Loc>,
+}
+
+/// Walks the additive skeleton (`+`, `-`, unary `-`) of `node`, recording each disturbance
+/// with its sign, or with the outermost non-additive term that contains it.
+fn disturbance_terms(node: &Node, positive: bool, term: Option<Loc>, out: &mut Vec<Occurrence>) {
+    match (&node.kind, term) {
+        (Kind::Var(Var::Dist(k)), _) => out.push(Occurrence {
+            dist: *k,
+            loc: node.loc,
+            positive,
+            term,
+        }),
+        (Kind::Bin(Op::Add, a, b), None) => {
+            disturbance_terms(a, positive, None, out);
+            disturbance_terms(b, positive, None, out);
+        }
+        (Kind::Bin(Op::Sub, a, b), None) => {
+            disturbance_terms(a, positive, None, out);
+            disturbance_terms(b, !positive, None, out);
+        }
+        (Kind::Neg(a), None) => disturbance_terms(a, !positive, None, out),
+        _ => {
+            let term = term.or(Some(node.loc));
+            for child in node.children() {
+                disturbance_terms(child, positive, term, out);
+            }
+        }
+    }
+}
+
+/// The affine split of `node` in the inputs; disturbances count as zero (their placement
+/// is checked by [`disturbance_terms`]). Non-affine uses of an input are reported.
+fn affine(node: &Node, m: usize, eq: &str, inputs: &[Ident], cx: &mut Ctxt) -> Affine {
+    if !node.has_input() && !node.has_dist() {
+        return Affine::constant(node, m);
+    }
+    let loc = node.loc;
+    let input_name = |j: Option<usize>| {
+        j.and_then(|j| inputs.get(j))
+            .map(name_of)
+            .unwrap_or_default()
+    };
+    match &node.kind {
+        Kind::Var(Var::Input(j)) => {
+            let mut a = Affine::zero(m);
+            a.gains[*j] = Some(Node::lit(1.0, loc));
+            a
+        }
+        Kind::Var(_) => Affine::zero(m),
+        Kind::Neg(a) => affine(a, m, eq, inputs, cx).map(|x| x.negated(loc)),
+        Kind::Bin(Op::Add, a, b) => {
+            let a = affine(a, m, eq, inputs, cx);
+            let b = affine(b, m, eq, inputs, cx);
+            a.combine(b, |x, y| add(x, y, loc))
+        }
+        Kind::Bin(Op::Sub, a, b) => {
+            let a = affine(a, m, eq, inputs, cx);
+            let b = affine(b, m, eq, inputs, cx);
+            a.combine(b, |x, y| sub(x, y, loc))
+        }
+        Kind::Bin(Op::Mul, l, r) => {
+            let a = affine(l, m, eq, inputs, cx);
+            let b = affine(r, m, eq, inputs, cx);
+            if a.input_free() {
+                scale(a.drift, b, m, |k, x| k.times(x, loc))
+            } else if b.input_free() {
+                scale(b.drift, a, m, |k, x| x.times(k, loc))
+            } else {
+                cx.error_at(
+                    loc,
+                    format!(
+                        "input `{}` enters `dot({eq})` non-affinely: both factors of this product \
+                         depend on inputs (`{}` and `{}`)",
+                        input_name(a.first_input()),
+                        input_name(a.first_input()),
+                        input_name(b.first_input()),
+                    ),
+                );
+                Affine::constant(node, m)
+            }
+        }
+        Kind::Bin(Op::Div, l, r) => {
+            let a = affine(l, m, eq, inputs, cx);
+            let b = affine(r, m, eq, inputs, cx);
+            if b.input_free() {
+                scale(b.drift, a, m, |k, x| x.divided_by(k, loc))
+            } else {
+                cx.error_at(
+                    r.loc,
+                    format!(
+                        "input `{}` enters `dot({eq})` non-affinely: it appears in a denominator",
+                        input_name(b.first_input())
+                    ),
+                );
+                Affine::constant(node, m)
+            }
+        }
+        Kind::Lit(_)
+        | Kind::Const(_)
+        | Kind::Call1(..)
+        | Kind::Call2(..)
+        | Kind::Powi(..)
+        | Kind::Powf(..) => {
+            if node.has_input() {
+                let function = match &node.kind {
+                    Kind::Call1(f, _) => f.name(),
+                    Kind::Call2(f, _, _) => f.name(),
+                    Kind::Powi(..) => "powi",
+                    _ => "powf",
+                };
+                cx.error_at(
+                    loc,
+                    format!(
+                        "input `{}` enters `dot({eq})` non-affinely through `{function}`; inputs \
+                         may only be added or multiplied by input-free factors",
+                        input_name(node.first_input())
+                    ),
+                );
+            }
+            Affine::constant(node, m)
+        }
+    }
+}
+
+/// `k * a` (or `a / k`) componentwise; a structurally zero or literal-zero `k` gives zero.
+fn scale(k: Option<Node>, a: Affine, m: usize, f: impl Fn(Node, Node) -> Node) -> Affine {
+    match k {
+        Some(k) if k.as_lit() != Some(0.0) => a.map(|x| f(k.clone(), x)),
+        _ => Affine::zero(m),
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use proc_macro2::Span;
+
+    fn analyze_str(src: &str) -> syn::Result<Analysis> {
+        analyze(syn::parse_str(src)?)
+    }
+
+    fn messages(src: &str) -> Vec<String> {
+        match analyze_str(src) {
+            Ok(_) => Vec::new(),
+            Err(e) => e.into_iter().map(|e| e.to_string()).collect(),
+        }
+    }
+
+    pub(crate) const UAV: &str = "pub struct Uav {
+        params { va: f64 = 15.0, xb: f64 = 230.0, yb: f64 = 40.0 }
+        states { px, py, psi, theta, theta_dot }
+        inputs { u_psi, u_theta }
+        disturbances { wx -> px, wy -> py }
+        dynamics {
+            dot(px) = va * psi.cos() + wx;
+            dot(py) = va * psi.sin() + wy;
+            dot(psi) = u_psi;
+            dot(theta) = theta_dot;
+            dot(theta_dot) = u_theta;
+        }
+        barriers { x_low = xb + px; x_high = xb - px; y_low = yb + py; y_high = yb - py; }
+        lyapunov = px * px + py * py;
+    }";
+
+    #[test]
+    fn uav_structure() {
+        let a = analyze_str(UAV).expect("valid");
+        assert_eq!(
+            a.drift_reads,
+            vec![vec![2], vec![2], vec![], vec![4], vec![]]
+        );
+        let entries: Vec<(usize, usize, Vec<usize>)> = a
+            .entries
+            .iter()
+            .map(|e| (e.state, e.input, e.reads.clone()))
+            .collect();
+        assert_eq!(entries, vec![(2, 0, vec![]), (4, 1, vec![])]);
+        let reads: Vec<Vec<usize>> = a.barriers.iter().map(|b| b.reads.clone()).collect();
+        assert_eq!(reads, vec![vec![0], vec![0], vec![1], vec![1]]);
+        assert_eq!(
+            a.lyapunov.as_ref().map(|l| l.reads.clone()),
+            Some(vec![0, 1])
+        );
+        assert!(a.drift[2].is_none() && a.drift[4].is_none());
+        assert_eq!(
+            a.disturbances.iter().map(|d| d.1).collect::<Vec<_>>(),
+            [0, 1]
+        );
+    }
+
+    #[test]
+    fn affine_split_of_sums_products_and_quotients() {
+        let a = analyze_str(
+            "struct S {
+                params { k: f64 = 2.0 }
+                states { x, y }
+                inputs { u, v }
+                dynamics {
+                    dot(x) = -(x * (u - y) + k) / x.cos() + v * 0.0;
+                    dot(y) = (2.0 * x) * (v + u * y) - u / k;
+                }
+                barriers { b = x }
+            }",
+        )
+        .expect("valid");
+        let entries: Vec<(usize, usize, Vec<usize>)> = a
+            .entries
+            .iter()
+            .map(|e| (e.state, e.input, e.reads.clone()))
+            .collect();
+        // g[x][u] = -x / cos x; v * 0.0 is structurally zero; g[y][u] = 2x y - 1/k;
+        // g[y][v] = 2x.
+        assert_eq!(
+            entries,
+            vec![(0, 0, vec![0]), (1, 0, vec![0, 1]), (1, 1, vec![0])]
+        );
+        assert_eq!(a.drift_reads, vec![vec![0, 1], vec![]]);
+    }
+
+    #[test]
+    fn influence_closure_follows_drift_and_gain() {
+        // x0' = x1, x1' = x2 * u0, x2' = 0: from {0}: 0 -> 1 -> 2 (through g's reads).
+        let drift_reads = vec![vec![1], vec![], vec![]];
+        let loc = Loc::at(Span::call_site());
+        let entries = vec![Entry {
+            state: 1,
+            input: 0,
+            coef: Node::lit(1.0, loc),
+            reads: vec![2],
+        }];
+        let c = influence_closure(&[0], &drift_reads, &entries);
+        assert_eq!(c.into_iter().collect::<Vec<_>>(), [0, 1, 2]);
+        let c = influence_closure(&[2], &drift_reads, &entries);
+        assert_eq!(c.into_iter().collect::<Vec<_>>(), [2]);
+    }
+
+    #[test]
+    fn all_errors_are_reported_together() {
+        let msgs = messages(
+            "struct S {
+                params { k: f32 = 1.0, q: f64, k: f64 = 2.0 }
+                states { x, y, z }
+                inputs { u, v }
+                disturbances { w -> x, wq -> nope }
+                dynamics {
+                    dot(x) = 2.0 * w + u * u;
+                    dot(y) = x.floor() + v / u;
+                    dot(y) = 1.0;
+                    dot(q2) = 0.0;
+                }
+                barriers { b = x + u; }
+            }",
+        );
+        let expected = [
+            "duplicate name `k`",
+            "parameter `k` has type `f32`",
+            "parameter `q` has no default",
+            "disturbance `wq` enters unknown state `nope`",
+            "unsupported function `floor`",
+            "duplicate dynamics: `dot(y)`",
+            "dynamics for unknown state `q2`",
+            "state `z` has no dynamics",
+            "disturbance `w` must enter `dot(x)` additively",
+            "input `u` enters `dot(x)` non-affinely: both factors",
+            "barrier `b` reads input `u`",
+        ];
+        assert_eq!(msgs.len(), expected.len(), "{msgs:#?}");
+        for (m, e) in msgs.iter().zip(expected) {
+            assert!(m.starts_with(e), "{m:?} should start with {e:?}");
+        }
+    }
+
+    #[test]
+    fn disturbance_rules() {
+        let base = |eqs: &str| {
+            messages(&format!(
+                "struct S {{ states {{ x, y }} inputs {{ u }} disturbances {{ w -> x }}
+                 dynamics {{ {eqs} }} barriers {{ b = x + y }} }}"
+            ))
+        };
+        assert!(base("dot(x) = y - (u - w); dot(y) = u;").is_empty());
+        assert!(base("dot(x) = -(-w) + u; dot(y) = u;").is_empty());
+        let m = base("dot(x) = u - w; dot(y) = u;");
+        assert!(m[0].contains("coefficient -1"), "{m:?}");
+        let m = base("dot(x) = u + w * x; dot(y) = u;");
+        assert!(m[0].contains("part of a larger term"), "{m:?}");
+        let m = base("dot(x) = u + w + w; dot(y) = u;");
+        assert!(m[0].contains("more than once"), "{m:?}");
+        let m = base("dot(x) = u; dot(y) = u + w;");
+        assert_eq!(m.len(), 2, "{m:?}");
+        assert!(m[0].contains("cannot appear in `dot(y)`"), "{m:?}");
+        assert!(m[1].contains("does not contain it"), "{m:?}");
+    }
+
+    #[test]
+    fn reachability_and_unused_inputs() {
+        let m = messages(
+            "struct S { states { x, y, z } inputs { u, v }
+               dynamics { dot(x) = y; dot(y) = u; dot(z) = z; }
+               barriers { ok = x; far = z; constant = 1.0; } }",
+        );
+        assert_eq!(m.len(), 1, "{m:?}");
+        assert!(m[0].starts_with("input `v` does not enter"));
+        // `v` is unused, so the structure is not checked further.
+        let m = messages(
+            "struct S { states { x, y, z } inputs { u }
+               dynamics { dot(x) = y; dot(y) = u; dot(z) = z; }
+               barriers { ok = x; far = z; constant = 1.0; } }",
+        );
+        assert_eq!(m.len(), 2, "{m:?}");
+        assert!(
+            m[0].starts_with("barrier `far` can never be influenced by an input: it reads `z`")
+        );
+        assert!(m[1].starts_with(
+            "barrier `constant` can never be influenced by an input: it reads no state"
+        ));
+        // y reads x, whose rate the input drives (with a gain reading z).
+        assert!(
+            messages(
+                "struct S { states { x, y, z } inputs { u }
+               dynamics { dot(x) = z * u; dot(y) = x; dot(z) = 0.0; }
+               barriers { b = y; } }"
+            )
+            .is_empty()
+        );
+    }
+}

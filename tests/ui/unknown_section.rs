@@ -1,0 +1,10 @@
+// A misspelled section keyword.
+drcbf::system! {
+    pub struct Typo {
+        states { x }
+        input { u }
+        dynamics { dot(x) = u; }
+    }
+}
+
+fn main() {}
