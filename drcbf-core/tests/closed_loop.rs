@@ -1,0 +1,155 @@
+//! Closed-loop behaviour of the controller on an unmatched-disturbance system: the
+//! three sources of §2.9, Theorem 1 along the run, Theorem 2's start check, typed errors.
+
+mod common;
+
+use common::{Cart, Push, controller};
+use drcbf_core::barrier::BarrierError;
+use drcbf_core::controller::{ControlError, Controller, ControllerSettings, Objective, Source};
+use drcbf_core::sim::{SimSettings, simulate};
+
+fn run(kind: &str) -> drcbf_core::sim::Record {
+    let mut c = controller(kind);
+    let settings = SimSettings {
+        t0: 0.0,
+        horizon: 8.0,
+        integrator_step: 0.002,
+    };
+    simulate(&mut c, &[0.0, 0.0], &mut Push, settings).unwrap()
+}
+
+#[test]
+fn observer_source_keeps_the_wall_and_its_bounds_hold() {
+    let rec = run("observer");
+    assert_eq!(rec.qp_failures(), 0);
+    let min_b = rec.min_barrier();
+    assert!(min_b >= -1e-6, "wall crossed: {min_b}");
+    // The cart ends close to the wall (nominal performance recovery).
+    let p_end = rec.samples.last().unwrap().x[0];
+    assert!(p_end > 0.95, "stopped far from the wall: {p_end}");
+    // Theorem 1: |d^(j) - w_hat_sat| <= eps_sat at every sample, j = 0, 1.
+    for s in &rec.samples {
+        for j in 0..2 {
+            let err = (s.disturbance[j] - s.estimate[j]).abs();
+            assert!(
+                err <= s.bound[j] + 1e-6,
+                "t = {}, order {j}: {err} > {}",
+                s.t,
+                s.bound[j]
+            );
+        }
+    }
+}
+
+#[test]
+fn nominal_source_crosses_and_worst_case_is_conservative() {
+    let nominal = run("nominal");
+    assert!(
+        nominal.min_barrier() < -1e-3,
+        "baseline did not cross: {}",
+        nominal.min_barrier()
+    );
+    let worst = run("worst");
+    let observer = run("observer");
+    assert!(worst.min_barrier() >= -1e-6);
+    let gap = |r: &drcbf_core::sim::Record| 1.0 - r.samples.last().unwrap().x[0];
+    assert!(
+        gap(&worst) > 2.0 * gap(&observer),
+        "worst {} observer {}",
+        gap(&worst),
+        gap(&observer)
+    );
+}
+
+#[test]
+fn sampled_observer_matches_the_continuous_one() {
+    let cont = run("observer");
+    let zoh = run("zoh");
+    let last = |r: &drcbf_core::sim::Record| r.samples.last().unwrap().x[0];
+    assert!(
+        (last(&cont) - last(&zoh)).abs() < 2e-2,
+        "{} vs {}",
+        last(&cont),
+        last(&zoh)
+    );
+    assert!(zoh.min_barrier() >= -1e-3);
+}
+
+#[test]
+fn theorem2_start_check_names_the_barrier_and_level() {
+    let mut c = controller("observer");
+    // Beyond the wall: level 0 fails.
+    let err = c.start(0.0, &[1.5, 0.0]).unwrap_err();
+    assert_eq!(
+        err,
+        ControlError::Barrier(BarrierError::StartCondition {
+            barrier: "wall",
+            level: 0,
+            margin: -0.5
+        })
+    );
+    // Inside but rushing at the wall: level 1 fails.
+    let err = c.start(0.0, &[0.9, 5.0]).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ControlError::Barrier(BarrierError::StartCondition { level: 1, .. })
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_settings_are_typed_errors() {
+    let mut c = controller("observer");
+    assert_eq!(
+        c.step(0.0, &[0.0, 0.0]).unwrap_err(),
+        ControlError::NotStarted
+    );
+    c.start(0.0, &[0.0, 0.0]).unwrap();
+    let err = c.step(0.0, &[f64::NAN, 0.0]).unwrap_err();
+    assert_eq!(err.to_string(), "state `p` is not finite (NaN)");
+    let mut settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
+    settings.cascade_poles = vec![vec![2.0]];
+    let err = Controller::new(Cart, Source::Nominal, None, settings.clone()).unwrap_err();
+    assert!(err.to_string().contains("clf"), "{err}");
+    settings.objective = Objective::SafetyFilter;
+    let err = Controller::new(Cart, Source::Nominal, None, settings.clone()).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "barrier `wall` has relative degree 2, 1 cascade poles given"
+    );
+    settings.cascade_poles = vec![vec![2.0, 2.0]];
+    let err = Controller::new(
+        Cart,
+        Source::WorstCase {
+            delta: vec![vec![0.5]],
+        },
+        None,
+        settings,
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "controller setting `delta[w]`: a bound on derivative order 1 is needed, 1 given"
+    );
+}
+
+#[test]
+fn safety_filter_passes_safe_inputs_and_corrects_unsafe_ones() {
+    let mut settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
+    settings.objective = Objective::SafetyFilter;
+    let mut c = Controller::new(Cart, Source::Nominal, None, settings).unwrap();
+    c.start(0.0, &[0.0, 0.0]).unwrap();
+    // Far from the wall a gentle push is passed through unchanged.
+    let r = c.step_with_reference(0.0, &[0.0, 0.0], &[0.1]).unwrap();
+    assert!((r.u[0] - 0.1).abs() < 1e-6);
+    // Near the wall and moving towards it, a push is corrected: b'' + 4 b' + 4 b >= 0.
+    let r = c
+        .step_with_reference(0.0, &[0.9, 0.5], &[3.0])
+        .unwrap()
+        .clone();
+    assert!(r.u[0] < 3.0);
+    assert!(r.barriers[0].residual >= -1e-6);
+    assert!(r.barriers[0].active);
+}
