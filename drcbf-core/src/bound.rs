@@ -516,7 +516,7 @@ impl WorstCaseSettings {
 /// `M` satisfies, with `tau = t - t_k`, `theta = tau / h`:
 ///
 /// ```text
-/// |y(t)| <= (1 - theta) |y(t_k)| + theta |y(t_(k+1))| + theta (1 - theta) h^2 / 2 * B
+/// |y(t)| <= |(1 - theta) y(t_k) + theta y(t_(k+1))| + theta (1 - theta) h^2 / 2 * B
 /// int_cell |y| <= h * int_0^1 |(1 - s) y(t_k) + s y(t_(k+1))| ds + h^3 / 12 * B
 /// B = (E_h |A_bar^2 M_k|)_entry  >=  sup_cell |y''|
 /// ```
@@ -525,10 +525,13 @@ impl WorstCaseSettings {
 /// M_k)_entry`, and `E_h >= sup_(0 <= tau <= h) |e^(A_bar tau)|` element-wise, with
 /// `E_(h_0) = e^(|A_bar| h_0)` (the series of `e^(|A| tau)` dominates that of
 /// `e^(A tau)` term by term) and `E_(2h) = max(E_h, E_h |e^(A_bar h)|)`). The integral of
-/// the modulus of the linear interpolant is exact, also across a sign change. So the
-/// tabulated free part, the running integral of the last column and its partial-cell
-/// value are upper bounds of the exact quantities; the evaluation interpolates with the
-/// first two lines (monotone in `t` for the forced part, capped by the next node's value).
+/// the modulus of the linear interpolant is exact, also across a sign change. The table
+/// stores `M_k` at the nodes, the curvature terms of each cell and the running upper
+/// integral of the last column; an evaluation inside a cell applies the first line to
+/// every entry of `M` (so a zero crossing of an entry costs nothing) and the second line
+/// up to `t` (monotone in `t`, capped by the next node's value). Every tabulated and
+/// interpolated value is therefore an upper bound of the exact quantity; the cell lengths
+/// only decide how tight it is.
 ///
 /// # Tail
 ///
@@ -566,12 +569,14 @@ pub struct WorstCaseBound {
     settings: WorstCaseSettings,
     /// Node times `t_0 = 0 < t_1 < ... < t_N = t_H`.
     times: Vec<f64>,
-    /// `|M_k| delta_bar`, node-major.
-    free: Vec<f64>,
+    /// `delta_bar(0)`.
+    delta_bar: Vec<f64>,
+    /// `delta_q`.
+    delta_q: f64,
+    /// `M_k = e^(A_bar t_k)`, node-major, each row-major `q x q`.
+    nodes: Vec<f64>,
     /// `h_k^2 / 2 * B_k delta_bar`, cell-major.
     free_curvature: Vec<f64>,
-    /// `delta_q |M_k e_q|`, node-major.
-    column: Vec<f64>,
     /// `delta_q h_k^3 / 2 * B_k e_q`, cell-major.
     column_curvature: Vec<f64>,
     /// Upper bound of `delta_q int_0^t_k |M e_q|`, node-major.
@@ -594,6 +599,12 @@ struct Level {
     sup: DMatrix<f64>,
 }
 
+fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
+    for i in 0..m.nrows() {
+        out.extend(m.row(i).iter());
+    }
+}
+
 fn finite_matrix(m: &DMatrix<f64>, step: f64) -> Result<(), BoundError> {
     if m.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -604,11 +615,17 @@ fn finite_matrix(m: &DMatrix<f64>, step: f64) -> Result<(), BoundError> {
 
 /// `int_0^1 |(1 - s) a + s b| ds`.
 fn abs_linear_integral(a: f64, b: f64) -> f64 {
-    let (aa, ab) = (a.abs(), b.abs());
-    if a * b >= 0.0 {
-        0.5 * (aa + ab)
+    abs_linear_partial(a, b, 1.0)
+}
+
+/// `int_0^theta |(1 - s) a + s b| ds` for `theta` in `[0, 1]`, exact across a sign change.
+fn abs_linear_partial(a: f64, b: f64, theta: f64) -> f64 {
+    let g = a + (b - a) * theta;
+    if a * g >= 0.0 {
+        0.5 * theta * (a.abs() + g.abs())
     } else {
-        0.5 * (a * a + b * b) / (aa + ab)
+        let s0 = a / (a - b);
+        0.5 * (s0 * a.abs() + (theta - s0) * g.abs())
     }
 }
 
@@ -634,6 +651,11 @@ impl WorstCaseBound {
         let a2 = &a * &a;
         let a_abs = a.abs();
         let rho = gains.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
+        let sigma = gains
+            .poles()
+            .iter()
+            .map(|p| -p.re)
+            .fold(f64::INFINITY, f64::min);
         let h0 = WORST_CASE_FIRST_STEP / rho;
 
         let phi0 = (&a * h0).exp();
@@ -647,9 +669,8 @@ impl WorstCaseBound {
         }];
 
         let mut times = vec![0.0];
-        let mut free: Vec<f64> = db.iter().copied().collect();
-        let mut column = vec![0.0; q];
-        column[q - 1] = delta_q;
+        let mut nodes: Vec<f64> = Vec::new();
+        push_row_major(&mut nodes, &DMatrix::identity(q, q));
         let mut forced = vec![0.0; q];
         let mut free_curvature = Vec::new();
         let mut column_curvature = Vec::new();
@@ -669,15 +690,22 @@ impl WorstCaseBound {
             }
             let fm = m.abs() * &db;
             let a2m = (&a2 * &m).abs();
-            // Pick the cell length: shrink while the curvature term is too large.
+            let g_now = &forced[forced.len() - q..];
+            // Pick the cell length: shrink while a curvature term is too large, relative
+            // to the free part for the free part, and, for the forced part, relative to
+            // the bound accumulated over the slowest time constant 1 / sigma.
             let (b, indicator) = loop {
                 let lev = &levels[level];
+                let h2 = lev.h * lev.h;
                 let b = &lev.sup * &a2m;
                 let bd = &b * &db;
-                let indicator = bd
-                    .iter()
-                    .zip(fm.iter())
-                    .map(|(c, f)| lev.h * lev.h * c / (8.0 * f))
+                let indicator = (0..q)
+                    .map(|i| {
+                        let free_term = h2 * bd[i] / (8.0 * fm[i]);
+                        let forced_term =
+                            h2 * delta_q * b[(i, q - 1)] / (12.0 * sigma * (fm[i] + g_now[i]));
+                        free_term.max(forced_term)
+                    })
                     .fold(0.0, f64::max);
                 if indicator > tol && level > 0 {
                     level -= 1;
@@ -692,9 +720,7 @@ impl WorstCaseBound {
             // Cell data.
             free_curvature.extend(bd.iter().map(|v| 0.5 * h * h * v));
             column_curvature.extend((0..q).map(|i| delta_q * 0.5 * h * h * h * b[(i, q - 1)]));
-            let m1_abs = m1.abs();
-            free.extend((&m1_abs * &db).iter());
-            column.extend((0..q).map(|i| delta_q * m1_abs[(i, q - 1)]));
+            push_row_major(&mut nodes, &m1);
             let base = forced.len() - q;
             for i in 0..q {
                 let cell = h * abs_linear_integral(m[(i, q - 1)], m1[(i, q - 1)])
@@ -759,9 +785,10 @@ impl WorstCaseBound {
             q,
             settings,
             times,
-            free,
+            delta_bar: delta[..q].to_vec(),
+            delta_q,
+            nodes,
             free_curvature,
-            column,
             column_curvature,
             forced,
             tail_decay: r,
@@ -791,7 +818,8 @@ impl WorstCaseBound {
     }
 
     /// An upper bound of the worst-case error at `t` (time since the observer started)
-    /// into `eps` (`eps.len() == q`). Allocates nothing (a binary search and `O(q)` work).
+    /// into `eps` (`eps.len() == q`). Allocates nothing (a binary search and `O(q^2)`
+    /// work).
     pub fn bound_at(&self, t: f64, eps: &mut [f64]) -> Result<(), BoundError> {
         check_time(t)?;
         check_len("eps", self.q, eps.len())?;
@@ -813,13 +841,19 @@ impl WorstCaseBound {
         let h = t1 - t0;
         let theta = ((t - t0) / h).clamp(0.0, 1.0);
         let (a, b) = (k * q, (k + 1) * q);
+        let qq = q * q;
+        let (m0, m1) = (&self.nodes[k * qq..b * q], &self.nodes[b * q..(k + 2) * qq]);
         for (i, o) in eps.iter_mut().enumerate() {
-            let free = (1.0 - theta) * self.free[a + i]
-                + theta * self.free[b + i]
-                + theta * (1.0 - theta) * self.free_curvature[a + i];
-            let (c0, c1) = (self.column[a + i], self.column[b + i]);
+            let (r0, r1) = (&m0[i * q..(i + 1) * q], &m1[i * q..(i + 1) * q]);
+            let interpolated: f64 = r0
+                .iter()
+                .zip(r1)
+                .zip(&self.delta_bar)
+                .map(|((y0, y1), d)| ((1.0 - theta) * y0 + theta * y1).abs() * d)
+                .sum();
+            let free = interpolated + theta * (1.0 - theta) * self.free_curvature[a + i];
             let partial = self.forced[a + i]
-                + h * (theta * c0 + 0.5 * theta * theta * (c1 - c0))
+                + self.delta_q * h * abs_linear_partial(r0[q - 1], r1[q - 1], theta)
                 + self.column_curvature[a + i] * theta * theta * (0.5 - theta / 3.0);
             let forced = partial.min(self.forced[b + i]);
             *o = (free + forced) * scale;
@@ -1487,6 +1521,44 @@ mod tests {
             })
         );
         assert!(est.fill(0.0, 0.01, &mut [0.0; 2], &mut [0.0; 3]).is_err());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10))]
+
+        /// The tabulated worst case against brute force for random observers, including
+        /// lightly damped complex pairs and unbalanced bounds, and (11) above both.
+        #[test]
+        fn worst_case_tracks_brute_force(
+            real in -60.0..-5.0f64,
+            re in -40.0..-4.0f64,
+            im in 0.5..40.0f64,
+            q in 1usize..4,
+            delta in proptest::collection::vec(0.1..8.0f64, 4),
+            times in proptest::collection::vec(0.0..0.6f64, 3),
+        ) {
+            let poles: Vec<Complex<f64>> = match q {
+                1 => vec![c(real, 0.0)],
+                2 => vec![c(re, im), c(re, -im)],
+                _ => vec![c(real, 0.0), c(re, im), c(re, -im)],
+            };
+            prop_assume!((c(real, 0.0) - c(re, im)).norm() > 1e-3 * real.abs());
+            let g = ObserverGains::from_poles(&poles).unwrap();
+            let delta = &delta[..q + 1];
+            let wc = WorstCaseBound::new(&g, delta).unwrap();
+            let diag = DiagonalizationBound::new(&g, delta).unwrap();
+            let (mut e, mut d) = (vec![0.0; q], vec![0.0; q]);
+            for &t in &times {
+                let brute = brute_worst_case(&g, delta, t, 50_000);
+                wc.bound_at(t, &mut e).unwrap();
+                diag.bound_at(t, &mut d).unwrap();
+                for i in 0..q {
+                    prop_assert!(e[i] >= brute[i] * (1.0 - 1e-6), "t={} {}: {:?} {:?}", t, i, e, brute);
+                    prop_assert!(e[i] <= brute[i] * (1.0 + 1e-4), "t={} {}: {:?} {:?}", t, i, e, brute);
+                    prop_assert!(d[i] >= brute[i] * (1.0 - 1e-6), "t={} {}: {:?} {:?}", t, i, d, brute);
+                }
+            }
+        }
     }
 
     proptest! {

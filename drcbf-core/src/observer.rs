@@ -157,10 +157,19 @@ pub enum ObserverError {
 /// assert!((re[0] + 60.0).abs() < 1e-9 && (re[1] + 40.0).abs() < 1e-9);
 /// # Ok::<(), drcbf_core::observer::ObserverError>(())
 /// ```
-#[derive(Clone, Debug, PartialEq)]
+///
+/// Two gain sets are equal when their gains are equal (the order in which the poles are
+/// listed does not matter).
+#[derive(Clone, Debug)]
 pub struct ObserverGains {
     l: Vec<f64>,
     poles: Vec<Complex<f64>>,
+}
+
+impl PartialEq for ObserverGains {
+    fn eq(&self, other: &Self) -> bool {
+        self.l == other.l
+    }
 }
 
 impl ObserverGains {
@@ -782,6 +791,7 @@ mod tests {
         assert_eq!(g.gains(), &[100.0, 2400.0]);
         assert_eq!(g.order(), 2);
         assert_eq!(g.poles(), &[c(-40.0, 0.0), c(-60.0, 0.0)]);
+        assert_eq!(g, ObserverGains::new(&[100.0, 2400.0]).unwrap());
     }
 
     #[test]
