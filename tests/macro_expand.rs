@@ -66,7 +66,7 @@ drcbf::system! {
 drcbf::system! {
     /// Unicycle with speed and turn-rate inputs and a drift disturbance in x.
     pub(crate) struct Unicycle {
-        params { ox: f64 = 1.0, oy: f64 = -2.0, r: f64 = 0.5 }
+        params { ox: f64 = 1.0, oy: f64 = -2.0, r: f64 = (0.25).sqrt() }
         states { px, py, th }
         inputs { v, om }
         disturbances { dx -> px }
@@ -93,7 +93,7 @@ drcbf::system! {
         states { a, b }
         inputs { u }
         dynamics {
-            dot(a) = b.atan2(a) + a.hypot(b).tanh() * u - k.powf(p / 3.0);
+            dot(a) = b.atan2(a) + a.hypot(b).tanh() * u - k.powf(p / 3.0) + k.atan2(p).sin() * a;
             dot(b) = (1.0 + b * b).ln() * a.powf(p) + (a.sinh() - b.cosh() / E)
                 + b.exp().sqrt() * u / k + a.tan().atan() * b.powi(-2);
         }
@@ -308,7 +308,11 @@ fn defaults_are_the_declared_values() {
     assert_eq!((u.ox, u.oy, u.r), (1.0, -2.0, 0.5));
     let e = Exotic::default();
     assert_eq!((e.k, e.p, e.c), (2.0, 1.5, std::f64::consts::FRAC_PI_4));
-    assert_eq!(DoubleIntegrator, DoubleIntegrator::default());
+    // The unit struct implements `Default` (and `Eq`) too.
+    fn default_of<T: Default>() -> T {
+        T::default()
+    }
+    assert_eq!(DoubleIntegrator, default_of::<DoubleIntegrator>());
     // Fields are public and the struct is an ordinary value.
     let changed = Uav { va: 20.0, ..uav };
     assert_ne!(changed, uav);
@@ -414,7 +418,7 @@ proptest! {
         let sys = Exotic { k, p, ..Exotic::default() };
         let (f, g, bar, v) = eval(&sys, &[a, b]);
         let e = std::f64::consts::E;
-        let f0 = b.atan2(a) - k.powf(p / 3.0);
+        let f0 = b.atan2(a) - k.powf(p / 3.0) + k.atan2(p).sin() * a;
         let f1 = (1.0 + b * b).ln() * a.powf(p) + (a.sinh() - b.cosh() / e)
             + a.tan().atan() / (b * b);
         assert_close(&f, &[f0, f1], "f");

@@ -84,6 +84,8 @@ pub struct ParamInfo {
     pub name: Ident,
     /// Default value (a constant tree).
     pub default: Node,
+    /// The default as written, for the field's documentation.
+    pub default_src: String,
 }
 
 /// A structurally non-zero coefficient `g[state][input]`.
@@ -439,6 +441,7 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
                     docs: p.attrs.iter().filter(|a| is_doc(a)).cloned().collect(),
                     name: p.name.clone(),
                     default: node,
+                    default_src: compact(&default.to_token_stream().to_string()),
                 });
             }
         }
@@ -763,6 +766,24 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
     })
 }
 
+/// `tokens` as written by hand: no spaces around `.` nor before a call's `(`.
+fn compact(tokens: &str) -> String {
+    let mut out = String::with_capacity(tokens.len());
+    let mut chars = tokens.chars().peekable();
+    while let Some(c) = chars.next() {
+        let next = chars.peek().copied();
+        let prev = out.chars().last();
+        let drop_space = c == ' '
+            && (next == Some('.')
+                || prev == Some('.')
+                || (next == Some('(') && prev.is_some_and(|p| p.is_alphanumeric() || p == '_')));
+        if !drop_space {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// The states that can influence the states in `start` along `f` and `g`
 /// (the closure `R` of the module docs).
 fn influence_closure(
@@ -1060,6 +1081,13 @@ pub(crate) mod tests {
             vec![(0, 0, vec![0]), (1, 0, vec![0, 1]), (1, 1, vec![0])]
         );
         assert_eq!(a.drift_reads, vec![vec![0, 1], vec![]]);
+    }
+
+    #[test]
+    fn compact_token_text() {
+        assert_eq!(compact("(0.25) . sqrt ()"), "(0.25).sqrt()");
+        assert_eq!(compact("PI / (3.0)"), "PI / (3.0)");
+        assert_eq!(compact("2.0 . powi (- 2)"), "2.0.powi(- 2)");
     }
 
     #[test]

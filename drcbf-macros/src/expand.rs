@@ -205,17 +205,20 @@ pub fn expand(a: &Analysis) -> TokenStream {
     let type_def = if a.params.is_empty() {
         quote! {
             #(#attrs)*
-            #[derive(Clone, Debug, PartialEq, Eq, Default)]
+            #[derive(
+                ::core::clone::Clone,
+                ::core::fmt::Debug,
+                ::core::cmp::PartialEq,
+                ::core::cmp::Eq,
+                ::core::default::Default,
+            )]
             #vis struct #name;
         }
     } else {
         let fields = a.params.iter().map(|p| {
             let docs = &p.docs;
             let field = &p.name;
-            let default_doc = format!(
-                "Default: `{}`.",
-                quote::ToTokens::to_token_stream(&g.float(&p.default, Params::None).0)
-            );
+            let default_doc = format!("Default: `{}`.", p.default_src);
             let separator = if docs.is_empty() {
                 quote!()
             } else {
@@ -235,7 +238,7 @@ pub fn expand(a: &Analysis) -> TokenStream {
         });
         quote! {
             #(#attrs)*
-            #[derive(Clone, Debug, PartialEq)]
+            #[derive(::core::clone::Clone, ::core::fmt::Debug, ::core::cmp::PartialEq)]
             #vis struct #name {
                 #(#fields,)*
             }
@@ -445,9 +448,12 @@ mod tests {
         let code = expand_str(
             "pub(crate) struct I { states { v } inputs { u } dynamics { dot(v) = u; } }",
         );
-        assert!(code.contains(
-            "# [derive (Clone , Debug , PartialEq , Eq , Default)] pub (crate) struct I ;"
-        ));
+        assert!(
+            code.contains(
+                ":: core :: cmp :: Eq , :: core :: default :: Default ,)] pub (crate) struct I ;"
+            ),
+            "{code}"
+        );
         assert!(code.contains("fn barrier < S : :: drcbf :: Scalar > (& self , _index : usize"));
         assert!(code.contains("barriers : & [] ,"));
         assert!(code.contains("lyapunov_reads : :: core :: option :: Option :: None"));

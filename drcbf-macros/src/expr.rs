@@ -1,8 +1,7 @@
 //! The expression language and its intermediate representation.
 //!
 //! A right-hand side is parsed by syn as a Rust expression and lowered to [`Node`], a
-//! small tree over the operations a [`Scalar`](../../drcbf_core/scalar/trait.Scalar.html)
-//! provides:
+//! small tree over the operations `drcbf::Scalar` provides:
 //!
 //! ```text
 //! e := literal | name | PI | E | (e) | -e | e + e | e - e | e * e | e / e

@@ -71,7 +71,9 @@
 //!   over `S: ::drcbf::Scalar`.
 //!
 //! Each equation is split symbolically into `f_i(x) + sum_j g_ij(x) u_j` (+ its
-//! disturbance, which is removed: the library adds `d`). See [`check`](self) rules below.
+//! disturbance, which is removed from `f`: the library adds `d`). A sub-expression of
+//! parameters and literals is evaluated once as `f64` and lifted with
+//! `Scalar::constant`; states are read as `x[i]`.
 //!
 //! # Compile-time checks
 //!
