@@ -57,9 +57,16 @@ pub struct ObserverChannel {
 /// How the observers advance between samples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ObserverUpdate {
-    /// Exact zero-order-hold discretisation at the sample time, advanced by
-    /// [`Controller::step`] (deployment).
+    /// Exact zero-order-hold discretisation at the sample time, advanced at the end of
+    /// [`Controller::step`] with the channel state and nominal rate of that sample held
+    /// over the sample. Simple, but the held channel state biases the estimate by about
+    /// `L d T / 2` (for the UAV observer at `T = 1 ms`: 0.1 on `d`, 2.4 on `d'`).
     ZeroOrderHold,
+    /// Exact discretisation with the channel state and nominal rate linear between two
+    /// samples (first-order hold), advanced at the start of the next
+    /// [`Controller::step`] once the new state is measured. Exact when they are linear
+    /// over the sample; the recommended sampled mode.
+    FirstOrderHold,
     /// Continuous time (9): the caller integrates the observer states with the plant
     /// ([`Controller::observer_rate`]), as the simulator does.
     Continuous,
@@ -269,6 +276,9 @@ enum SourceState {
     Observer {
         channels: Vec<ChannelEstimator<DisturbanceObserver>>,
         discrete: Option<Vec<DiscreteObserver>>,
+        /// First-order hold: per channel, the channel state and the nominal rate at the
+        /// previous sample (with the input applied since), once a step has been taken.
+        held: Option<Vec<(f64, f64)>>,
         w_sat: Vec<f64>,
         eps_sat: Vec<f64>,
     },
@@ -411,7 +421,7 @@ impl<Sys: System> Controller<Sys> {
                     let name = model.disturbances[c].name;
                     check_deltas(name, &ch.delta, required[c].max(ch.gains.order() + 1))?;
                     q_max = q_max.max(ch.gains.order());
-                    if update == ObserverUpdate::ZeroOrderHold {
+                    if update != ObserverUpdate::Continuous {
                         discrete.push(DiscreteObserver::new(
                             ch.gains.clone(),
                             settings.sample_time,
@@ -427,7 +437,9 @@ impl<Sys: System> Controller<Sys> {
                 (
                     SourceState::Observer {
                         channels: estimators,
-                        discrete: (update == ObserverUpdate::ZeroOrderHold).then_some(discrete),
+                        discrete: (update != ObserverUpdate::Continuous).then_some(discrete),
+                        held: (update == ObserverUpdate::FirstOrderHold)
+                            .then(|| vec![(f64::NAN, f64::NAN); channels]),
                         w_sat: vec![0.0; orders],
                         eps_sat: vec![0.0; orders],
                     },
@@ -533,17 +545,13 @@ impl<Sys: System> Controller<Sys> {
     /// and the level of the cascade that fails.
     pub fn start(&mut self, t0: f64, x0: &[f64]) -> Result<(), ControlError> {
         let model = Sys::MODEL;
-        if x0.len() != model.state_dim() {
-            return Err(DeriveError::StateDimension {
-                model: model.name,
-                got: x0.len(),
-                want: model.state_dim(),
-            }
-            .into());
-        }
-        if let SourceState::Observer { channels, .. } = &mut self.source {
+        check_state::<Sys>(x0)?;
+        if let SourceState::Observer { channels, held, .. } = &mut self.source {
             for (c, ch) in channels.iter_mut().enumerate() {
                 ch.reset(x0[model.disturbances[c].state]);
+            }
+            if let Some(held) = held {
+                held.iter_mut().for_each(|h| *h = (f64::NAN, f64::NAN));
             }
         }
         self.t0 = Some(t0);
@@ -650,6 +658,11 @@ impl<Sys: System> Controller<Sys> {
     ) -> Result<&StepResult, ControlError> {
         let model = Sys::MODEL;
         let m = model.input_dim();
+        if self.t0.is_none() {
+            return Err(ControlError::NotStarted);
+        }
+        check_state::<Sys>(x)?;
+        self.catch_up_sampled(x);
         self.fill_information(t, x)?;
         let splits = self
             .derivation
@@ -805,12 +818,14 @@ impl<Sys: System> Controller<Sys> {
             .join(", ")
     }
 
-    /// Advances the sampled observers over one sample with the applied input.
+    /// Zero-order hold: advances the sampled observers over the coming sample with the
+    /// input just computed. First-order hold: stores the end point of the sample.
     fn advance_sampled(&mut self, x: &[f64]) -> Result<(), ControlError> {
         let model = Sys::MODEL;
         let SourceState::Observer {
             channels,
             discrete: Some(discrete),
+            held,
             ..
         } = &mut self.source
         else {
@@ -820,11 +835,44 @@ impl<Sys: System> Controller<Sys> {
             .nominal_rate(x, &self.result.u, &mut self.rate, &mut self.scratch);
         for (c, (ch, d)) in channels.iter_mut().zip(discrete.iter_mut()).enumerate() {
             let s = model.disturbances[c].state;
-            d.xi_mut().copy_from_slice(ch.observer().xi());
-            d.step(x[s], self.rate[s]);
-            ch.observer_mut().xi_mut().copy_from_slice(d.xi());
+            match held {
+                Some(held) => held[c] = (x[s], self.rate[s]),
+                None => {
+                    d.xi_mut().copy_from_slice(ch.observer().xi());
+                    d.step(x[s], self.rate[s]);
+                    ch.observer_mut().xi_mut().copy_from_slice(d.xi());
+                }
+            }
         }
         Ok(())
+    }
+
+    /// First-order hold: advances the sampled observers over the sample that just ended,
+    /// from the stored start point to the state `x` measured now.
+    fn catch_up_sampled(&mut self, x: &[f64]) {
+        let model = Sys::MODEL;
+        let SourceState::Observer {
+            channels,
+            discrete: Some(discrete),
+            held: Some(held),
+            ..
+        } = &mut self.source
+        else {
+            return;
+        };
+        // The input held over the sample that just ended is `last_u`.
+        self.sys
+            .nominal_rate(x, &self.last_u, &mut self.rate, &mut self.scratch);
+        for (c, (ch, d)) in channels.iter_mut().zip(discrete.iter_mut()).enumerate() {
+            let s = model.disturbances[c].state;
+            let (x0, nu0) = held[c];
+            if x0.is_nan() {
+                continue;
+            }
+            d.xi_mut().copy_from_slice(ch.observer().xi());
+            d.step_first_order_hold(x0, x[s], nu0, self.rate[s]);
+            ch.observer_mut().xi_mut().copy_from_slice(d.xi());
+        }
     }
 
     /// Whether the caller integrates the observer states ([`ObserverUpdate::Continuous`]).
@@ -898,6 +946,27 @@ impl<Sys: System> Controller<Sys> {
         }
         Ok(())
     }
+}
+
+/// The state has the model's dimension and is finite (else the error names the state).
+fn check_state<Sys: System>(x: &[f64]) -> Result<(), ControlError> {
+    let model = Sys::MODEL;
+    if x.len() != model.state_dim() {
+        return Err(DeriveError::StateDimension {
+            model: model.name,
+            got: x.len(),
+            want: model.state_dim(),
+        }
+        .into());
+    }
+    if let Some((s, &v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(DeriveError::NonFiniteState {
+            state: model.states[s],
+            value: v,
+        }
+        .into());
+    }
+    Ok(())
 }
 
 fn check_channel_count(given: usize, channels: usize) -> Result<(), ControlError> {

@@ -66,7 +66,7 @@ fn derivative_split_allocates_nothing() {
 
 #[test]
 fn control_step_allocates_only_inside_the_qp_solver() {
-    for kind in ["observer", "zoh", "worst", "nominal"] {
+    for kind in ["observer", "zoh", "foh", "worst", "nominal"] {
         let mut c = controller(kind);
         c.start(0.0, &[0.0, 0.0]).unwrap();
         c.step(0.0, &[0.0, 0.0]).unwrap();

@@ -62,17 +62,37 @@ fn nominal_source_crosses_and_worst_case_is_conservative() {
 }
 
 #[test]
-fn sampled_observer_matches_the_continuous_one() {
+fn sampled_observers_match_the_continuous_one() {
     let cont = run("observer");
-    let zoh = run("zoh");
     let last = |r: &drcbf_core::sim::Record| r.samples.last().unwrap().x[0];
+    // Largest deviation of the d' estimate from the continuous observer's, second half.
+    let est_gap = |r: &drcbf_core::sim::Record| {
+        r.samples
+            .iter()
+            .zip(&cont.samples)
+            .skip(r.samples.len() / 2)
+            .map(|(s, c)| (s.estimate[1] - c.estimate[1]).abs())
+            .fold(0.0, f64::max)
+    };
+    let zoh = run("zoh");
+    let foh = run("foh");
     assert!(
         (last(&cont) - last(&zoh)).abs() < 2e-2,
         "{} vs {}",
         last(&cont),
         last(&zoh)
     );
-    assert!(zoh.min_barrier() >= -1e-3);
+    assert!(
+        (last(&cont) - last(&foh)).abs() < 1e-3,
+        "{} vs {}",
+        last(&cont),
+        last(&foh)
+    );
+    assert!(zoh.min_barrier() >= -1e-3 && foh.min_barrier() >= -1e-4);
+    // The first-order hold tracks the continuous observer far more closely than the
+    // zero-order hold, whose held channel state biases the estimate by ~ L d T / 2.
+    let (ez, ef) = (est_gap(&zoh), est_gap(&foh));
+    assert!(ef < 0.1 * ez, "foh {ef} vs zoh {ez}");
 }
 
 #[test]

@@ -83,10 +83,10 @@ pub fn source(kind: &str) -> Source {
                 delta: DELTA.to_vec(),
                 method: BoundMethod::WorstCase,
             }],
-            update: if kind == "zoh" {
-                ObserverUpdate::ZeroOrderHold
-            } else {
-                ObserverUpdate::Continuous
+            update: match kind {
+                "zoh" => ObserverUpdate::ZeroOrderHold,
+                "foh" => ObserverUpdate::FirstOrderHold,
+                _ => ObserverUpdate::Continuous,
             },
         },
     }
