@@ -404,6 +404,11 @@ struct Engine {
     var_values: Vec<f64>,
     /// Per barrier, per channel: the number of derivative orders it needs.
     needs: Vec<Vec<usize>>,
+    /// The monomial of each input in the ring, if the input is a variable.
+    input_monomial: Vec<Option<usize>>,
+    /// `f(x)` and the entries of `g(x)` on plain numbers (the order-0 step).
+    f0: Vec<f64>,
+    g0: Vec<f64>,
 }
 
 impl Engine {
@@ -521,6 +526,10 @@ impl Engine {
                 }
             });
         }
+        let input_monomial = input_var
+            .iter()
+            .map(|v| v.and_then(|v| basis.variable_monomial(v)))
+            .collect();
         let n = model.state_dim();
         let width = basis.block_len(order);
         let nvars = vars.len();
@@ -542,6 +551,9 @@ impl Engine {
             tables,
             var_values: vec![0.0; 2 * nvars],
             needs,
+            input_monomial,
+            f0: vec![0.0; n],
+            g0: vec![0.0; model.input_entries.len()],
         })
     }
 
@@ -617,15 +629,33 @@ impl Engine {
         let (error_monomial, input_var) = (&self.error_monomial, &self.input_var);
         let (barriers, tables) = (&self.barriers, &mut self.tables);
         let table_len = (order + 1) * self.width;
+        // Order 0 on plain numbers: x_1 = f(x) + g(x) u + d(0).
+        sys.drift(x, &mut self.f0);
+        sys.input_gain(x, &mut self.g0);
+        let (f0, g0, input_monomial) = (&self.f0, &self.g0, &self.input_monomial);
         let poisoned = self.tape.record(|rec| {
             for (s, &v) in x.iter().enumerate() {
                 xs[s] = rec.constant(v);
+                if order >= 1 {
+                    rec.add_coefficient(xs[s], 1, 0, f0[s]);
+                }
+            }
+            if order >= 1 {
+                for (e, &gv) in model.input_entries.iter().zip(g0.iter()) {
+                    if let Some(mono) = input_monomial[e.input] {
+                        rec.add_coefficient(xs[e.state], 1, mono, gv);
+                    }
+                }
+                for (c, d) in model.disturbances.iter().enumerate() {
+                    if let Some(m) = error_monomial[c * order] {
+                        rec.add_coefficient(xs[d.state], 1, 0, est.estimate(c, 0));
+                        rec.add_coefficient(xs[d.state], 1, m, 1.0);
+                    }
+                }
             }
             let mut factorial = 1.0;
-            for k in 0..order {
-                if k > 0 {
-                    factorial *= k as f64;
-                }
+            for k in 1..order {
+                factorial *= k as f64;
                 rec.set_active_order(k);
                 let mark = rec.len();
                 sys.drift(xs, fs);
