@@ -6,6 +6,7 @@ mod common;
 use common::{Cart, Push, controller};
 use drcbf_core::barrier::BarrierError;
 use drcbf_core::controller::{ControlError, Controller, ControllerSettings, Objective, Source};
+use drcbf_core::derivatives::{Derivation, Estimates};
 use drcbf_core::sim::{SimSettings, simulate};
 
 fn run(kind: &str) -> drcbf_core::sim::Record {
@@ -27,6 +28,17 @@ fn observer_source_keeps_the_wall_and_its_bounds_hold() {
     // The cart ends close to the wall (nominal performance recovery).
     let p_end = rec.samples.last().unwrap().x[0];
     assert!(p_end > 0.95, "stopped far from the wall: {p_end}");
+    // Theorem 2: the whole cascade set stays invariant, not only b >= 0: with the TRUE
+    // disturbance, eta_1 = b' + p_1 b >= 0 along the run (the start check passed).
+    let mut derivation = Derivation::new(&Cart).unwrap();
+    let mut truth = Estimates::new(1, 2);
+    for s in &rec.samples {
+        truth.set(0, 0, s.disturbance[0], 0.0);
+        truth.set(0, 1, s.disturbance[1], 0.0);
+        let split = derivation.evaluate(&Cart, 0, &s.x, &truth).unwrap();
+        let eta1 = split.derivative(1) + 2.0 * split.b;
+        assert!(eta1 >= -1e-4, "t = {}: eta_1 = {eta1}", s.t);
+    }
     // Theorem 1: |d^(j) - w_hat_sat| <= eps_sat at every sample, j = 0, 1.
     for s in &rec.samples {
         for j in 0..2 {
