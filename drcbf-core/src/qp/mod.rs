@@ -1,1 +1,1173 @@
-//! (in progress)
+//! The decision layer's quadratic program: problem form, solver interface, outcomes.
+//!
+//! The DRCBF QP (21) of the paper,
+//!
+//! ```text
+//! min over (u, delta)   1/2 u^T u + m/2 delta^2
+//! s.t.  phi_0 + phi_1 u - mu_r >= 0                                  (one row per barrier, (20))
+//!       phi_0^V + phi_1^V u + (1/eps) |dV/dx|^2 <= -c V + delta      (ISS-CLF row)
+//!       input bounds (optional)
+//! ```
+//!
+//! is one instance of the small dense problem this module solves,
+//!
+//! ```text
+//! min over z in R^n   1/2 z^T H z + c^T z      s.t.   A z <= b,      A in R^{m x n},
+//! ```
+//!
+//! with `z = (u, delta)`, `H = diag(1, ..., 1, m)`, `c = 0`, and one row of `A z <= b` per
+//! constraint: a barrier row (20) reads `-phi_1 u <= phi_0 - mu_r`, the CLF row reads
+//! `[phi_1^V, -1] z <= -phi_0^V - c V - (1/eps) |dV/dx|^2`. Nothing here is specific to
+//! that layout: `n` and `m` are chosen once, when the [`QpData`] and the solver are built,
+//! and the caller overwrites the numbers each control step without allocating.
+//!
+//! # Optimality
+//!
+//! For a convex problem (`H` positive semidefinite) a point `z` with multipliers
+//! `lambda in R^m` is optimal if and only if the KKT conditions hold:
+//!
+//! ```text
+//! H z + c + A^T lambda = 0            (stationarity)
+//! A z <= b                            (primal feasibility)
+//! lambda >= 0                         (dual feasibility)
+//! lambda_i (b_i - A_i z) = 0          (complementarity)
+//! ```
+//!
+//! [`QpData::kkt_residuals`] measures each of them in relative terms; every back-end checks
+//! its answer with it before reporting success, so a reported solution is one that has been
+//! verified against the data, not just a solver status. When no `z` satisfies `A z <= b`,
+//! Farkas' lemma gives a certificate `y >= 0` with `A^T y = 0` and `b^T y < 0`; the rows with
+//! `y_i > 0` are an infeasible subsystem and are reported as a [`RowSet`].
+//!
+//! A row with `b_i = +inf` is switched off (it can never bind); this lets a caller keep a
+//! fixed row layout while, for example, an input bound is absent.
+//!
+//! # Back-ends
+//!
+//! * [`clarabel::ClarabelQp`]: the interior-point solver Clarabel, built once with a fixed
+//!   dense sparsity pattern and updated in place each step, with its own equilibration,
+//!   verified polishing and retries.
+//! * [`closed_form`]: the Appendix's explicit solution (34)-(37) for one barrier plus one
+//!   CLF row with slack, a cross-check of the general solver.
+
+pub mod clarabel;
+pub mod closed_form;
+
+use core::fmt;
+
+/// The most rows a problem may have: a [`RowSet`] is a 64-bit set.
+pub const MAX_ROWS: usize = 64;
+
+/// A set of constraint rows (a bitset over at most [`MAX_ROWS`] rows; no allocation).
+///
+/// Used for the rows that are active at a solution and for the rows of an infeasible
+/// subsystem.
+///
+/// ```
+/// use drcbf_core::qp::RowSet;
+/// let mut rows = RowSet::empty();
+/// assert!(rows.insert(3));
+/// assert!(rows.insert(0));
+/// assert!(rows.contains(3) && !rows.contains(1));
+/// assert_eq!(rows.iter().collect::<Vec<_>>(), vec![0, 3]);
+/// assert_eq!(rows.to_string(), "{0, 3}");
+/// ```
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct RowSet(u64);
+
+impl RowSet {
+    /// The set with no rows.
+    pub const fn empty() -> Self {
+        Self(0)
+    }
+
+    /// The set with the rows `0..rows` (all rows if `rows >= MAX_ROWS`).
+    pub const fn first(rows: usize) -> Self {
+        if rows >= MAX_ROWS {
+            Self(u64::MAX)
+        } else {
+            Self((1u64 << rows) - 1)
+        }
+    }
+
+    /// The set whose bit `i` is the membership of row `i`.
+    pub const fn from_bits(bits: u64) -> Self {
+        Self(bits)
+    }
+
+    /// The membership bits (bit `i` for row `i`).
+    pub const fn bits(self) -> u64 {
+        self.0
+    }
+
+    /// Adds `row`; returns whether it was newly added (`false` if already present or if
+    /// `row >= MAX_ROWS`, which no set can hold).
+    pub fn insert(&mut self, row: usize) -> bool {
+        if row >= MAX_ROWS || self.contains(row) {
+            return false;
+        }
+        self.0 |= 1u64 << row;
+        true
+    }
+
+    /// Removes `row`; returns whether it was present.
+    pub fn remove(&mut self, row: usize) -> bool {
+        if !self.contains(row) {
+            return false;
+        }
+        self.0 &= !(1u64 << row);
+        true
+    }
+
+    /// Whether `row` is in the set.
+    pub const fn contains(self, row: usize) -> bool {
+        row < MAX_ROWS && (self.0 >> row) & 1 == 1
+    }
+
+    /// The number of rows in the set.
+    pub const fn len(self) -> usize {
+        self.0.count_ones() as usize
+    }
+
+    /// Whether the set has no rows.
+    pub const fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// The rows in both sets.
+    pub const fn intersection(self, other: Self) -> Self {
+        Self(self.0 & other.0)
+    }
+
+    /// The rows in either set.
+    pub const fn union(self, other: Self) -> Self {
+        Self(self.0 | other.0)
+    }
+
+    /// The rows in ascending order.
+    pub fn iter(self) -> RowSetIter {
+        RowSetIter(self.0)
+    }
+}
+
+impl fmt::Debug for RowSet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "RowSet{self}")
+    }
+}
+
+impl fmt::Display for RowSet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("{")?;
+        for (k, row) in self.iter().enumerate() {
+            if k > 0 {
+                f.write_str(", ")?;
+            }
+            write!(f, "{row}")?;
+        }
+        f.write_str("}")
+    }
+}
+
+impl IntoIterator for RowSet {
+    type Item = usize;
+    type IntoIter = RowSetIter;
+    fn into_iter(self) -> RowSetIter {
+        self.iter()
+    }
+}
+
+impl FromIterator<usize> for RowSet {
+    /// Collects rows; rows `>= MAX_ROWS` are dropped.
+    fn from_iter<I: IntoIterator<Item = usize>>(iter: I) -> Self {
+        let mut set = Self::empty();
+        for row in iter {
+            set.insert(row);
+        }
+        set
+    }
+}
+
+/// Iterator over the rows of a [`RowSet`] in ascending order.
+#[derive(Clone, Debug)]
+pub struct RowSetIter(u64);
+
+impl Iterator for RowSetIter {
+    type Item = usize;
+    fn next(&mut self) -> Option<usize> {
+        if self.0 == 0 {
+            return None;
+        }
+        let row = self.0.trailing_zeros() as usize;
+        self.0 &= self.0 - 1;
+        Some(row)
+    }
+}
+
+/// Which part of the problem data an entry belongs to (for error messages).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DataField {
+    /// The Hessian `H` of the cost.
+    Hessian,
+    /// The linear cost term `c`.
+    Linear,
+    /// The constraint matrix `A`.
+    Constraints,
+    /// The right-hand side `b` of `A z <= b`.
+    Bounds,
+    /// A vector given to a solver or a closed form (for example a solution guess or a gain).
+    Argument,
+}
+
+impl fmt::Display for DataField {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Hessian => "the Hessian H",
+            Self::Linear => "the linear cost c",
+            Self::Constraints => "the constraint matrix A",
+            Self::Bounds => "the bounds b",
+            Self::Argument => "an argument vector",
+        })
+    }
+}
+
+/// Everything that can go wrong when building or solving a QP.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum QpError {
+    /// No `z` satisfies `A z <= b`. `rows` is an infeasible subsystem: the rows carrying a
+    /// non-zero entry of a verified Farkas certificate `y >= 0`, `A^T y = 0`, `b^T y < 0`.
+    #[error("the QP is infeasible: constraint rows {rows} cannot hold together")]
+    PrimalInfeasible {
+        /// The rows of the infeasible subsystem.
+        rows: RowSet,
+    },
+    /// The cost is unbounded below on the feasible set (H is not positive definite along a
+    /// feasible direction of descent).
+    #[error(
+        "the QP is unbounded below: the Hessian H is not positive definite on the feasible set"
+    )]
+    Unbounded,
+    /// The solver did not produce a solution or certificate that passed verification.
+    #[error("the QP solver failed: {status} (after {attempts} attempt(s))")]
+    NumericalFailure {
+        /// The solver's last status, or the failed check.
+        status: &'static str,
+        /// How many attempts were made.
+        attempts: u32,
+    },
+    /// A NaN or infinity in the data (`+inf` is allowed in `b` only, where it switches a row off).
+    #[error("non-finite value in {field} at row {row}, column {col}")]
+    NonFinite {
+        /// Which part of the data.
+        field: DataField,
+        /// Row of the entry (0 for vectors indexed by column).
+        row: usize,
+        /// Column of the entry (0 for vectors indexed by row).
+        col: usize,
+    },
+    /// `H` is not symmetric.
+    #[error("the Hessian H is not symmetric: H[{row}][{col}] differs from H[{col}][{row}]")]
+    AsymmetricHessian {
+        /// Row of the offending entry.
+        row: usize,
+        /// Column of the offending entry.
+        col: usize,
+    },
+    /// A vector or matrix has the wrong size.
+    #[error("dimension mismatch for {what}: expected {expected}, found {found}")]
+    DimensionMismatch {
+        /// What has the wrong size.
+        what: &'static str,
+        /// The size required.
+        expected: usize,
+        /// The size given.
+        found: usize,
+    },
+    /// A row index beyond the problem's rows.
+    #[error("row {row} is out of range: the problem has {rows} rows")]
+    RowOutOfRange {
+        /// The requested row.
+        row: usize,
+        /// The number of rows.
+        rows: usize,
+    },
+    /// A problem must have at least one variable and at most [`MAX_ROWS`] rows.
+    #[error(
+        "unsupported problem size: {n_vars} variables, {n_rows} rows (need >= 1 variable, <= 64 rows)"
+    )]
+    UnsupportedSize {
+        /// Number of variables requested.
+        n_vars: usize,
+        /// Number of rows requested.
+        n_rows: usize,
+    },
+    /// A setting or parameter outside its valid range.
+    #[error("invalid value {value} for {name}: {requirement}")]
+    InvalidParameter {
+        /// Name of the setting or parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What is required of it.
+        requirement: &'static str,
+    },
+    /// The back-end refused to build (reported once, at construction).
+    #[error("the QP back-end could not be built: {0}")]
+    Backend(String),
+}
+
+/// Relative KKT residuals of a candidate solution, each scaled to be dimensionless.
+///
+/// With `s_i = b_i - A_i z`, row scale `r_i = max(1, |b_i|, sum_j |A_ij z_j|)` and force
+/// scale `F = max(1, |H z|_inf, |c|_inf)`:
+///
+/// * `primal = max_i max(0, -s_i) / r_i`;
+/// * `stationarity = max_j |(H z + c + A^T lambda)_j| / max(1, sum_k |H_jk z_k| + |c_j| + sum_i |A_ij lambda_i|)`;
+/// * `dual_sign = max_i max(0, -lambda_i) |A_i|_inf / F`;
+/// * `complementarity = sum_i |lambda_i s_i| / max(1, 1/2 |z^T H z| + |c^T z|)`.
+///
+/// The last is the duality gap relative to the cost: for a feasible `z` and `lambda >= 0`
+/// with exact stationarity, `f(z) - f* <= sum_i lambda_i s_i`.
+///
+/// Rows with `b_i = +inf` are skipped.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct KktResiduals {
+    /// Largest relative constraint violation.
+    pub primal: f64,
+    /// Largest relative stationarity error.
+    pub stationarity: f64,
+    /// Largest relative sign violation of a multiplier.
+    pub dual_sign: f64,
+    /// Largest relative complementarity error.
+    pub complementarity: f64,
+}
+
+impl KktResiduals {
+    /// The largest of the four residuals (NaN if any is NaN).
+    pub fn max(&self) -> f64 {
+        let all = [
+            self.primal,
+            self.stationarity,
+            self.dual_sign,
+            self.complementarity,
+        ];
+        if all.iter().any(|v| v.is_nan()) {
+            return f64::NAN;
+        }
+        all.iter().fold(0.0, |acc, v| acc.max(*v))
+    }
+
+    /// Whether every residual is at most `tolerance` (false if any is NaN).
+    pub fn within(&self, tolerance: f64) -> bool {
+        self.max() <= tolerance
+    }
+}
+
+/// The data of `min 1/2 z^T H z + c^T z  s.t.  A z <= b`, dense, with dimensions fixed at
+/// construction.
+///
+/// Matrices are stored row-major: `H[i][j]` at `i * n + j`, `A[i][j]` at `i * n + j`. All
+/// entries start at zero and `b` at `+inf` (every row switched off), so a caller fills in
+/// what it needs. `H` must be symmetric; [`QpData::set_hessian`] writes both triangles.
+///
+/// ```
+/// use drcbf_core::qp::QpData;
+/// // min 1/2 (u^2 + 0.01 delta^2)  s.t.  u - delta <= -2   (a CLF row with slack)
+/// let mut qp = QpData::new(2, 1)?;
+/// qp.set_hessian_diagonal(&[1.0, 0.01])?;
+/// qp.set_row(0, &[1.0, -1.0], -2.0)?;
+/// assert_eq!(qp.objective(&[0.0, 2.0])?, 0.02);
+/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct QpData {
+    n: usize,
+    m: usize,
+    h: Vec<f64>,
+    c: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl QpData {
+    /// Zero data for `n_vars` variables and `n_rows` constraint rows, all rows switched off.
+    ///
+    /// # Errors
+    /// [`QpError::UnsupportedSize`] if `n_vars == 0` or `n_rows > MAX_ROWS`.
+    pub fn new(n_vars: usize, n_rows: usize) -> Result<Self, QpError> {
+        if n_vars == 0 || n_rows > MAX_ROWS {
+            return Err(QpError::UnsupportedSize { n_vars, n_rows });
+        }
+        Ok(Self {
+            n: n_vars,
+            m: n_rows,
+            h: vec![0.0; n_vars * n_vars],
+            c: vec![0.0; n_vars],
+            a: vec![0.0; n_rows * n_vars],
+            b: vec![f64::INFINITY; n_rows],
+        })
+    }
+
+    /// Number of variables `n`.
+    pub fn n_vars(&self) -> usize {
+        self.n
+    }
+
+    /// Number of constraint rows `m`.
+    pub fn n_rows(&self) -> usize {
+        self.m
+    }
+
+    /// `H`, row-major `n x n`.
+    pub fn hessian(&self) -> &[f64] {
+        &self.h
+    }
+
+    /// `H`, row-major `n x n`, for writing (keep it symmetric).
+    pub fn hessian_mut(&mut self) -> &mut [f64] {
+        &mut self.h
+    }
+
+    /// Sets `H[row][col]` and `H[col][row]` to `value`.
+    ///
+    /// # Errors
+    /// [`QpError::RowOutOfRange`] if an index is `>= n`.
+    pub fn set_hessian(&mut self, row: usize, col: usize, value: f64) -> Result<(), QpError> {
+        let n = self.n;
+        if row >= n || col >= n {
+            return Err(QpError::RowOutOfRange {
+                row: row.max(col),
+                rows: n,
+            });
+        }
+        self.h[row * n + col] = value;
+        self.h[col * n + row] = value;
+        Ok(())
+    }
+
+    /// Sets `H = diag(diagonal)`.
+    ///
+    /// # Errors
+    /// [`QpError::DimensionMismatch`] unless `diagonal.len() == n`.
+    pub fn set_hessian_diagonal(&mut self, diagonal: &[f64]) -> Result<(), QpError> {
+        check_len("Hessian diagonal", self.n, diagonal.len())?;
+        let n = self.n;
+        self.h.fill(0.0);
+        for (j, d) in diagonal.iter().enumerate() {
+            self.h[j * n + j] = *d;
+        }
+        Ok(())
+    }
+
+    /// The linear cost `c`.
+    pub fn linear(&self) -> &[f64] {
+        &self.c
+    }
+
+    /// The linear cost `c`, for writing.
+    pub fn linear_mut(&mut self) -> &mut [f64] {
+        &mut self.c
+    }
+
+    /// `A`, row-major `m x n`.
+    pub fn constraints(&self) -> &[f64] {
+        &self.a
+    }
+
+    /// `A`, row-major `m x n`, for writing.
+    pub fn constraints_mut(&mut self) -> &mut [f64] {
+        &mut self.a
+    }
+
+    /// The right-hand side `b` (`+inf` switches a row off).
+    pub fn bounds(&self) -> &[f64] {
+        &self.b
+    }
+
+    /// The right-hand side `b`, for writing.
+    pub fn bounds_mut(&mut self) -> &mut [f64] {
+        &mut self.b
+    }
+
+    /// Row `row` of `A`, if it exists.
+    pub fn row(&self, row: usize) -> Option<&[f64]> {
+        self.a.get(row * self.n..(row + 1) * self.n)
+    }
+
+    /// Sets row `row` to `coefficients z <= bound`.
+    ///
+    /// # Errors
+    /// [`QpError::RowOutOfRange`] or [`QpError::DimensionMismatch`].
+    pub fn set_row(&mut self, row: usize, coefficients: &[f64], bound: f64) -> Result<(), QpError> {
+        if row >= self.m {
+            return Err(QpError::RowOutOfRange { row, rows: self.m });
+        }
+        check_len("constraint row", self.n, coefficients.len())?;
+        let n = self.n;
+        self.a[row * n..(row + 1) * n].copy_from_slice(coefficients);
+        self.b[row] = bound;
+        Ok(())
+    }
+
+    /// Switches row `row` off (zero coefficients, `b = +inf`).
+    ///
+    /// # Errors
+    /// [`QpError::RowOutOfRange`].
+    pub fn disable_row(&mut self, row: usize) -> Result<(), QpError> {
+        if row >= self.m {
+            return Err(QpError::RowOutOfRange { row, rows: self.m });
+        }
+        let n = self.n;
+        self.a[row * n..(row + 1) * n].fill(0.0);
+        self.b[row] = f64::INFINITY;
+        Ok(())
+    }
+
+    /// Whether row `row` is switched on (`b_row` finite).
+    pub fn is_row_enabled(&self, row: usize) -> bool {
+        self.b.get(row).is_some_and(|b| b.is_finite())
+    }
+
+    /// Checks that the data is finite (`b` may be `+inf`) and `H` symmetric (to a relative
+    /// `1e-12`).
+    ///
+    /// # Errors
+    /// [`QpError::NonFinite`] or [`QpError::AsymmetricHessian`] naming the first bad entry.
+    pub fn validate(&self) -> Result<(), QpError> {
+        let n = self.n;
+        for (k, v) in self.h.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(QpError::NonFinite {
+                    field: DataField::Hessian,
+                    row: k / n,
+                    col: k % n,
+                });
+            }
+        }
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let (hij, hji) = (self.h[i * n + j], self.h[j * n + i]);
+                if (hij - hji).abs() > 1e-12 * hij.abs().max(hji.abs()) {
+                    return Err(QpError::AsymmetricHessian { row: i, col: j });
+                }
+            }
+        }
+        for (j, v) in self.c.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(QpError::NonFinite {
+                    field: DataField::Linear,
+                    row: 0,
+                    col: j,
+                });
+            }
+        }
+        for (k, v) in self.a.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(QpError::NonFinite {
+                    field: DataField::Constraints,
+                    row: k / n,
+                    col: k % n,
+                });
+            }
+        }
+        for (i, v) in self.b.iter().enumerate() {
+            if v.is_nan() || *v == f64::NEG_INFINITY {
+                return Err(QpError::NonFinite {
+                    field: DataField::Bounds,
+                    row: i,
+                    col: 0,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The cost `1/2 z^T H z + c^T z`.
+    ///
+    /// # Errors
+    /// [`QpError::DimensionMismatch`] unless `z.len() == n`.
+    pub fn objective(&self, z: &[f64]) -> Result<f64, QpError> {
+        check_len("z", self.n, z.len())?;
+        let n = self.n;
+        let mut value = 0.0;
+        for i in 0..n {
+            let hz: f64 = (0..n).map(|j| self.h[i * n + j] * z[j]).sum();
+            value += z[i] * (0.5 * hz + self.c[i]);
+        }
+        Ok(value)
+    }
+
+    /// The largest relative violation `max_i max(0, A_i z - b_i) / max(1, |b_i|, sum_j |A_ij z_j|)`
+    /// over the enabled rows, and the row where it occurs (0 if none is violated).
+    ///
+    /// # Errors
+    /// [`QpError::DimensionMismatch`] unless `z.len() == n`.
+    pub fn max_violation(&self, z: &[f64]) -> Result<(f64, usize), QpError> {
+        check_len("z", self.n, z.len())?;
+        let mut worst = (0.0, 0);
+        for i in 0..self.m {
+            if !self.b[i].is_finite() {
+                continue;
+            }
+            let (slack, scale) = self.row_slack(i, z);
+            let v = (-slack).max(0.0) / scale;
+            if v > worst.0 || v.is_nan() {
+                worst = (v, i);
+            }
+        }
+        Ok(worst)
+    }
+
+    /// The rows holding with equality to a relative `tolerance`:
+    /// `b_i - A_i z <= tolerance max(1, |b_i|, sum_j |A_ij z_j|)`.
+    ///
+    /// # Errors
+    /// [`QpError::DimensionMismatch`] unless `z.len() == n`.
+    pub fn active_rows(&self, z: &[f64], tolerance: f64) -> Result<RowSet, QpError> {
+        check_len("z", self.n, z.len())?;
+        let mut set = RowSet::empty();
+        for i in 0..self.m {
+            if !self.b[i].is_finite() {
+                continue;
+            }
+            let (slack, scale) = self.row_slack(i, z);
+            if slack <= tolerance * scale {
+                set.insert(i);
+            }
+        }
+        Ok(set)
+    }
+
+    /// The relative KKT residuals of `(z, multipliers)` (see [`KktResiduals`]).
+    ///
+    /// # Errors
+    /// [`QpError::DimensionMismatch`] unless `z.len() == n` and `multipliers.len() == m`.
+    pub fn kkt_residuals(&self, z: &[f64], multipliers: &[f64]) -> Result<KktResiduals, QpError> {
+        check_len("z", self.n, z.len())?;
+        check_len("multipliers", self.m, multipliers.len())?;
+        let (n, m) = (self.n, self.m);
+        let mut out = KktResiduals::default();
+        let mut force: f64 = 1.0;
+        let (mut quadratic, mut linear) = (0.0, 0.0);
+        for j in 0..n {
+            let hz: f64 = (0..n).map(|k| self.h[j * n + k] * z[k]).sum();
+            force = force.max(hz.abs()).max(self.c[j].abs());
+            quadratic += 0.5 * z[j] * hz;
+            linear += self.c[j] * z[j];
+        }
+        let cost_scale = 1.0f64.max(quadratic.abs() + linear.abs());
+        let mut gap = 0.0;
+        for j in 0..n {
+            let mut g = self.c[j];
+            let mut scale = self.c[j].abs();
+            for k in 0..n {
+                let t = self.h[j * n + k] * z[k];
+                g += t;
+                scale += t.abs();
+            }
+            for i in 0..m {
+                if !self.b[i].is_finite() {
+                    continue;
+                }
+                let t = self.a[i * n + j] * multipliers[i];
+                g += t;
+                scale += t.abs();
+            }
+            out.stationarity = nan_max(out.stationarity, g.abs() / scale.max(1.0));
+        }
+        for i in 0..m {
+            if !self.b[i].is_finite() {
+                continue;
+            }
+            let (slack, scale) = self.row_slack(i, z);
+            let row_norm = self.a[i * n..(i + 1) * n]
+                .iter()
+                .fold(0.0f64, |acc, v| acc.max(v.abs()));
+            let lambda = multipliers[i] * row_norm / force;
+            out.primal = nan_max(out.primal, (-slack).max(0.0) / scale);
+            out.dual_sign = nan_max(out.dual_sign, (-lambda).max(0.0));
+            gap += (multipliers[i] * slack).abs();
+        }
+        out.complementarity = gap / cost_scale;
+        Ok(out)
+    }
+
+    /// `(b_i - A_i z, max(1, |b_i|, sum_j |A_ij z_j|))` for an enabled row.
+    fn row_slack(&self, i: usize, z: &[f64]) -> (f64, f64) {
+        let n = self.n;
+        let row = &self.a[i * n..(i + 1) * n];
+        let mut az = 0.0;
+        let mut size = 0.0;
+        for (a, zj) in row.iter().zip(z) {
+            az += a * zj;
+            size += (a * zj).abs();
+        }
+        let b = self.b[i];
+        (b - az, 1.0f64.max(b.abs()).max(size))
+    }
+}
+
+/// `max` that propagates NaN (so a NaN residual never passes a check).
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), QpError> {
+    if expected == found {
+        Ok(())
+    } else {
+        Err(QpError::DimensionMismatch {
+            what,
+            expected,
+            found,
+        })
+    }
+}
+
+/// What a successful solve reports besides the solution itself.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpReport {
+    /// The cost `1/2 z^T H z + c^T z` at the solution.
+    pub objective: f64,
+    /// Rows holding with equality at the solution (to the settings' `active_tolerance`).
+    pub active: RowSet,
+    /// The verified KKT residuals of the returned solution and multipliers.
+    pub residuals: KktResiduals,
+    /// Interior-point (or active-set) iterations of the attempt that succeeded.
+    pub iterations: u32,
+    /// Attempts made (1 when the first one was accepted).
+    pub attempts: u32,
+    /// Whether the returned point came from the exact active-set polish.
+    pub polished: bool,
+}
+
+/// A solver for the problems described by [`QpData`] of one fixed size.
+///
+/// Implementations allocate their workspace at construction; `solve` works in place.
+pub trait QpSolver {
+    /// `(n_vars, n_rows)` this solver was built for.
+    fn dimensions(&self) -> (usize, usize);
+
+    /// Solves the QP in `data`, writing the minimiser into `z` (length `n_vars`).
+    ///
+    /// On success `z` is finite and has passed the KKT check of the settings
+    /// ([`QpSettings::accepts`]). On error `z` is left unchanged.
+    ///
+    /// # Errors
+    /// [`QpError::PrimalInfeasible`] with the rows of a verified certificate,
+    /// [`QpError::Unbounded`], [`QpError::NumericalFailure`], or a data error
+    /// ([`QpError::NonFinite`], [`QpError::AsymmetricHessian`], [`QpError::DimensionMismatch`]).
+    fn solve(&mut self, data: &QpData, z: &mut [f64]) -> Result<QpReport, QpError>;
+
+    /// The Lagrange multipliers `lambda` (length `n_rows`, `>= 0`) of the last successful
+    /// solve; zeros before the first.
+    fn multipliers(&self) -> &[f64];
+}
+
+/// Settings shared by the QP back-ends. Build with [`QpSettings::default`] and the
+/// validating `with_*` setters.
+///
+/// | field | default | meaning |
+/// |---|---|---|
+/// | `max_iterations` | 100 | interior-point iterations per attempt |
+/// | `tol_gap` | 1e-10 | relative (and absolute, on the scaled problem) duality-gap tolerance |
+/// | `tol_feasibility` | 1e-10 | relative primal/dual residual tolerance of the solver |
+/// | `tol_infeasibility` | 1e-10 | tolerance of the solver's infeasibility test |
+/// | `feasibility_tolerance` | 1e-9 | bound on [`KktResiduals::primal`] (relative row violation) for a solution to be accepted |
+/// | `check_tolerance` | 1e-7 | bound on the other [`KktResiduals`] entries for a solution to be accepted |
+/// | `active_tolerance` | 1e-8 | relative slack below which a row counts as active |
+/// | `max_attempts` | 4 | solves tried (with different scalings) before giving up |
+/// | `polish` | true | refine the interior-point answer by solving the KKT system of its active set exactly |
+/// | `equilibration_iterations` | 10 | Ruiz equilibration sweeps applied to the data each solve |
+///
+/// ```
+/// use drcbf_core::qp::QpSettings;
+/// let settings = QpSettings::default().with_max_iterations(50)?.with_check_tolerance(1e-8)?;
+/// assert_eq!(settings.max_iterations, 50);
+/// assert!(QpSettings::default().with_check_tolerance(-1.0).is_err());
+/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpSettings {
+    /// Interior-point iterations per attempt (>= 1).
+    pub max_iterations: u32,
+    /// Duality-gap tolerance of the solver (in (0, 1)).
+    pub tol_gap: f64,
+    /// Primal and dual residual tolerance of the solver (in (0, 1)).
+    pub tol_feasibility: f64,
+    /// Infeasibility-test tolerance of the solver (in (0, 1)).
+    pub tol_infeasibility: f64,
+    /// Acceptance bound on the relative constraint violation of a returned solution, row by
+    /// row (in (0, 1)). Kept tight: a barrier row is a safety condition.
+    pub feasibility_tolerance: f64,
+    /// Acceptance bound on the relative stationarity, multiplier sign and complementarity
+    /// residuals of a returned solution (in (0, 1)).
+    pub check_tolerance: f64,
+    /// Relative slack below which a row is reported active (in [0, 1)).
+    pub active_tolerance: f64,
+    /// Attempts before reporting [`QpError::NumericalFailure`] (>= 1).
+    pub max_attempts: u32,
+    /// Whether to polish the interior-point answer on its active set.
+    pub polish: bool,
+    /// Ruiz equilibration sweeps per solve (0 disables equilibration).
+    pub equilibration_iterations: u32,
+}
+
+impl Default for QpSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tol_gap: 1e-10,
+            tol_feasibility: 1e-10,
+            tol_infeasibility: 1e-10,
+            feasibility_tolerance: 1e-9,
+            check_tolerance: 1e-7,
+            active_tolerance: 1e-8,
+            max_attempts: 4,
+            polish: true,
+            equilibration_iterations: 10,
+        }
+    }
+}
+
+impl QpSettings {
+    /// Checks every field's range.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), QpError> {
+        let open_unit = "must lie in (0, 1)";
+        let checks: [(&'static str, f64, bool, &'static str); 8] = [
+            (
+                "max_iterations",
+                f64::from(self.max_iterations),
+                self.max_iterations >= 1,
+                "must be at least 1",
+            ),
+            (
+                "tol_gap",
+                self.tol_gap,
+                in_open_unit(self.tol_gap),
+                open_unit,
+            ),
+            (
+                "tol_feasibility",
+                self.tol_feasibility,
+                in_open_unit(self.tol_feasibility),
+                open_unit,
+            ),
+            (
+                "tol_infeasibility",
+                self.tol_infeasibility,
+                in_open_unit(self.tol_infeasibility),
+                open_unit,
+            ),
+            (
+                "feasibility_tolerance",
+                self.feasibility_tolerance,
+                in_open_unit(self.feasibility_tolerance),
+                open_unit,
+            ),
+            (
+                "check_tolerance",
+                self.check_tolerance,
+                in_open_unit(self.check_tolerance),
+                open_unit,
+            ),
+            (
+                "active_tolerance",
+                self.active_tolerance,
+                (0.0..1.0).contains(&self.active_tolerance),
+                "must lie in [0, 1)",
+            ),
+            (
+                "max_attempts",
+                f64::from(self.max_attempts),
+                self.max_attempts >= 1,
+                "must be at least 1",
+            ),
+        ];
+        for (name, value, ok, requirement) in checks {
+            if !ok {
+                return Err(QpError::InvalidParameter {
+                    name,
+                    value,
+                    requirement,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets `max_iterations`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_max_iterations(self, max_iterations: u32) -> Result<Self, QpError> {
+        Self {
+            max_iterations,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Sets `tol_gap`, `tol_feasibility` and `tol_infeasibility` to `tolerance`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_solver_tolerance(self, tolerance: f64) -> Result<Self, QpError> {
+        Self {
+            tol_gap: tolerance,
+            tol_feasibility: tolerance,
+            tol_infeasibility: tolerance,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Sets `check_tolerance`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_check_tolerance(self, check_tolerance: f64) -> Result<Self, QpError> {
+        Self {
+            check_tolerance,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Sets `feasibility_tolerance`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_feasibility_tolerance(self, feasibility_tolerance: f64) -> Result<Self, QpError> {
+        Self {
+            feasibility_tolerance,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Whether `residuals` pass both acceptance bounds (false if any is NaN).
+    pub fn accepts(&self, residuals: &KktResiduals) -> bool {
+        residuals.primal <= self.feasibility_tolerance
+            && residuals.stationarity <= self.check_tolerance
+            && residuals.dual_sign <= self.check_tolerance
+            && residuals.complementarity <= self.check_tolerance
+    }
+
+    /// Sets `active_tolerance`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_active_tolerance(self, active_tolerance: f64) -> Result<Self, QpError> {
+        Self {
+            active_tolerance,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Sets `max_attempts`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_max_attempts(self, max_attempts: u32) -> Result<Self, QpError> {
+        Self {
+            max_attempts,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Sets `polish`.
+    pub fn with_polish(self, polish: bool) -> Self {
+        Self { polish, ..self }
+    }
+
+    /// Sets `equilibration_iterations`.
+    pub fn with_equilibration_iterations(self, equilibration_iterations: u32) -> Self {
+        Self {
+            equilibration_iterations,
+            ..self
+        }
+    }
+
+    fn validated(self) -> Result<Self, QpError> {
+        self.validate().map(|()| self)
+    }
+}
+
+fn in_open_unit(v: f64) -> bool {
+    v > 0.0 && v < 1.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn row_set_basics() {
+        let mut s = RowSet::empty();
+        assert!(s.is_empty());
+        assert!(s.insert(63));
+        assert!(!s.insert(63));
+        assert!(!s.insert(64));
+        assert!(s.insert(5));
+        assert_eq!(s.len(), 2);
+        assert_eq!(s.iter().collect::<Vec<_>>(), vec![5, 63]);
+        assert!(s.remove(63));
+        assert!(!s.remove(63));
+        assert_eq!(s, RowSet::from_bits(1 << 5));
+        assert_eq!(RowSet::first(3).bits(), 0b111);
+        assert_eq!(RowSet::first(64).len(), 64);
+        assert_eq!(
+            [1usize, 2, 99].into_iter().collect::<RowSet>().to_string(),
+            "{1, 2}"
+        );
+        assert_eq!(
+            RowSet::first(2).union(RowSet::from_bits(4)),
+            RowSet::first(3)
+        );
+        assert_eq!(
+            RowSet::first(2).intersection(RowSet::from_bits(6)),
+            RowSet::from_bits(2)
+        );
+        assert_eq!(format!("{:?}", RowSet::empty()), "RowSet{}");
+    }
+
+    #[test]
+    fn data_validation_names_the_entry() {
+        let mut qp = QpData::new(2, 3).unwrap();
+        assert_eq!(qp.validate(), Ok(()));
+        qp.constraints_mut()[2 * 2 + 1] = f64::NAN;
+        assert_eq!(
+            qp.validate(),
+            Err(QpError::NonFinite {
+                field: DataField::Constraints,
+                row: 2,
+                col: 1
+            })
+        );
+        qp.constraints_mut()[5] = 0.0;
+        qp.bounds_mut()[1] = f64::NEG_INFINITY;
+        assert_eq!(
+            qp.validate(),
+            Err(QpError::NonFinite {
+                field: DataField::Bounds,
+                row: 1,
+                col: 0
+            })
+        );
+        qp.bounds_mut()[1] = 1.0;
+        qp.hessian_mut()[1] = 1.0;
+        assert_eq!(
+            qp.validate(),
+            Err(QpError::AsymmetricHessian { row: 0, col: 1 })
+        );
+        qp.set_hessian(0, 1, 1.0).unwrap();
+        assert_eq!(qp.validate(), Ok(()));
+        qp.linear_mut()[1] = f64::INFINITY;
+        assert_eq!(
+            qp.validate(),
+            Err(QpError::NonFinite {
+                field: DataField::Linear,
+                row: 0,
+                col: 1
+            })
+        );
+        assert!(
+            qp.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("the linear cost c at row 0, column 1")
+        );
+        assert_eq!(
+            QpData::new(0, 1),
+            Err(QpError::UnsupportedSize {
+                n_vars: 0,
+                n_rows: 1
+            })
+        );
+        assert!(QpData::new(1, 65).is_err());
+        assert_eq!(
+            qp.set_row(3, &[1.0, 1.0], 0.0),
+            Err(QpError::RowOutOfRange { row: 3, rows: 3 })
+        );
+        assert_eq!(
+            qp.set_row(0, &[1.0], 0.0),
+            Err(QpError::DimensionMismatch {
+                what: "constraint row",
+                expected: 2,
+                found: 1
+            })
+        );
+    }
+
+    #[test]
+    fn residuals_of_a_hand_solved_problem() {
+        // min 1/2 (z0^2 + z1^2)  s.t.  -z0 - z1 <= -2: solution (1, 1), lambda = 1.
+        let mut qp = QpData::new(2, 2).unwrap();
+        qp.set_hessian_diagonal(&[1.0, 1.0]).unwrap();
+        qp.set_row(0, &[-1.0, -1.0], -2.0).unwrap();
+        qp.set_row(1, &[1.0, 0.0], 10.0).unwrap();
+        let r = qp.kkt_residuals(&[1.0, 1.0], &[1.0, 0.0]).unwrap();
+        assert!(r.within(1e-15), "{r:?}");
+        assert_eq!(
+            qp.active_rows(&[1.0, 1.0], 1e-9).unwrap(),
+            RowSet::from_bits(1)
+        );
+        assert_eq!(qp.objective(&[1.0, 1.0]).unwrap(), 1.0);
+        // wrong multiplier: stationarity fails; infeasible point: primal fails
+        let r = qp.kkt_residuals(&[1.0, 1.0], &[0.5, 0.0]).unwrap();
+        assert!((r.stationarity - 0.5 / 1.5).abs() < 1e-15, "{r:?}");
+        let r = qp.kkt_residuals(&[0.5, 0.5], &[0.5, 0.0]).unwrap();
+        assert!(
+            (r.primal - 0.5).abs() < 1e-15 && r.stationarity == 0.0,
+            "{r:?}"
+        );
+        assert_eq!(qp.max_violation(&[0.5, 0.5]).unwrap(), (0.5, 0));
+        // negative multiplier on an inactive row: dual sign and complementarity fail
+        let r = qp.kkt_residuals(&[1.0, 1.0], &[1.0, -0.25]).unwrap();
+        assert!(r.dual_sign > 0.2 && r.complementarity > 0.2, "{r:?}");
+        // a disabled row is ignored everywhere
+        qp.disable_row(1).unwrap();
+        assert!(!qp.is_row_enabled(1));
+        let r = qp.kkt_residuals(&[1.0, 1.0], &[1.0, -5.0]).unwrap();
+        assert!(r.within(1e-15), "{r:?}");
+        assert!(
+            !KktResiduals {
+                primal: f64::NAN,
+                ..r
+            }
+            .within(1.0)
+        );
+    }
+
+    #[test]
+    fn settings_validation() {
+        assert_eq!(QpSettings::default().validate(), Ok(()));
+        let e = QpSettings::default().with_max_iterations(0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid value 0 for max_iterations: must be at least 1"
+        );
+        assert!(QpSettings::default().with_solver_tolerance(1.5).is_err());
+        assert!(
+            QpSettings::default()
+                .with_solver_tolerance(f64::NAN)
+                .is_err()
+        );
+        assert!(QpSettings::default().with_active_tolerance(0.0).is_ok());
+        assert!(QpSettings::default().with_max_attempts(0).is_err());
+        let s = QpSettings::default()
+            .with_polish(false)
+            .with_equilibration_iterations(0);
+        assert!(!s.polish && s.equilibration_iterations == 0);
+    }
+}

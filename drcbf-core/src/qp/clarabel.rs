@@ -1,0 +1,1114 @@
+//! The Clarabel back-end of [`QpSolver`].
+//!
+//! Clarabel solves `min 1/2 z^T P z + q^T z  s.t.  A z + s = b, s >= 0` by a homogeneous
+//! interior-point method. [`ClarabelQp`] builds one Clarabel solver per problem size, with a
+//! fixed dense pattern (upper triangle of `P`, all of `A`, explicit zeros kept, presolve and
+//! Clarabel's own equilibration off), and each [`QpSolver::solve`] overwrites its data in
+//! place through `update_P`, `update_q`, `update_A` and `update_b`.
+//!
+//! # Why Clarabel's own equilibration is off
+//!
+//! Clarabel equilibrates once, when the solver is built, and its data-updating functions
+//! re-apply those stored scalings to new data; they are not recomputed. The DRCBF QP changes
+//! scale by orders of magnitude from one step to the next (CLF gains up to ~1e4, right-hand
+//! sides from -1e7 to 1e5), so a scaling fixed at construction is wrong most of the time.
+//! Instead every solve equilibrates afresh (cheap for these sizes), in three parts:
+//!
+//! ```text
+//! z = sigma D zhat,   Ahat = E A D,   bhat = E b / sigma,
+//! Phat = gamma D H D,   qhat = gamma D c / sigma,   lambda = sigma E lambdahat / gamma,
+//! ```
+//!
+//! with `D`, `E` from Ruiz sweeps over the KKT matrix `[H A^T; A 0]` (infinity norms, as
+//! Clarabel does), `gamma` normalising the cost, and `sigma` an estimate of the size of the
+//! solution. The last factor is what Clarabel lacks: its homogeneous embedding judges
+//! infeasibility through the ratio `kappa/tau`, which grows with the norm of the solution,
+//! so a feasible problem whose minimiser has norm ~1e7 (the slack `delta` when the CLF row
+//! is strongly violated) was reported `PrimalInfeasible`. With `sigma` the scaled minimiser
+//! has norm ~1.
+//!
+//! # Verification
+//!
+//! No status is trusted on its own:
+//!
+//! * a solution (any status that leaves an iterate: `Solved`, `AlmostSolved`,
+//!   `MaxIterations`, `InsufficientProgress`, ...) is first *polished*: the rows with
+//!   multiplier larger than slack form an active set (linearly dependent rows dropped), whose
+//!   equality-constrained KKT system `[Phat Ahat_W^T; Ahat_W 0] [zhat; lambdahat_W] =
+//!   [-qhat; bhat_W]` is solved exactly by LU with partial pivoting; the polished point and
+//!   the raw iterate are checked with [`QpData::kkt_residuals`] on the caller's (unscaled)
+//!   data; the polished point is returned if [`QpSettings::accepts`] it, else the raw
+//!   iterate if it passes;
+//! * an infeasibility certificate `y` is restricted to its support `S`, projected onto the
+//!   null space of `A_S^T` (rows normalised), and accepted only if it stays positive and
+//!   `b_S^T y < 0` beyond rounding: then `A_S z <= b_S` has no solution, and `S` is the
+//!   reported [`RowSet`];
+//! * anything else triggers another attempt with a different `sigma` (from the size of the
+//!   previous iterate), up to `max_attempts`; then [`QpError::NumericalFailure`].
+//!
+//! # Allocation
+//!
+//! All buffers of this type are allocated in [`ClarabelQp::new`]. Clarabel's `solve` itself
+//! allocates a little on each call: its internal timers rebuild a few hash-map nodes (a
+//! handful of small allocations per solve); its numerical work reuses its buffers.
+
+use ::clarabel::algebra::CscMatrix;
+use ::clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use super::{QpData, QpError, QpReport, QpSettings, QpSolver, RowSet};
+
+/// Bounds on each Ruiz scaling factor.
+const SCALE_MIN: f64 = 1e-8;
+const SCALE_MAX: f64 = 1e8;
+/// Bounds on the solution-size factor `sigma`.
+const MAGNITUDE_MIN: f64 = 1e-12;
+const MAGNITUDE_MAX: f64 = 1e12;
+/// A row is dropped from the polish set if it is this close (relatively) to the span of
+/// the rows already taken.
+const DEPENDENCE_TOL: f64 = 1e-9;
+/// Relative pivot below which the polish KKT system counts as singular.
+const PIVOT_TOL: f64 = 1e-14;
+/// Entries of an infeasibility certificate below these fractions of its largest are
+/// dropped, tried in turn (the smallest support first).
+const SUPPORT_TOLS: [f64; 4] = [1e-6, 1e-9, 1e-12, 0.0];
+/// A projected certificate must have `-b^T y > CERTIFICATE_TOL sum |b_i y_i|` and
+/// `|A^T y|_inf <= CERTIFICATE_TOL sum y_i` (rows normalised).
+const CERTIFICATE_TOL: f64 = 1e-10;
+/// Relative violation and multiplier sign tolerance of the polish iterations (scaled data).
+const POLISH_TOL: f64 = 1e-12;
+/// Most iterative-refinement steps of the polish KKT solve (it stops once every entry's
+/// correction is below 1e-15 of the entry).
+const REFINEMENT_STEPS: usize = 10;
+
+/// A dense QP solved by Clarabel, built once for `n_vars` variables and `n_rows` rows.
+///
+/// ```
+/// use drcbf_core::qp::{QpData, QpSolver, QpSettings, clarabel::ClarabelQp};
+/// // min 1/2 (u^2 + 0.01 delta^2)  s.t.  -u <= -1 (a barrier),  u - delta <= -3 (a CLF row)
+/// let mut data = QpData::new(2, 2)?;
+/// data.set_hessian_diagonal(&[1.0, 0.01])?;
+/// data.set_row(0, &[-1.0, 0.0], -1.0)?;
+/// data.set_row(1, &[1.0, -1.0], -3.0)?;
+/// let mut solver = ClarabelQp::new(2, 2, QpSettings::default())?;
+/// let mut z = [0.0; 2];
+/// let report = solver.solve(&data, &mut z)?;
+/// // both rows bind: u = 1, delta = 4, multipliers (1.04, 0.04)
+/// assert!((z[0] - 1.0).abs() < 1e-9 && (z[1] - 4.0).abs() < 1e-9);
+/// assert_eq!(report.active.iter().collect::<Vec<_>>(), vec![0, 1]);
+/// assert!((solver.multipliers()[0] - 1.04).abs() < 1e-9);
+/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// ```
+pub struct ClarabelQp {
+    n: usize,
+    m: usize,
+    settings: QpSettings,
+    solver: DefaultSolver<f64>,
+    // the scaled problem in Clarabel's layout
+    p_upper: Vec<f64>,
+    q: Vec<f64>,
+    a_cols: Vec<f64>,
+    b: Vec<f64>,
+    // Ruiz equilibration of the current data and the derived estimates
+    ruiz_col: Vec<f64>,
+    ruiz_row: Vec<f64>,
+    hessian_size: f64,
+    linear_size: f64,
+    magnitude_estimate: f64,
+    // the scaling of the current attempt: z = sigma D zhat, rows by E, cost by gamma
+    col_scale: Vec<f64>,
+    row_scale: Vec<f64>,
+    cost_scale: f64,
+    magnitude: f64,
+    col_norm: Vec<f64>,
+    row_norm: Vec<f64>,
+    enabled: RowSet,
+    // candidates in the caller's units
+    z_try: Vec<f64>,
+    lambda_try: Vec<f64>,
+    z_best: Vec<f64>,
+    lambda_best: Vec<f64>,
+    multipliers: Vec<f64>,
+    // polish workspace (scaled units)
+    polish_rows: Vec<usize>,
+    polish_count: usize,
+    basis: Vec<f64>,
+    kkt: Vec<f64>,
+    kkt_matrix: Vec<f64>,
+    kkt_pivots: Vec<usize>,
+    kkt_rhs: Vec<f64>,
+    kkt_sol: Vec<f64>,
+    kkt_res: Vec<f64>,
+    z_polish: Vec<f64>,
+    lambda_polish: Vec<f64>,
+    // certificate workspace
+    certificate: Vec<f64>,
+    cert_basis: Vec<f64>,
+}
+
+impl ClarabelQp {
+    /// Builds the solver (and all workspace) for `n_vars` variables and `n_rows` rows.
+    ///
+    /// # Errors
+    /// [`QpError::UnsupportedSize`], [`QpError::InvalidParameter`] for bad settings, or
+    /// [`QpError::Backend`] if Clarabel refuses the setup.
+    pub fn new(n_vars: usize, n_rows: usize, settings: QpSettings) -> Result<Self, QpError> {
+        if n_vars == 0 || n_rows > super::MAX_ROWS {
+            return Err(QpError::UnsupportedSize { n_vars, n_rows });
+        }
+        settings.validate()?;
+        let (n, m) = (n_vars, n_rows);
+        let p_upper = upper_identity(n);
+        let a_cols = vec![0.0; n * m];
+        let q = vec![0.0; n];
+        let b = vec![1.0; m];
+        let p = CscMatrix::new(
+            n,
+            n,
+            (0..=n).map(|j| j * (j + 1) / 2).collect(),
+            (0..n).flat_map(|j| 0..=j).collect(),
+            p_upper.clone(),
+        );
+        let a = CscMatrix::new(
+            m,
+            n,
+            (0..=n).map(|j| j * m).collect(),
+            (0..n).flat_map(|_| 0..m).collect(),
+            a_cols.clone(),
+        );
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, clarabel_settings(&settings)?)
+            .map_err(|e| QpError::Backend(e.to_string()))?;
+        if !solver.is_data_update_allowed() {
+            return Err(QpError::Backend(
+                "Clarabel does not allow data updates".into(),
+            ));
+        }
+        Ok(Self {
+            n,
+            m,
+            settings,
+            solver,
+            p_upper,
+            q,
+            a_cols,
+            b,
+            ruiz_col: vec![1.0; n],
+            ruiz_row: vec![1.0; m],
+            hessian_size: 1.0,
+            linear_size: 0.0,
+            magnitude_estimate: 1.0,
+            col_scale: vec![1.0; n],
+            row_scale: vec![1.0; m],
+            cost_scale: 1.0,
+            magnitude: 1.0,
+            col_norm: vec![0.0; n],
+            row_norm: vec![0.0; m],
+            enabled: RowSet::empty(),
+            z_try: vec![0.0; n],
+            lambda_try: vec![0.0; m],
+            z_best: vec![0.0; n],
+            lambda_best: vec![0.0; m],
+            multipliers: vec![0.0; m],
+            polish_rows: vec![0; n],
+            polish_count: 0,
+            basis: vec![0.0; n * n],
+            kkt: vec![0.0; 4 * n * n],
+            kkt_matrix: vec![0.0; 4 * n * n],
+            kkt_pivots: vec![0; 2 * n],
+            kkt_rhs: vec![0.0; 2 * n],
+            kkt_sol: vec![0.0; 2 * n],
+            kkt_res: vec![0.0; 2 * n],
+            z_polish: vec![0.0; n],
+            lambda_polish: vec![0.0; m],
+            certificate: vec![0.0; m],
+            cert_basis: vec![0.0; n * m],
+        })
+    }
+
+    /// The settings this solver was built with.
+    pub fn settings(&self) -> &QpSettings {
+        &self.settings
+    }
+
+    /// Clarabel's status after the last attempt (for diagnostics).
+    pub fn last_status(&self) -> SolverStatus {
+        self.solver.solution.status
+    }
+
+    /// Marks the enabled rows; a zero row with a negative bound is infeasible on its own.
+    fn classify_rows(&mut self, data: &QpData) -> Result<(), QpError> {
+        let n = self.n;
+        self.enabled = RowSet::empty();
+        for i in 0..self.m {
+            let bi = data.bounds()[i];
+            if !bi.is_finite() {
+                continue;
+            }
+            let zero_row = data.constraints()[i * n..(i + 1) * n]
+                .iter()
+                .all(|v| *v == 0.0);
+            if zero_row {
+                if bi < 0.0 {
+                    return Err(QpError::PrimalInfeasible {
+                        rows: RowSet::from_bits(1 << i),
+                    });
+                }
+                continue;
+            }
+            self.enabled.insert(i);
+        }
+        Ok(())
+    }
+
+    /// Ruiz equilibration of `[H A^T; A 0]` (into `ruiz_col`, `ruiz_row`), the size of the
+    /// scaled cost and the estimate of the size of the minimiser.
+    fn equilibrate(&mut self, data: &QpData) {
+        let n = self.n;
+        let (h, a, b, c) = (
+            data.hessian(),
+            data.constraints(),
+            data.bounds(),
+            data.linear(),
+        );
+        let (d, e) = (&mut self.ruiz_col, &mut self.ruiz_row);
+        d.fill(1.0);
+        e.fill(1.0);
+        for _ in 0..self.settings.equilibration_iterations {
+            for j in 0..n {
+                let mut norm = 0.0f64;
+                for k in 0..n {
+                    norm = norm.max((d[j] * h[j * n + k] * d[k]).abs());
+                }
+                for i in self.enabled {
+                    norm = norm.max((e[i] * a[i * n + j] * d[j]).abs());
+                }
+                self.col_norm[j] = norm;
+            }
+            for i in self.enabled {
+                self.row_norm[i] =
+                    (0..n).fold(0.0f64, |acc, j| acc.max((e[i] * a[i * n + j] * d[j]).abs()));
+            }
+            for j in 0..n {
+                if self.col_norm[j] > 0.0 {
+                    d[j] = (d[j] / self.col_norm[j].sqrt()).clamp(SCALE_MIN, SCALE_MAX);
+                }
+            }
+            for i in self.enabled {
+                if self.row_norm[i] > 0.0 {
+                    e[i] = (e[i] / self.row_norm[i].sqrt()).clamp(SCALE_MIN, SCALE_MAX);
+                }
+            }
+        }
+        // mean column norm of D H D, and |D c|_inf
+        let mut h_size = 0.0;
+        for j in 0..n {
+            h_size += (0..n).fold(0.0f64, |acc, k| acc.max((d[j] * h[j * n + k] * d[k]).abs()));
+        }
+        self.hessian_size = h_size / n as f64;
+        self.linear_size = (0..n).fold(0.0f64, |acc, j| acc.max((d[j] * c[j]).abs()));
+        // size of the minimiser: the unconstrained step -H^-1 c, and the distance from the
+        // origin to every half-space that excludes it
+        let mut size = if self.hessian_size > 0.0 {
+            self.linear_size / self.hessian_size
+        } else {
+            self.linear_size
+        };
+        for i in self.enabled {
+            let row = (0..n).fold(0.0f64, |acc, j| acc.max((e[i] * a[i * n + j] * d[j]).abs()));
+            size = size.max((-e[i] * b[i]).max(0.0) / row);
+        }
+        self.magnitude_estimate = if size.is_normal() {
+            size.clamp(MAGNITUDE_MIN, MAGNITUDE_MAX)
+        } else {
+            1.0
+        };
+    }
+
+    /// Sets the scaling of the next attempt.
+    fn set_scaling(&mut self, scaling: Scaling) {
+        match scaling {
+            Scaling::Sized(sigma) => {
+                self.col_scale.copy_from_slice(&self.ruiz_col);
+                self.row_scale.copy_from_slice(&self.ruiz_row);
+                self.magnitude = sigma;
+                let cost = if self.hessian_size > 0.0 {
+                    self.hessian_size
+                } else {
+                    self.linear_size / sigma
+                };
+                self.cost_scale = if cost.is_normal() {
+                    (1.0 / cost).clamp(SCALE_MIN, SCALE_MAX)
+                } else {
+                    1.0
+                };
+            }
+            Scaling::Unsized => {
+                self.col_scale.copy_from_slice(&self.ruiz_col);
+                self.row_scale.copy_from_slice(&self.ruiz_row);
+                self.magnitude = 1.0;
+                let cost = self.hessian_size.max(self.linear_size);
+                self.cost_scale = if cost.is_normal() {
+                    (1.0 / cost).clamp(SCALE_MIN, SCALE_MAX)
+                } else {
+                    1.0
+                };
+            }
+            Scaling::Plain => {
+                self.col_scale.fill(1.0);
+                self.row_scale.fill(1.0);
+                self.magnitude = 1.0;
+                self.cost_scale = 1.0;
+            }
+        }
+    }
+
+    /// Writes the scaled problem for solution size `magnitude` into Clarabel.
+    fn load(&mut self, data: &QpData) -> Result<(), QpError> {
+        let (n, m) = (self.n, self.m);
+        let (h, a, b, c) = (
+            data.hessian(),
+            data.constraints(),
+            data.bounds(),
+            data.linear(),
+        );
+        let (gamma, sigma) = (self.cost_scale, self.magnitude);
+        let mut idx = 0;
+        for j in 0..n {
+            for i in 0..=j {
+                self.p_upper[idx] = gamma * self.col_scale[i] * h[i * n + j] * self.col_scale[j];
+                idx += 1;
+            }
+            self.q[j] = gamma * self.col_scale[j] * c[j] / sigma;
+        }
+        for i in 0..m {
+            let on = self.enabled.contains(i);
+            for j in 0..n {
+                self.a_cols[j * m + i] = if on {
+                    self.row_scale[i] * a[i * n + j] * self.col_scale[j]
+                } else {
+                    0.0
+                };
+            }
+            self.b[i] = if on {
+                self.row_scale[i] * b[i] / sigma
+            } else {
+                1.0
+            };
+        }
+        let refused = |_| QpError::NumericalFailure {
+            status: "Clarabel refused the data update",
+            attempts: 0,
+        };
+        self.solver.update_P(&self.p_upper).map_err(refused)?;
+        self.solver.update_q(&self.q).map_err(refused)?;
+        self.solver.update_A(&self.a_cols).map_err(refused)?;
+        self.solver.update_b(&self.b).map_err(refused)?;
+        Ok(())
+    }
+
+    /// `zhat -> z`, `lambdahat -> lambda` (disabled rows get 0; negative multipliers clipped).
+    fn unscale_into(&self, zhat: &[f64], lambdahat: &[f64], z: &mut [f64], lambda: &mut [f64]) {
+        for j in 0..self.n {
+            z[j] = self.magnitude * self.col_scale[j] * zhat[j];
+        }
+        for i in 0..self.m {
+            lambda[i] = if self.enabled.contains(i) {
+                (self.magnitude * self.row_scale[i] * lambdahat[i] / self.cost_scale).max(0.0)
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Polishes Clarabel's iterate on its active set; the result (scaled) is left in
+    /// `z_polish`, `lambda_polish`. Returns false if no consistent active set was found.
+    ///
+    /// The initial working set is the rows whose multiplier exceeds their slack, largest
+    /// multiplier first, linearly dependent rows skipped. Then, at most `n + m` times: solve
+    /// the equality-constrained KKT system of the working set; drop the row with the most
+    /// negative multiplier if any, else add the most violated row if any, else stop.
+    fn polish(&mut self) -> bool {
+        let (n, m) = (self.n, self.m);
+        let mut taken = RowSet::empty();
+        let mut k = 0;
+        while k < n {
+            let sol = &self.solver.solution;
+            let (y, s) = (&sol.z, &sol.s);
+            let mut pick: Option<usize> = None;
+            for i in self.enabled {
+                if taken.contains(i) || !(y[i] > s[i]) {
+                    continue;
+                }
+                if pick.is_none_or(|p| y[i] > y[p]) {
+                    pick = Some(i);
+                }
+            }
+            let Some(i) = pick else { break };
+            taken.insert(i);
+            if self.try_add_row(k, i) {
+                k += 1;
+            }
+        }
+        for _ in 0..(n + m) {
+            if !self.solve_working_set(k) {
+                return false;
+            }
+            // most negative multiplier
+            let lambda_max = (0..k).fold(0.0f64, |acc, t| acc.max(self.kkt_sol[n + t].abs()));
+            let mut drop: Option<usize> = None;
+            for t in 0..k {
+                let l = self.kkt_sol[n + t];
+                if l < -POLISH_TOL * (1.0 + lambda_max)
+                    && drop.is_none_or(|d| l < self.kkt_sol[n + d])
+                {
+                    drop = Some(t);
+                }
+            }
+            if let Some(t) = drop {
+                self.polish_rows.copy_within(t + 1..k, t);
+                k -= 1;
+                k = self.rebuild_basis(k);
+                continue;
+            }
+            // most violated row outside the working set
+            let in_set: RowSet = self.polish_rows[..k].iter().copied().collect();
+            let mut add: Option<(usize, f64)> = None;
+            for i in self.enabled {
+                if in_set.contains(i) {
+                    continue;
+                }
+                let mut az = 0.0;
+                let mut size = self.b[i].abs();
+                for j in 0..n {
+                    let t = self.a_cols[j * m + i] * self.z_polish[j];
+                    az += t;
+                    size += t.abs();
+                }
+                let v = (az - self.b[i]) / (1.0 + size);
+                if v > POLISH_TOL && add.is_none_or(|(_, w)| v > w) {
+                    add = Some((i, v));
+                }
+            }
+            match add {
+                None => {
+                    self.polish_count = k;
+                    return true;
+                }
+                Some((i, _)) => {
+                    if k == n || !self.try_add_row(k, i) {
+                        return false;
+                    }
+                    k += 1;
+                }
+            }
+        }
+        false
+    }
+
+    /// Orthogonalises scaled row `i` against `basis[..k]` (twice); if it is independent,
+    /// stores it as basis vector `k` and working row `k`.
+    fn try_add_row(&mut self, k: usize, i: usize) -> bool {
+        let (n, m) = (self.n, self.m);
+        let (done, rest) = self.basis.split_at_mut(k * n);
+        let v = &mut rest[..n];
+        for j in 0..n {
+            v[j] = self.a_cols[j * m + i];
+        }
+        let norm0 = norm2(v);
+        for _ in 0..2 {
+            for prev in 0..k {
+                let q = &done[prev * n..(prev + 1) * n];
+                let dot: f64 = q.iter().zip(v.iter()).map(|(x, y)| x * y).sum();
+                v.iter_mut().zip(q).for_each(|(vj, qj)| *vj -= dot * qj);
+            }
+        }
+        let norm = norm2(v);
+        if norm0 > 0.0 && norm > DEPENDENCE_TOL * norm0 {
+            v.iter_mut().for_each(|x| *x /= norm);
+            self.polish_rows[k] = i;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Rebuilds the basis of the working rows `polish_rows[..k]`; returns the new count.
+    fn rebuild_basis(&mut self, k: usize) -> usize {
+        let mut kept = 0;
+        for t in 0..k {
+            let i = self.polish_rows[t];
+            if self.try_add_row(kept, i) {
+                kept += 1;
+            }
+        }
+        kept
+    }
+
+    /// Solves `[Phat Ahat_W^T; Ahat_W 0] [zhat; lambdahat_W] = [-qhat; bhat_W]` for the
+    /// working rows `polish_rows[..k]`; fills `z_polish`, `lambda_polish` and leaves the
+    /// solution in `kkt_rhs`.
+    fn solve_working_set(&mut self, k: usize) -> bool {
+        let (n, m) = (self.n, self.m);
+        let dim = n + k;
+        let matrix = &mut self.kkt_matrix[..dim * dim];
+        matrix.fill(0.0);
+        for r in 0..n {
+            for c in 0..n {
+                let (lo, hi) = if r <= c { (r, c) } else { (c, r) };
+                matrix[r * dim + c] = self.p_upper[hi * (hi + 1) / 2 + lo];
+            }
+            self.kkt_rhs[r] = -self.q[r];
+        }
+        for t in 0..k {
+            let i = self.polish_rows[t];
+            for j in 0..n {
+                let v = self.a_cols[j * m + i];
+                matrix[(n + t) * dim + j] = v;
+                matrix[j * dim + n + t] = v;
+            }
+            self.kkt_rhs[n + t] = self.b[i];
+        }
+        let lu = &mut self.kkt[..dim * dim];
+        lu.copy_from_slice(matrix);
+        if !lu_factor(lu, dim, &mut self.kkt_pivots[..dim]) {
+            return false;
+        }
+        let (sol, res) = (&mut self.kkt_sol[..dim], &mut self.kkt_res[..dim]);
+        sol.copy_from_slice(&self.kkt_rhs[..dim]);
+        lu_solve(lu, dim, &self.kkt_pivots[..dim], sol);
+        // iterative refinement: the solution's entries can differ by many orders of
+        // magnitude (an input of 1e-6 beside a slack of 1e7), and the refinement restores
+        // the small ones' relative accuracy
+        for _ in 0..REFINEMENT_STEPS {
+            for r in 0..dim {
+                let row = &matrix[r * dim..(r + 1) * dim];
+                res[r] =
+                    self.kkt_rhs[r] - row.iter().zip(sol.iter()).map(|(x, y)| x * y).sum::<f64>();
+            }
+            lu_solve(lu, dim, &self.kkt_pivots[..dim], res);
+            let mut converged = true;
+            for (x, d) in sol.iter_mut().zip(res.iter()) {
+                converged &= d.abs() <= 1e-15 * x.abs();
+                *x += d;
+            }
+            if converged {
+                break;
+            }
+        }
+        if !sol.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        self.z_polish.copy_from_slice(&sol[..n]);
+        self.lambda_polish.fill(0.0);
+        for t in 0..k {
+            self.lambda_polish[self.polish_rows[t]] = sol[n + t];
+        }
+        true
+    }
+
+    /// Moves `z` (caller's units) onto the working rows `polish_rows[..polish_count]` by the
+    /// least-norm correction `z -= N^T (N N^T)^-1 (N z - b_W)` over the normalised rows `N`.
+    ///
+    /// The polish solve is accurate relative to the largest entry of the scaled solution;
+    /// an input of 1e-6 beside a slack of 1e7 can then miss its barrier row by more than
+    /// the feasibility tolerance. The correction is of rounding size and restores each
+    /// working row to rounding in its own scale.
+    fn project_onto_working_set(&mut self, data: &QpData, z: &mut [f64]) {
+        let n = self.n;
+        let k = self.polish_count;
+        if k == 0 {
+            return;
+        }
+        let a = data.constraints();
+        let b = data.bounds();
+        let gram = &mut self.kkt_matrix[..k * k];
+        for s in 0..k {
+            let (ri, rs) = (
+                self.polish_rows[s],
+                &a[self.polish_rows[s] * n..(self.polish_rows[s] + 1) * n],
+            );
+            let ns = norm2(rs);
+            for t in 0..k {
+                let rt = &a[self.polish_rows[t] * n..(self.polish_rows[t] + 1) * n];
+                gram[s * k + t] =
+                    rs.iter().zip(rt).map(|(x, y)| x * y).sum::<f64>() / (ns * norm2(rt));
+            }
+            let az: f64 = rs.iter().zip(z.iter()).map(|(x, y)| x * y).sum();
+            self.kkt_res[s] = (az - b[ri]) / ns;
+        }
+        let lu = &mut self.kkt[..k * k];
+        lu.copy_from_slice(gram);
+        if !lu_factor(lu, k, &mut self.kkt_pivots[..k]) {
+            return;
+        }
+        lu_solve(lu, k, &self.kkt_pivots[..k], &mut self.kkt_res[..k]);
+        for t in 0..k {
+            let rt = &a[self.polish_rows[t] * n..(self.polish_rows[t] + 1) * n];
+            let scale = self.kkt_res[t] / norm2(rt);
+            if scale.is_finite() {
+                z.iter_mut().zip(rt).for_each(|(zj, aj)| *zj -= scale * aj);
+            }
+        }
+    }
+
+    /// Examines an iterate: the polished point if it passes the check, else the raw iterate
+    /// if it does, lands in `z_best`/`lambda_best`. Returns `(residuals, polished)`.
+    fn accept_iterate(&mut self, data: &QpData) -> Option<(super::KktResiduals, bool)> {
+        let mut best: Option<(super::KktResiduals, bool)> = None;
+        let (mut z_try, mut lambda_try) = (
+            std::mem::take(&mut self.z_try),
+            std::mem::take(&mut self.lambda_try),
+        );
+        if self.settings.polish && self.polish() {
+            self.unscale_into(
+                &self.z_polish,
+                &self.lambda_polish,
+                &mut z_try,
+                &mut lambda_try,
+            );
+            self.project_onto_working_set(data, &mut z_try);
+            if let Ok(r) = data.kkt_residuals(&z_try, &lambda_try)
+                && self.settings.accepts(&r)
+                && z_try.iter().all(|v| v.is_finite())
+            {
+                self.z_best.copy_from_slice(&z_try);
+                self.lambda_best.copy_from_slice(&lambda_try);
+                best = Some((r, true));
+            }
+        }
+        let sol = &self.solver.solution;
+        if best.is_none()
+            && sol.x.iter().all(|v| v.is_finite())
+            && sol.z.iter().all(|v| v.is_finite())
+        {
+            self.unscale_into(&sol.x, &sol.z, &mut z_try, &mut lambda_try);
+            if let Ok(r) = data.kkt_residuals(&z_try, &lambda_try)
+                && self.settings.accepts(&r)
+            {
+                self.z_best.copy_from_slice(&z_try);
+                self.lambda_best.copy_from_slice(&lambda_try);
+                best = Some((r, false));
+            }
+        }
+        self.z_try = z_try;
+        self.lambda_try = lambda_try;
+        best
+    }
+
+    /// Verifies Clarabel's infeasibility certificate; returns its support if it is one.
+    ///
+    /// The certificate is taken in row-normalised form (`y_i |A_i|_2`), its entries below a
+    /// fraction `t` of the largest are dropped, for `t` in [`SUPPORT_TOLS`] (smallest
+    /// support first), and the first support that certifies is returned.
+    fn verify_certificate(&mut self, data: &QpData) -> Option<RowSet> {
+        let (n, m) = (self.n, self.m);
+        let a = data.constraints();
+        let y_hat = &self.solver.solution.z;
+        let mut y_max = 0.0f64;
+        for i in 0..m {
+            let yi = if self.enabled.contains(i) {
+                self.row_scale[i] * y_hat[i] * norm2(&a[i * n..(i + 1) * n])
+            } else {
+                0.0
+            };
+            if !yi.is_finite() {
+                return None;
+            }
+            self.certificate[i] = yi.max(0.0);
+            y_max = y_max.max(yi);
+        }
+        if !(y_max > 0.0) {
+            return None;
+        }
+        let mut tried = RowSet::empty();
+        for threshold in SUPPORT_TOLS {
+            let support: RowSet = self
+                .enabled
+                .iter()
+                .filter(|&i| self.certificate[i] > threshold * y_max)
+                .collect();
+            if support == tried {
+                continue;
+            }
+            tried = support;
+            if let Some(rows) = self.certify_support(data, support) {
+                return Some(rows);
+            }
+        }
+        None
+    }
+
+    /// Projects the certificate restricted to `support` onto the null space of `A_S^T`
+    /// (normalised rows), shrinking the support while entries turn non-positive; returns
+    /// the support if the result is positive with `b_S^T y < 0` beyond rounding.
+    fn certify_support(&mut self, data: &QpData, mut support: RowSet) -> Option<RowSet> {
+        let (n, m) = (self.n, self.m);
+        let a = data.constraints();
+        let b = data.bounds();
+        let row_norm = |i: usize| norm2(&a[i * n..(i + 1) * n]);
+        for _ in 0..m {
+            if support.is_empty() {
+                return None;
+            }
+            // orthonormal basis of the column space of the normalised A_S
+            let mut rank = 0;
+            for j in 0..n {
+                let (done, rest) = self.cert_basis.split_at_mut(rank * m);
+                let v = &mut rest[..m];
+                for i in 0..m {
+                    v[i] = if support.contains(i) {
+                        a[i * n + j] / row_norm(i)
+                    } else {
+                        0.0
+                    };
+                }
+                let norm0 = norm2(v);
+                for _ in 0..2 {
+                    for prev in 0..rank {
+                        let q = &done[prev * m..(prev + 1) * m];
+                        let dot: f64 = q.iter().zip(v.iter()).map(|(x, y)| x * y).sum();
+                        v.iter_mut().zip(q).for_each(|(vi, qi)| *vi -= dot * qi);
+                    }
+                }
+                let norm = norm2(v);
+                if norm0 > 0.0 && norm > DEPENDENCE_TOL * norm0 {
+                    v.iter_mut().for_each(|x| *x /= norm);
+                    rank += 1;
+                }
+            }
+            // y_p = y_S - Q Q^T y_S, twice
+            let mut y_p = [0.0f64; super::MAX_ROWS];
+            for i in support {
+                y_p[i] = self.certificate[i];
+            }
+            let before = norm2(&y_p[..m]);
+            for _ in 0..2 {
+                for r in 0..rank {
+                    let q = &self.cert_basis[r * m..(r + 1) * m];
+                    let dot: f64 = q.iter().zip(&y_p[..m]).map(|(x, y)| x * y).sum();
+                    y_p[..m]
+                        .iter_mut()
+                        .zip(q)
+                        .for_each(|(yi, qi)| *yi -= dot * qi);
+                }
+            }
+            if norm2(&y_p[..m]) < 0.5 * before {
+                // the certificate was not close to the null space of this support
+                return None;
+            }
+            let dropped: RowSet = support.iter().filter(|&i| y_p[i] <= 0.0).collect();
+            if !dropped.is_empty() {
+                support = RowSet::from_bits(support.bits() & !dropped.bits());
+                continue;
+            }
+            // b_S^T y < 0 beyond rounding, A_S^T y = 0 to rounding
+            let (mut gap, mut size, mut total) = (0.0, 0.0, 0.0);
+            for i in support {
+                let term = b[i] / row_norm(i) * y_p[i];
+                gap += term;
+                size += term.abs();
+                total += y_p[i];
+            }
+            let mut residual = 0.0f64;
+            for j in 0..n {
+                let r: f64 = support
+                    .iter()
+                    .map(|i| a[i * n + j] / row_norm(i) * y_p[i])
+                    .sum();
+                residual = residual.max(r.abs());
+            }
+            let certified =
+                gap < 0.0 && -gap > CERTIFICATE_TOL * size && residual <= CERTIFICATE_TOL * total;
+            return certified.then_some(support);
+        }
+        None
+    }
+
+    /// Verifies a dual-infeasibility ray: Clarabel's `x`, projected onto the null space of
+    /// `H`, must satisfy `c^T x < 0` and `A x <= 0` (to a relative `1e-9` of `|A_i|_1 |x|_inf`).
+    /// Then the cost decreases without bound along `x` from any feasible point.
+    fn verify_unbounded(&mut self, data: &QpData) -> bool {
+        let n = self.n;
+        let (h, c, a) = (data.hessian(), data.linear(), data.constraints());
+        // orthonormal basis of the range of H (its columns), in `basis`
+        let mut rank = 0;
+        for j in 0..n {
+            let (done, rest) = self.basis.split_at_mut(rank * n);
+            let v = &mut rest[..n];
+            for k in 0..n {
+                v[k] = h[k * n + j];
+            }
+            let norm0 = norm2(v);
+            for _ in 0..2 {
+                for prev in 0..rank {
+                    let q = &done[prev * n..(prev + 1) * n];
+                    let dot: f64 = q.iter().zip(v.iter()).map(|(x, y)| x * y).sum();
+                    v.iter_mut().zip(q).for_each(|(vk, qk)| *vk -= dot * qk);
+                }
+            }
+            let norm = norm2(v);
+            if norm0 > 0.0 && norm > DEPENDENCE_TOL * norm0 {
+                v.iter_mut().for_each(|x| *x /= norm);
+                rank += 1;
+            }
+        }
+        let x_hat = &self.solver.solution.x;
+        let x = &mut self.z_try;
+        for j in 0..n {
+            x[j] = self.col_scale[j] * x_hat[j];
+        }
+        for _ in 0..2 {
+            for r in 0..rank {
+                let q = &self.basis[r * n..(r + 1) * n];
+                let dot: f64 = q.iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+                x.iter_mut().zip(q).for_each(|(xk, qk)| *xk -= dot * qk);
+            }
+        }
+        let x = &self.z_try;
+        let x_norm = x.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+        if !(x_norm > 0.0) || !x_norm.is_finite() {
+            return false;
+        }
+        let c_norm: f64 = c.iter().map(|v| v.abs()).sum();
+        let cx: f64 = c.iter().zip(x).map(|(ci, xi)| ci * xi).sum();
+        if !(cx < -1e-9 * c_norm * x_norm) {
+            return false;
+        }
+        self.enabled.iter().all(|i| {
+            let row = &a[i * n..(i + 1) * n];
+            let ax: f64 = row.iter().zip(x).map(|(ai, xi)| ai * xi).sum();
+            let row_norm: f64 = row.iter().map(|v| v.abs()).sum();
+            ax <= 1e-9 * row_norm * x_norm
+        })
+    }
+
+    /// The size of the last iterate in scaled units (for the next attempt's `sigma`).
+    fn iterate_size(&self) -> f64 {
+        self.solver
+            .solution
+            .x
+            .iter()
+            .fold(0.0f64, |acc, v| acc.max(v.abs()))
+    }
+}
+
+impl QpSolver for ClarabelQp {
+    fn dimensions(&self) -> (usize, usize) {
+        (self.n, self.m)
+    }
+
+    fn solve(&mut self, data: &QpData, z: &mut [f64]) -> Result<QpReport, QpError> {
+        let dims = |what, expected, found| {
+            if expected == found {
+                Ok(())
+            } else {
+                Err(QpError::DimensionMismatch {
+                    what,
+                    expected,
+                    found,
+                })
+            }
+        };
+        dims("QP variables", self.n, data.n_vars())?;
+        dims("QP rows", self.m, data.n_rows())?;
+        dims("z", self.n, z.len())?;
+        data.validate()?;
+        self.classify_rows(data)?;
+        self.equilibrate(data);
+        let mut scaling = Scaling::Sized(self.magnitude_estimate);
+        let mut last = "no attempt";
+        let attempts = self.settings.max_attempts;
+        for attempt in 1..=attempts {
+            self.set_scaling(scaling);
+            self.load(data).map_err(|e| match e {
+                QpError::NumericalFailure { status, .. } => QpError::NumericalFailure {
+                    status,
+                    attempts: attempt,
+                },
+                other => other,
+            })?;
+            self.solver.solve();
+            let status = self.solver.solution.status;
+            last = status_name(status);
+            let sigma = self.magnitude;
+            scaling = match status {
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                    if let Some(rows) = self.verify_certificate(data) {
+                        return Err(QpError::PrimalInfeasible { rows });
+                    }
+                    last = "unverified infeasibility certificate";
+                    // a false certificate comes with a large minimiser: expect a larger one
+                    Scaling::Sized((sigma * 1e3).min(MAGNITUDE_MAX))
+                }
+                SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                    if self.verify_unbounded(data) {
+                        return Err(QpError::Unbounded);
+                    }
+                    last = "unverified unboundedness certificate";
+                    Scaling::Sized((sigma * 1e-3).max(MAGNITUDE_MIN))
+                }
+                _ => {
+                    if let Some((residuals, polished)) = self.accept_iterate(data) {
+                        z.copy_from_slice(&self.z_best);
+                        self.multipliers.copy_from_slice(&self.lambda_best);
+                        let objective = data.objective(z)?;
+                        let active = data.active_rows(z, self.settings.active_tolerance)?;
+                        return Ok(QpReport {
+                            objective,
+                            active,
+                            residuals,
+                            iterations: self.solver.solution.iterations,
+                            attempts: attempt,
+                            polished,
+                        });
+                    }
+                    let size = self.iterate_size();
+                    let converged =
+                        matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+                    if converged {
+                        last = "solution failed the KKT check";
+                    }
+                    match scaling {
+                        // Converged by Clarabel's global measures but not row by row: often
+                        // an infeasible problem whose conflict is small next to other rows
+                        // or the cost. Clarabel's own kind of scaling (no solution size)
+                        // detects those; plain data is the last resort.
+                        Scaling::Sized(_) if converged => Scaling::Unsized,
+                        Scaling::Sized(_) if size.is_normal() && !(0.1..=10.0).contains(&size) => {
+                            Scaling::Sized((sigma * size).clamp(MAGNITUDE_MIN, MAGNITUDE_MAX))
+                        }
+                        Scaling::Sized(_) => Scaling::Unsized,
+                        Scaling::Unsized => Scaling::Plain,
+                        Scaling::Plain => {
+                            Scaling::Sized((self.magnitude_estimate * 1e-3).max(MAGNITUDE_MIN))
+                        }
+                    }
+                }
+            };
+        }
+        Err(QpError::NumericalFailure {
+            status: last,
+            attempts,
+        })
+    }
+
+    fn multipliers(&self) -> &[f64] {
+        &self.multipliers
+    }
+}
+
+/// How the data of one attempt is scaled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scaling {
+    /// Ruiz scaling, cost scaled by the Hessian's size, solution size `sigma`.
+    Sized(f64),
+    /// Ruiz scaling, cost scaled by the larger of the Hessian's and `c`'s size (as Clarabel
+    /// does), no solution size.
+    Unsized,
+    /// The caller's data as is.
+    Plain,
+}
+
+/// Clarabel's settings for these problems.
+fn clarabel_settings(settings: &QpSettings) -> Result<DefaultSettings<f64>, QpError> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(settings.max_iterations)
+        .tol_gap_abs(settings.tol_gap)
+        .tol_gap_rel(settings.tol_gap)
+        .tol_feas(settings.tol_feasibility)
+        .tol_infeas_abs(settings.tol_infeasibility)
+        .tol_infeas_rel(settings.tol_infeasibility)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .equilibrate_enable(false)
+        .direct_solve_method("qdldl".to_string())
+        .build()
+        .map_err(|e| QpError::Backend(e.to_string()))
+}
+
+/// The upper triangle of the `n x n` identity, column by column.
+fn upper_identity(n: usize) -> Vec<f64> {
+    (0..n)
+        .flat_map(|j| (0..=j).map(move |i| if i == j { 1.0 } else { 0.0 }))
+        .collect()
+}
+
+fn norm2(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// LU factorisation with partial pivoting of `k` (row-major `dim x dim`) in place, row
+/// swaps in `pivots`. Returns false if a pivot is below `PIVOT_TOL` times the largest entry.
+fn lu_factor(k: &mut [f64], dim: usize, pivots: &mut [usize]) -> bool {
+    let scale = k.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+    if !(scale > 0.0) || !scale.is_finite() {
+        return false;
+    }
+    for col in 0..dim {
+        let mut pivot = col;
+        for r in (col + 1)..dim {
+            if k[r * dim + col].abs() > k[pivot * dim + col].abs() {
+                pivot = r;
+            }
+        }
+        if !(k[pivot * dim + col].abs() > PIVOT_TOL * scale) {
+            return false;
+        }
+        pivots[col] = pivot;
+        if pivot != col {
+            for c in 0..dim {
+                k.swap(pivot * dim + c, col * dim + c);
+            }
+        }
+        let diag = k[col * dim + col];
+        for r in (col + 1)..dim {
+            let f = k[r * dim + col] / diag;
+            k[r * dim + col] = f;
+            if f != 0.0 {
+                for c in (col + 1)..dim {
+                    k[r * dim + c] -= f * k[col * dim + c];
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Solves `K x = rhs` in place with the factors of [`lu_factor`].
+fn lu_solve(lu: &[f64], dim: usize, pivots: &[usize], rhs: &mut [f64]) {
+    for col in 0..dim {
+        rhs.swap(col, pivots[col]);
+        let v = rhs[col];
+        for r in (col + 1)..dim {
+            rhs[r] -= lu[r * dim + col] * v;
+        }
+    }
+    for col in (0..dim).rev() {
+        let mut v = rhs[col];
+        for c in (col + 1)..dim {
+            v -= lu[col * dim + c] * rhs[c];
+        }
+        rhs[col] = v / lu[col * dim + col];
+    }
+}
+
+/// A static name for a Clarabel status.
+fn status_name(status: SolverStatus) -> &'static str {
+    match status {
+        SolverStatus::Unsolved => "Unsolved",
+        SolverStatus::Solved => "Solved",
+        SolverStatus::PrimalInfeasible => "PrimalInfeasible",
+        SolverStatus::DualInfeasible => "DualInfeasible",
+        SolverStatus::AlmostSolved => "AlmostSolved",
+        SolverStatus::AlmostPrimalInfeasible => "AlmostPrimalInfeasible",
+        SolverStatus::AlmostDualInfeasible => "AlmostDualInfeasible",
+        SolverStatus::MaxIterations => "MaxIterations",
+        SolverStatus::MaxTime => "MaxTime",
+        SolverStatus::NumericalError => "NumericalError",
+        SolverStatus::InsufficientProgress => "InsufficientProgress",
+        SolverStatus::CallbackTerminated => "CallbackTerminated",
+    }
+}
