@@ -438,7 +438,7 @@ impl ClarabelQp {
             let (y, s) = (&sol.z, &sol.s);
             let mut pick: Option<usize> = None;
             for i in self.enabled {
-                if taken.contains(i) || !(y[i] > s[i]) {
+                if taken.contains(i) || y[i].is_nan() || y[i] <= s[i] {
                     continue;
                 }
                 if pick.is_none_or(|p| y[i] > y[p]) {
@@ -719,7 +719,7 @@ impl ClarabelQp {
             self.certificate[i] = yi.max(0.0);
             y_max = y_max.max(yi);
         }
-        if !(y_max > 0.0) {
+        if y_max.is_nan() || y_max <= 0.0 {
             return None;
         }
         let mut tried = RowSet::empty();
@@ -868,12 +868,12 @@ impl ClarabelQp {
         }
         let x = &self.z_try;
         let x_norm = x.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-        if !(x_norm > 0.0) || !x_norm.is_finite() {
+        if !(x_norm.is_finite() && x_norm > 0.0) {
             return false;
         }
         let c_norm: f64 = c.iter().map(|v| v.abs()).sum();
         let cx: f64 = c.iter().zip(x).map(|(ci, xi)| ci * xi).sum();
-        if !(cx < -1e-9 * c_norm * x_norm) {
+        if cx.is_nan() || cx >= -1e-9 * c_norm * x_norm {
             return false;
         }
         self.enabled.iter().all(|i| {
@@ -1044,7 +1044,7 @@ fn norm2(v: &[f64]) -> f64 {
 /// swaps in `pivots`. Returns false if a pivot is below `PIVOT_TOL` times the largest entry.
 fn lu_factor(k: &mut [f64], dim: usize, pivots: &mut [usize]) -> bool {
     let scale = k.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    if !(scale > 0.0) || !scale.is_finite() {
+    if !(scale.is_finite() && scale > 0.0) {
         return false;
     }
     for col in 0..dim {
@@ -1054,7 +1054,8 @@ fn lu_factor(k: &mut [f64], dim: usize, pivots: &mut [usize]) -> bool {
                 pivot = r;
             }
         }
-        if !(k[pivot * dim + col].abs() > PIVOT_TOL * scale) {
+        let magnitude = k[pivot * dim + col].abs();
+        if magnitude.is_nan() || magnitude <= PIVOT_TOL * scale {
             return false;
         }
         pivots[col] = pivot;

@@ -332,7 +332,7 @@ fn check_inputs(
             col: 0,
         });
     }
-    if !(slack_weight > 0.0) {
+    if slack_weight <= 0.0 {
         return Err(QpError::InvalidParameter {
             name: "slack_weight",
             value: slack_weight,

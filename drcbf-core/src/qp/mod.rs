@@ -50,6 +50,9 @@
 //! * [`closed_form`]: the Appendix's explicit solution (34)-(37) for one barrier plus one
 //!   CLF row with slack, a cross-check of the general solver.
 
+// Dense linear algebra on row-major buffers reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 pub mod clarabel;
 pub mod closed_form;
 
