@@ -164,13 +164,19 @@ impl Dense {
 /// `phi_1 = (+-15 sin psi, 0)` or `(+-15 cos psi, 0)`, and the CLF row
 /// `[phi_1^V, -1] z <= rhs` with gains up to 1e4 and right-hand sides from -1e7 to 1e5.
 fn reference_problem(rng: &mut Rng) -> Dense {
+    reference_problem_with(rng, 0.5)
+}
+
+/// As [`reference_problem`], drawing each `phi_0` from `[-50, 100]` (near the boundary) with
+/// probability `near`, else from `[-50, 3000]`.
+fn reference_problem_with(rng: &mut Rng, near: f64) -> Dense {
     let psi = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
     let (s, c) = (15.0 * psi.sin(), 15.0 * psi.cos());
     let mut a = vec![0.0; 15];
     let mut b = vec![0.0; 5];
     for (i, g) in [-s, s, c, -c].into_iter().enumerate() {
         a[3 * i] = g;
-        let phi0 = if rng.chance(0.5) {
+        let phi0 = if rng.chance(1.0 - near) {
             rng.uniform(-50.0, 3000.0)
         } else {
             rng.uniform(-50.0, 100.0)
@@ -885,18 +891,20 @@ fn measure_false_failure_rates() {
         );
         ours_bad
     };
-    let mut rng = Rng(101);
-    let mut reference = std::iter::repeat_with(|| reference_problem(&mut rng))
-        .filter_map(|p| {
-            let margin = reference_margin(&p);
-            (margin.abs() >= 1e-6).then_some((p, margin > 0.0))
-        })
-        .take(100_000);
-    let bad_reference = if std::env::var_os("SKIP_UAV").is_some() {
-        0
-    } else {
-        count("UAV reference QP", &mut reference)
-    };
+    let mut bad = 0;
+    for (label, near) in [
+        ("UAV reference QP, phi_0 uniform in [-50, 3000]", 0.0),
+        ("UAV reference QP, half the phi_0 in [-50, 100]", 0.5),
+    ] {
+        let mut rng = Rng(101);
+        let mut reference = std::iter::repeat_with(|| reference_problem_with(&mut rng, near))
+            .filter_map(|p| {
+                let margin = reference_margin(&p);
+                (margin.abs() >= 1e-6).then_some((p, margin > 0.0))
+            })
+            .take(100_000);
+        bad += count(label, &mut reference);
+    }
     let mut rng = Rng(103);
     let mut generic = (0..30_000).filter_map(|k| {
         let kind = [Kind::Feasible, Kind::Infeasible, Kind::Random][k % 3];
@@ -908,7 +916,7 @@ fn measure_false_failure_rates() {
         }
     });
     let bad_generic = count("generic 1-6 inputs, 1-8 rows", &mut generic);
-    assert_eq!(bad_reference + bad_generic, 0);
+    assert_eq!(bad + bad_generic, 0);
 }
 
 #[test]
@@ -942,11 +950,219 @@ fn measure_solve_time() {
         solved += usize::from(plain.solve(d, &mut z).is_ok());
     }
     let per_unpolished = start.elapsed().as_secs_f64() / problems.len() as f64;
+    // bare Clarabel for comparison: built fresh each time with default settings
+    let mut rng = Rng(107);
+    let fresh: Vec<Dense> = std::iter::repeat_with(|| reference_problem(&mut rng))
+        .filter(|p| reference_margin(p) > 1e-6)
+        .take(2000)
+        .collect();
+    let start = std::time::Instant::now();
+    for p in &fresh {
+        let _ = fresh_default_clarabel(p);
+    }
+    let per_fresh = start.elapsed().as_secs_f64() / fresh.len() as f64;
+    // bare Clarabel built once and updated (the data unscaled, our settings): the IPM's share
+    let pm = CscMatrix::new(
+        3,
+        3,
+        vec![0, 1, 3, 6],
+        vec![0, 0, 1, 0, 1, 2],
+        vec![1.0, 0.0, 1.0, 0.0, 0.0, 0.01],
+    );
+    let am = CscMatrix::new(
+        5,
+        3,
+        vec![0, 5, 10, 15],
+        (0..3).flat_map(|_| 0..5).collect(),
+        vec![0.0; 15],
+    );
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .equilibrate_enable(false)
+        .direct_solve_method("qdldl".to_string())
+        .build()
+        .unwrap();
+    let mut raw = DefaultSolver::new(
+        &pm,
+        &[0.0; 3],
+        &am,
+        &[1.0; 5],
+        &[NonnegativeConeT(5)],
+        settings,
+    )
+    .unwrap();
+    let start = std::time::Instant::now();
+    for p in &fresh {
+        let a_cols: Vec<f64> = (0..3)
+            .flat_map(|j| (0..5).map(move |i| (j, i)))
+            .map(|(j, i)| p.a[i * 3 + j])
+            .collect();
+        raw.update_A(&a_cols).unwrap();
+        raw.update_b(&p.b).unwrap();
+        raw.solve();
+    }
+    let per_updated = start.elapsed().as_secs_f64() / fresh.len() as f64;
     println!(
-        "reference QP (3 variables, 5 rows): {:.1} us per solve, {:.1} interior-point iterations on average; without polish {:.1} us ({solved}/{} accepted)",
+        "reference QP (3 variables, 5 rows): {:.1} us per solve, {:.1} interior-point iterations on average; without polish {:.1} us ({solved}/{} accepted); bare Clarabel built fresh per solve {:.1} us, built once and updated {:.1} us",
         per_solve * 1e6,
         iterations as f64 / (rounds * problems.len()) as f64,
         per_unpolished * 1e6,
-        problems.len()
+        problems.len(),
+        per_fresh * 1e6,
+        per_updated * 1e6
     );
+}
+
+/// What each Clarabel setting does on its own (fresh solver per problem, as before) against
+/// the parts of `ClarabelQp`, on 20 000 reference states with `phi_0` uniform.
+#[test]
+#[ignore = "measurement: run with --release --ignored --nocapture"]
+fn measure_settings_ablation() {
+    let quiet = || {
+        let mut b = DefaultSettingsBuilder::default();
+        b.verbose(false);
+        b
+    };
+    let variants = [
+        ("default", quiet().build().unwrap()),
+        (
+            "tol 1e-10",
+            quiet()
+                .tol_gap_abs(1e-10)
+                .tol_gap_rel(1e-10)
+                .tol_feas(1e-10)
+                .tol_infeas_abs(1e-10)
+                .tol_infeas_rel(1e-10)
+                .build()
+                .unwrap(),
+        ),
+        ("max_iter 1000", quiet().max_iter(1000).build().unwrap()),
+        (
+            "static reg 1e-7",
+            quiet()
+                .static_regularization_constant(1e-7)
+                .build()
+                .unwrap(),
+        ),
+        (
+            "dynamic reg off",
+            quiet()
+                .dynamic_regularization_enable(false)
+                .build()
+                .unwrap(),
+        ),
+        (
+            "equilibration off",
+            quiet().equilibrate_enable(false).build().unwrap(),
+        ),
+        (
+            "equil 50 iters, [1e-8,1e8]",
+            quiet()
+                .equilibrate_max_iter(50)
+                .equilibrate_min_scaling(1e-8)
+                .equilibrate_max_scaling(1e8)
+                .build()
+                .unwrap(),
+        ),
+        (
+            "infeas tol 1e-12",
+            quiet()
+                .tol_infeas_abs(1e-12)
+                .tol_infeas_rel(1e-12)
+                .build()
+                .unwrap(),
+        ),
+    ];
+    let mut rng = Rng(101);
+    let problems: Vec<(Dense, bool)> =
+        std::iter::repeat_with(|| reference_problem_with(&mut rng, 0.0))
+            .filter_map(|p| {
+                let margin = reference_margin(&p);
+                (margin.abs() >= 1e-6).then_some((p, margin > 0.0))
+            })
+            .take(20_000)
+            .collect();
+    for (label, settings) in &variants {
+        let mut bad = 0;
+        let mut almost = 0;
+        for (p, feasible) in &problems {
+            let hu: Vec<Vec<f64>> = (0..p.n)
+                .map(|i| {
+                    (0..p.n)
+                        .map(|j| if j >= i { p.h[i * p.n + j] } else { 0.0 })
+                        .collect()
+                })
+                .collect();
+            let ar: Vec<Vec<f64>> = (0..p.m).map(|i| p.row(i).to_vec()).collect();
+            let pm = CscMatrix::from(hu.iter().map(|r| r.iter()));
+            let am = CscMatrix::from(ar.iter().map(|r| r.iter()));
+            let mut s = DefaultSolver::new(
+                &pm,
+                &p.c,
+                &am,
+                &p.b,
+                &[NonnegativeConeT(p.m)],
+                settings.clone(),
+            )
+            .unwrap();
+            s.solve();
+            let st = s.solution.status;
+            let ok = if *feasible {
+                st == SolverStatus::Solved || st == SolverStatus::AlmostSolved
+            } else {
+                st == SolverStatus::PrimalInfeasible
+            };
+            almost += usize::from(st == SolverStatus::AlmostSolved);
+            bad += usize::from(!ok);
+        }
+        println!(
+            "{label}: {bad} wrong of {} ({:.3}%), AlmostSolved {almost}",
+            problems.len(),
+            100.0 * bad as f64 / problems.len() as f64
+        );
+    }
+    for (label, settings) in [
+        (
+            "ClarabelQp scaling only (no polish, 1 attempt)",
+            QpSettings::default()
+                .with_polish(false)
+                .with_max_attempts(1)
+                .unwrap(),
+        ),
+        (
+            "ClarabelQp scaling + polish, 1 attempt",
+            QpSettings::default().with_max_attempts(1).unwrap(),
+        ),
+        (
+            "ClarabelQp no Ruiz, polish, 4 attempts",
+            QpSettings::default().with_equilibration_iterations(0),
+        ),
+        ("ClarabelQp default", QpSettings::default()),
+    ] {
+        let mut bad = 0;
+        let mut retried = 0;
+        for (p, feasible) in &problems {
+            let mut solver = ClarabelQp::new(3, 5, settings).unwrap();
+            let mut z = [0.0; 3];
+            let out = solver.solve(&p.to_data(), &mut z);
+            if let Ok(r) = &out {
+                retried += usize::from(r.attempts > 1);
+            }
+            let ok = if *feasible {
+                out.is_ok()
+            } else {
+                matches!(out, Err(QpError::PrimalInfeasible { .. }))
+            };
+            bad += usize::from(!ok);
+        }
+        println!(
+            "{label}: {bad} wrong of {} ({:.3}%), retried {retried}",
+            problems.len(),
+            100.0 * bad as f64 / problems.len() as f64
+        );
+        if label == "ClarabelQp default" {
+            assert_eq!(bad, 0);
+        }
+    }
 }

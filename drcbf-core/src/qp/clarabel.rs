@@ -12,7 +12,8 @@
 //! re-apply those stored scalings to new data; they are not recomputed. The DRCBF QP changes
 //! scale by orders of magnitude from one step to the next (CLF gains up to ~1e4, right-hand
 //! sides from -1e7 to 1e5), so a scaling fixed at construction is wrong most of the time.
-//! Instead every solve equilibrates afresh (cheap for these sizes), in three parts:
+//! Instead every solve equilibrates afresh (cheap for these sizes) and hands Clarabel the
+//! scaled problem, in three parts:
 //!
 //! ```text
 //! z = sigma D zhat,   Ahat = E A D,   bhat = E b / sigma,
@@ -32,25 +33,41 @@
 //! No status is trusted on its own:
 //!
 //! * a solution (any status that leaves an iterate: `Solved`, `AlmostSolved`,
-//!   `MaxIterations`, `InsufficientProgress`, ...) is first *polished*: the rows with
-//!   multiplier larger than slack form an active set (linearly dependent rows dropped), whose
+//!   `MaxIterations`, `InsufficientProgress`, ...) is first *polished*. The rows with
+//!   multiplier larger than slack form a working set (linearly dependent rows dropped); its
 //!   equality-constrained KKT system `[Phat Ahat_W^T; Ahat_W 0] [zhat; lambdahat_W] =
-//!   [-qhat; bhat_W]` is solved exactly by LU with partial pivoting; the polished point and
-//!   the raw iterate are checked with [`QpData::kkt_residuals`] on the caller's (unscaled)
-//!   data; the polished point is returned if [`QpSettings::accepts`] it, else the raw
-//!   iterate if it passes;
-//! * an infeasibility certificate `y` is restricted to its support `S`, projected onto the
-//!   null space of `A_S^T` (rows normalised), and accepted only if it stays positive and
-//!   `b_S^T y < 0` beyond rounding: then `A_S z <= b_S` has no solution, and `S` is the
-//!   reported [`RowSet`];
-//! * anything else triggers another attempt with a different `sigma` (from the size of the
-//!   previous iterate), up to `max_attempts`; then [`QpError::NumericalFailure`].
+//!   [-qhat; bhat_W]` is solved by LU with partial pivoting and iterative refinement; a row
+//!   with a negative multiplier leaves the set, a violated row joins it, and the system is
+//!   solved again (at most `n + m` times). The result is unscaled and moved onto the
+//!   working rows by a least-norm correction in the caller's units, which keeps a small
+//!   input beside a large slack exact on its barrier row. The polished point is returned if
+//!   [`QpSettings::accepts`] its [`QpData::kkt_residuals`] on the caller's data, else
+//!   Clarabel's own iterate if that passes;
+//! * an infeasibility certificate `y` is restricted to its support `S` (entries above a
+//!   fraction of its largest, the smallest support first), projected onto the null space
+//!   of `A_S^T` (rows normalised), and accepted only if it stays positive with
+//!   `b_S^T y < 0` beyond rounding: then `A_S z <= b_S` has no solution (Farkas), and `S`
+//!   is the reported [`RowSet`];
+//! * an unboundedness ray is projected onto the null space of `H` and must satisfy
+//!   `c^T x < 0`, `A x <= 0`;
+//! * anything else triggers another attempt with other scalings: after a false
+//!   certificate a larger `sigma`; after an iterate that stalled, the `sigma` its size
+//!   suggests; after a "solved" point that fails the row-by-row check (typically an
+//!   infeasible problem whose conflict is small next to another row or the cost),
+//!   Clarabel's kind of scaling without `sigma`, then the plain data. After
+//!   `max_attempts`, [`QpError::NumericalFailure`] names the last status.
+//!
+//! Measured on 200 000 random states of the UAV reference QP and 30 000 generic problems
+//! (1-6 inputs, 1-8 rows), each checked against an exact active-set enumeration, this
+//! returns the right outcome every time, where a fresh default Clarabel per problem was
+//! wrong on 1-2% of them (mostly `PrimalInfeasible` on feasible problems), see
+//! `tests/qp_clarabel.rs`.
 //!
 //! # Allocation
 //!
-//! All buffers of this type are allocated in [`ClarabelQp::new`]. Clarabel's `solve` itself
-//! allocates a little on each call: its internal timers rebuild a few hash-map nodes (a
-//! handful of small allocations per solve); its numerical work reuses its buffers.
+//! All buffers of this type are allocated in [`ClarabelQp::new`]; the scaling, polish and
+//! checks allocate nothing. Clarabel's `solve` itself allocates once per call (its internal
+//! timers rebuild a hash-map node); its numerical work reuses its buffers.
 
 use ::clarabel::algebra::CscMatrix;
 use ::clarabel::solver::{
