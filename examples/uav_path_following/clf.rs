@@ -264,16 +264,6 @@ impl PathFollowingClf {
         })
     }
 
-    /// The Riccati solution `P`.
-    pub fn p(&self) -> &Matrix4<f64> {
-        &self.p
-    }
-
-    /// The path.
-    pub fn path(&self) -> &PatrolPath {
-        &self.path
-    }
-
     /// The path-following errors `Z = [z_1, z_2, z_3, z_4]` at state `x` (airspeed `va`).
     pub fn errors(&self, va: f64, x: &[f64]) -> Vector4<f64> {
         let [px, py, psi, theta, theta_dot] = self.read(x);
@@ -413,22 +403,37 @@ mod tests {
         }
     }
 
-    /// The plant (23) and the observers (24) in their `xi` form, hand-written:
-    /// `s = [p_x, p_y, psi, theta, theta_dot, xi_x0, xi_x1, xi_y0, xi_y1]`.
+    /// The plant (23) and the observers (24), hand-written, with the observers written
+    /// on their estimates: `s = [p_x, p_y, psi, theta, theta_dot, w_hat_x0, w_hat_x1,
+    /// w_hat_y0, w_hat_y1]`. Substituting `xi = w_hat - L p` into (24) gives
+    /// `w_hat_0' = w_hat_1 + l_1 (d - w_hat_0)`, `w_hat_1' = l_2 (d - w_hat_0)`
+    /// (checked against the `xi` form in `estimate_form_matches_the_xi_form_of_24`).
+    /// Integrating `w_hat` rather than `xi` avoids the cancellation in `xi + L p`
+    /// (`xi` is of the order of `l_2 p_x`, 5e5), which would swamp the differences.
     fn rate(s: &[f64; 9], u: [f64; 2], d: [f64; 2]) -> [f64; 9] {
-        let (px, py, psi) = (s[0], s[1], s[2]);
-        let nx = VA * psi.cos();
-        let ny = VA * psi.sin();
+        let psi = s[2];
+        let (ex, ey) = (d[0] - s[5], d[1] - s[7]);
         [
-            nx + d[0],
-            ny + d[1],
+            VA * psi.cos() + d[0],
+            VA * psi.sin() + d[1],
             u[0],
             s[4],
             u[1],
-            s[6] + L2 * px - L1 * (nx + s[5] + L1 * px),
-            -L2 * (nx + s[5] + L1 * px),
-            s[8] + L2 * py - L1 * (ny + s[7] + L1 * py),
-            -L2 * (ny + s[7] + L1 * py),
+            s[6] + L1 * ex,
+            L2 * ex,
+            s[8] + L1 * ey,
+            L2 * ey,
+        ]
+    }
+
+    /// The observers (24) as printed, on `xi`: rates of `[xi_x0, xi_x1, xi_y0, xi_y1]`.
+    fn xi_rate(p: [f64; 2], psi: f64, xi: [f64; 4]) -> [f64; 4] {
+        let (nx, ny) = (VA * psi.cos(), VA * psi.sin());
+        [
+            xi[1] + L2 * p[0] - L1 * (nx + xi[0] + L1 * p[0]),
+            -L2 * (nx + xi[0] + L1 * p[0]),
+            xi[3] + L2 * p[1] - L1 * (ny + xi[2] + L1 * p[1]),
+            -L2 * (ny + xi[2] + L1 * p[1]),
         ]
     }
 
@@ -462,28 +467,46 @@ mod tests {
         s
     }
 
-    /// Raw observer estimates from the `xi` states: `w_hat_0 = xi_0 + l_1 x`,
-    /// `w_hat_1 = xi_1 + l_2 x`.
+    /// The raw observer estimates held in `s`.
     fn observer_estimates(s: &[f64; 9]) -> Estimates {
         let mut e = Estimates::new(2, 2);
-        e.set(0, 0, s[5] + L1 * s[0], 0.0);
-        e.set(0, 1, s[6] + L2 * s[0], 0.0);
-        e.set(1, 0, s[7] + L1 * s[1], 0.0);
-        e.set(1, 1, s[8] + L2 * s[1], 0.0);
+        e.set(0, 0, s[5], 0.0);
+        e.set(0, 1, s[6], 0.0);
+        e.set(1, 0, s[7], 0.0);
+        e.set(1, 1, s[8], 0.0);
         e
     }
 
     /// Observer states that make the estimates exact at time `t`.
     fn exact_observer(mut s: [f64; 9], wind: [Wave; 2], t: f64) -> [f64; 9] {
         let (wx, wy) = (wind[0].at(t), wind[1].at(t));
-        s[5] = wx[0] - L1 * s[0];
-        s[6] = wx[1] - L2 * s[0];
-        s[7] = wy[0] - L1 * s[1];
-        s[8] = wy[1] - L2 * s[1];
+        s[5] = wx[0];
+        s[6] = wx[1];
+        s[7] = wy[0];
+        s[8] = wy[1];
         s
     }
 
-    /// Central difference of `V` along the simulated trajectory, at `t = 0`.
+    /// `d/dt g(s(t), t)` at `t = 0` along the simulated trajectory: central differences
+    /// over `tau = 5e-5` and `2 tau`, Richardson-extrapolated (error O(tau^4): the
+    /// observer modes at -40, -60 1/s make the third derivative large).
+    fn time_derivative(
+        s0: [f64; 9],
+        u: [f64; 2],
+        wind: [Wave; 2],
+        g: impl Fn([f64; 9], f64) -> f64,
+    ) -> f64 {
+        let (h, n) = (2.5e-6, 20);
+        let central = |k: usize| {
+            let tau = h * (k * n) as f64;
+            let plus = integrate(s0, u, wind, 0.0, h, k * n);
+            let minus = integrate(s0, u, wind, 0.0, -h, k * n);
+            (g(plus, tau) - g(minus, -tau)) / (2.0 * tau)
+        };
+        (4.0 * central(1) - central(2)) / 3.0
+    }
+
+    /// `dV/dt` along the simulated trajectory, at `t = 0`.
     fn v_rate(
         clf: &PathFollowingClf,
         s0: [f64; 9],
@@ -492,15 +515,11 @@ mod tests {
         source: SourceKind,
         estimates_of: impl Fn(&[f64; 9]) -> Estimates,
     ) -> f64 {
-        let (h, n) = (1e-6, 20);
-        let v = |s: [f64; 9]| {
+        time_derivative(s0, u, wind, |s, _| {
             clf.terms(VA, &s[..5], source, &estimates_of(&s))
                 .unwrap()
                 .value
-        };
-        let plus = integrate(s0, u, wind, 0.0, h, n);
-        let minus = integrate(s0, u, wind, 0.0, -h, n);
-        (v(plus) - v(minus)) / (2.0 * h * n as f64)
+        })
     }
 
     fn states() -> impl Strategy<Value = ([f64; 5], [f64; 2])> {
@@ -525,7 +544,7 @@ mod tests {
     fn p_solves_the_paper_riccati_equation() {
         let clf = clf();
         let (a, b) = error_dynamics();
-        let p = DMatrix::from_fn(4, 4, |i, j| clf.p()[(i, j)]);
+        let p = DMatrix::from_fn(4, 4, |i, j| clf.p[(i, j)]);
         let q = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 1.0, 1.0, 1.0]));
         let res = a.transpose() * &p + &p * &a - &p * &b * b.transpose() * &p * 2.0 + q;
         assert!(res.norm() < 1e-12, "residual {}", res.norm());
@@ -607,12 +626,37 @@ mod tests {
         let t = clf.terms(VA, &x, SourceKind::Observer, &est).unwrap();
         let z_hat = clf.errors(VA, &x) + Vector4::new(0.0, 1.5, 0.0, -2.0);
         assert!((t.z - z_hat).norm() < 1e-14);
-        let iss = (clf.p() * z_hat * 2.0).norm_squared();
+        let iss = (clf.p * z_hat * 2.0).norm_squared();
         assert!((t.disturbance - iss).abs() <= 1e-12 * iss);
         // The nominal source ignores the estimates.
         let t = clf.terms(VA, &x, SourceKind::Nominal, &est).unwrap();
         assert_eq!(t.z, clf.errors(VA, &x));
         assert_eq!(t.disturbance, 0.0);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// The estimate form used by the tests is (24) with `xi = w_hat - L p`:
+        /// `w_hat' = xi' + L p'`.
+        #[test]
+        fn estimate_form_matches_the_xi_form_of_24(
+            (x, u) in states(),
+            w in (-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0),
+            d in (-7.0f64..7.0, -7.0f64..7.0),
+        ) {
+            let s = [x[0], x[1], x[2], x[3], x[4], w.0, w.1, w.2, w.3];
+            let r = rate(&s, u, [d.0, d.1]);
+            let xi = [w.0 - L1 * x[0], w.1 - L2 * x[0], w.2 - L1 * x[1], w.3 - L2 * x[1]];
+            let xr = xi_rate([x[0], x[1]], x[2], xi);
+            let via_xi = [
+                xr[0] + L1 * r[0], xr[1] + L2 * r[0], xr[2] + L1 * r[1], xr[3] + L2 * r[1],
+            ];
+            for (a, b) in via_xi.iter().zip(&r[5..]) {
+                // Rounding of the xi form: terms of the order of l_2 l_1 |p| ~ 6e7.
+                prop_assert!((a - b).abs() <= 1e-7, "{a} vs {b}");
+            }
+        }
     }
 
     proptest! {
@@ -638,9 +682,7 @@ mod tests {
             let clf = clf();
             let wind = [Wave { a: ax, w, phase }, Wave { a: ay, w, phase: phase + 1.0 }];
             let s0 = exact_observer(full(x), wind, 0.0);
-            let h = 1e-6;
-            let n = 20;
-            let v_at = |s: [f64; 9], t: f64| {
+            let fd = time_derivative(s0, u, wind, |s, t| {
                 let mut e = Estimates::new(2, 2);
                 let (wx, wy) = (wind[0].at(t), wind[1].at(t));
                 e.set(0, 0, wx[0], 0.0);
@@ -648,11 +690,7 @@ mod tests {
                 e.set(1, 0, wy[0], 0.0);
                 e.set(1, 1, wy[1], 0.0);
                 clf.terms(VA, &s[..5], SourceKind::Observer, &e).unwrap().value
-            };
-            let tau = h * n as f64;
-            let plus = integrate(s0, u, wind, 0.0, h, n);
-            let minus = integrate(s0, u, wind, 0.0, -h, n);
-            let fd = (v_at(plus, tau) - v_at(minus, -tau)) / (2.0 * tau);
+            });
             let t = clf.terms(VA, &x, SourceKind::Observer, &observer_estimates(&s0)).unwrap();
             let model = t.phi0 + t.phi1[0] * u[0] + t.phi1[1] * u[1];
             prop_assert!((fd - model).abs() <= 1e-5 * (1.0 + model.abs()), "fd {fd} model {model}");
@@ -680,10 +718,10 @@ mod tests {
             let e_y0 = wind[1].at(0.0)[0] - est.estimate(1, 0);
             let f_e = Vector4::new(e_x0, L1 * e_x0, e_y0, L1 * e_y0);
             let model = t.phi0 + t.phi1[0] * u[0] + t.phi1[1] * u[1]
-                + 2.0 * t.z.dot(&(clf.p() * f_e));
+                + 2.0 * t.z.dot(&(clf.p * f_e));
             prop_assert!((fd - model).abs() <= 1e-5 * (1.0 + model.abs()), "fd {fd} model {model}");
             // Young's inequality behind the ISS term (eps = 1).
-            let coupling = 2.0 * t.z.dot(&(clf.p() * f_e));
+            let coupling = 2.0 * t.z.dot(&(clf.p * f_e));
             prop_assert!(coupling <= t.disturbance + f_e.norm_squared() / 4.0 + 1e-9);
         }
 
@@ -704,7 +742,7 @@ mod tests {
             }
             let t = clf.terms(VA, &x, SourceKind::WorstCase, &est).unwrap();
             let f_delta = [4.0, 3.0, 7.0, 4.5];
-            let pz = clf.p() * t.z * 2.0;
+            let pz = clf.p * t.z * 2.0;
             let mut sup = f64::NEG_INFINITY;
             for mask in 0..16u32 {
                 let f = Vector4::from_fn(|i, _| {
