@@ -44,8 +44,8 @@
 //! The horizon is 36 s: the aircraft has run the patrol path to `p_x` of about 212 m
 //! (`theta` of about 42), 18 m before the far boundary. Later it reaches the corner
 //! `(230, 40)`, where the four barrier rows cannot all hold at constant airspeed: the
-//! robust run, whose box is shrunk by its margins, meets its corner first (QP failures
-//! from t = 36.495 s).
+//! robust run, whose box is shrunk by its margins, meets its corner first (at
+//! `T = 1 ms` its QP fails from t = 36.495 s on).
 //!
 //! The input and the slack peaks need fine steps. While a barrier holds the aircraft on
 //! the boundary the CLF row is violated by thousands (cheap slack, large ISS term) and
@@ -73,15 +73,16 @@
 //! | drcbf `max_slack`         | 3283.4  | 3359.3  | 2967.9  | 3294.2  | 3379.1  | 3379.1  |
 //!
 //! From 0.1 ms to 0.05 ms every figure of the summary changes by less than 1e-3
-//! relatively (the largest change, 5e-4 on drcbf's `max_abs_u_psi`, is the first-order
-//! error of the zero-order hold during the observers' start-up transient at t = 14 ms,
-//! where that peak sits). State-based figures (barrier minima, path errors, `theta`,
-//! the Theorem-1 margin) agree to 0.5 % already at 2 ms: `--fast` and the acceptance
-//! test use 2 ms ([`scenario::Timing::fast`]).
+//! relatively; the largest changes (up to 9e-4) are on `max_abs_u_psi`, whose peaks sit
+//! in the start-up transients (t = 14 ms for drcbf, during the observers' convergence;
+//! 0.35 s robust, 0.5 s baseline), where the zero-order hold's error is of first order;
+//! all others change by less than 2e-5. State-based figures (barrier minima, path
+//! errors, `theta`, the Theorem-1 margin) agree to 0.5 % already at 2 ms: `--fast` and
+//! the acceptance test use 2 ms ([`scenario::Timing::fast`]).
 //!
-//! With the defaults the four runs take about 2 x 20 s on two cores (a control step,
-//! derivation plus QP, has a median of about 50 to 75 us in release builds, depending
-//! on the machine's load); `--fast` takes a few seconds.
+//! With the defaults the four runs (360,001 samples each) take about 70 s on two cores;
+//! a control step (observers' bounds, derivation of the four barriers, CLF row, QP) has
+//! a median of about 75 us in a release build. `--fast` takes about 6 s on one core.
 
 #[path = "plots.rs"]
 mod plots;
