@@ -5,23 +5,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use drcbf::derivatives::{Derivation, Estimates};
 use std::hint::black_box;
 
-drcbf::system! {
-    /// The UAV of the reference scenario.
-    pub struct Uav {
-        params { va: f64 = 15.0, xb: f64 = 230.0, yb: f64 = 40.0 }
-        states { px, py, psi, theta, theta_dot }
-        inputs { u_psi, u_theta }
-        disturbances { wx -> px, wy -> py }
-        dynamics {
-            dot(px) = va * psi.cos() + wx;
-            dot(py) = va * psi.sin() + wy;
-            dot(psi) = u_psi;
-            dot(theta) = theta_dot;
-            dot(theta_dot) = u_theta;
-        }
-        barriers { x_low = xb + px; x_high = xb - px; y_low = yb + py; y_high = yb - py; }
-    }
-}
+/// The UAV of the reference scenario, as the example declares it.
+#[path = "../examples/uav_path_following/scenario.rs"]
+#[allow(dead_code, unused_imports)]
+mod scenario;
+use scenario::Uav;
 
 drcbf::system! {
     /// One UAV barrier only.
