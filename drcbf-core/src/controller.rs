@@ -336,6 +336,22 @@ impl<Sys: System> Controller<Sys> {
         clf: Option<Box<dyn Clf<Sys>>>,
         settings: ControllerSettings,
     ) -> Result<Self, ControlError> {
+        let qp = settings.qp;
+        Self::with_solvers(sys, source, clf, settings, move |n_vars, n_rows| {
+            Ok(Box::new(ClarabelQp::new(n_vars, n_rows, qp)?) as Box<dyn QpSolver>)
+        })
+    }
+
+    /// Like [`Controller::new`] with the QP back-end chosen by the caller: `make(n_vars,
+    /// n_rows)` builds a solver for problems of that size. It is called twice: for the
+    /// QP (21) and for the safest-input QP of [`Fallback::Safest`].
+    pub fn with_solvers(
+        sys: Sys,
+        source: Source,
+        clf: Option<Box<dyn Clf<Sys>>>,
+        settings: ControllerSettings,
+        mut make: impl FnMut(usize, usize) -> Result<Box<dyn QpSolver>, QpError>,
+    ) -> Result<Self, ControlError> {
         let model = Sys::MODEL;
         let m = model.input_dim();
         let p = model.barriers.len();
@@ -455,19 +471,34 @@ impl<Sys: System> Controller<Sys> {
             0
         };
         let n_rows = p + usize::from(use_clf) + bound_rows;
-        let solver: Box<dyn QpSolver> =
-            Box::new(ClarabelQp::new(n_vars, n_rows.max(1), settings.qp)?);
+        let solver = make(n_vars, n_rows.max(1))?;
+        if solver.dimensions() != (n_vars, n_rows.max(1)) {
+            return Err(setting(
+                "qp solver",
+                format!(
+                    "built for {:?}, the QP is {:?}",
+                    solver.dimensions(),
+                    (n_vars, n_rows.max(1))
+                ),
+            ));
+        }
         let mut data = QpData::new(n_vars, n_rows.max(1))?;
         let mut diag = vec![1.0; n_vars];
         if use_clf {
             diag[m] = settings.slack_weight;
         }
         data.set_hessian_diagonal(&diag)?;
-        let safest: Box<dyn QpSolver> = Box::new(ClarabelQp::new(
-            m + 1,
-            (p + bound_rows).max(1),
-            settings.qp,
-        )?);
+        let safest = make(m + 1, (p + bound_rows).max(1))?;
+        if safest.dimensions() != (m + 1, (p + bound_rows).max(1)) {
+            return Err(setting(
+                "qp solver",
+                format!(
+                    "built for {:?}, the safest-input QP is {:?}",
+                    safest.dimensions(),
+                    (m + 1, (p + bound_rows).max(1))
+                ),
+            ));
+        }
         let mut safest_data = QpData::new(m + 1, (p + bound_rows).max(1))?;
         let mut diag = vec![1.0; m + 1];
         diag[m] = SAFEST_WEIGHT;
