@@ -764,9 +764,10 @@ impl<Sys: System> Controller<Sys> {
                     }
                     Fallback::HoldLast => self.result.u.copy_from_slice(&self.last_u),
                     Fallback::Safest => {
-                        if let Err(e) = self.solve_safest() {
+                        // If even the always-feasible relaxation fails, report the
+                        // original failure: it is the one the caller can act on.
+                        if self.solve_safest().is_err() {
                             let rows = self.describe_rows(&error);
-                            let _ = e;
                             return Err(ControlError::Qp {
                                 t,
                                 source: error,
