@@ -7,13 +7,14 @@
 mod scenario;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use drcbf::bound::{BoundMethod, ChannelEstimator};
-use drcbf::clf::{Clf, ClfRow};
-use drcbf::controller::SourceKind;
-use drcbf::derivatives::{Derivation, Estimates};
-use drcbf::observer::{DisturbanceObserver, ObserverGains};
-use drcbf::qp::clarabel::ClarabelQp;
-use drcbf::qp::{QpData, QpSettings, QpSolver};
+use drcbf::decide::clf::{Clf, ClfRow};
+use drcbf::decide::qp::clarabel::ClarabelQp;
+use drcbf::decide::qp::{QpData, QpSettings, QpSolver};
+use drcbf::derive::Derivation;
+use drcbf::estimate::Estimates;
+use drcbf::estimate::SourceKind;
+use drcbf::estimate::bound::{BoundMethod, ChannelEstimator};
+use drcbf::estimate::observer::{DisturbanceObserver, ObserverGains};
 use scenario::{Parameters, Run, Timing};
 use std::hint::black_box;
 

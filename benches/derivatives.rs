@@ -2,7 +2,8 @@
 //! UAV barriers from one shared expansion, and an r = 4 barrier of a nonlinear chain.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use drcbf::derivatives::{Derivation, Estimates};
+use drcbf::derive::Derivation;
+use drcbf::estimate::Estimates;
 use std::hint::black_box;
 
 /// The UAV of the reference scenario, as the example declares it.

@@ -4,8 +4,9 @@
 //!
 //! `cargo run --release --example uav_structure`
 
-use drcbf::barrier::{Cascade, DrcbfRow};
-use drcbf::derivatives::{Derivation, Estimates};
+use drcbf::decide::cascade::{Cascade, DrcbfRow};
+use drcbf::derive::Derivation;
+use drcbf::estimate::Estimates;
 
 drcbf::system! {
     /// Fixed-wing UAV in the horizontal plane with a virtual path parameter.

@@ -15,7 +15,8 @@
 //! ```
 //!
 //! ```
-//! use drcbf::derivatives::{Derivation, Estimates};
+//! use drcbf::derive::Derivation;
+//! use drcbf::estimate::Estimates;
 //!
 //! drcbf::system! {
 //!     /// A unicycle with wind on both position channels and a round obstacle.
@@ -43,7 +44,7 @@
 //! est.set(0, 0, 0.2, 0.05);
 //! let split = derivation.evaluate(&sys, 0, &[0.0, 0.3, 0.1], &est)?;
 //! assert!(split.gamma[1] > 0.0 && split.beta_u[0] != 0.0);
-//! # Ok::<(), drcbf::derivatives::DeriveError>(())
+//! # Ok::<(), drcbf::derive::DeriveError>(())
 //! ```
 pub use drcbf_core::*;
 
@@ -102,11 +103,12 @@ pub use drcbf_macros::system;
 
 /// The names most programs need.
 pub mod prelude {
-    pub use drcbf_core::controller::{
+    pub use drcbf_core::decide::controller::{
         Controller, ControllerSettings, Fallback, Objective, ObserverChannel, ObserverUpdate,
-        Source, SourceKind,
+        Source,
     };
-    pub use drcbf_core::derivatives::{Derivation, Estimates, Split};
+    pub use drcbf_core::derive::{Derivation, Split};
+    pub use drcbf_core::estimate::{Estimates, SourceKind};
     pub use drcbf_core::{Model, Scalar, System};
     pub use drcbf_macros::system;
 }

@@ -1,7 +1,8 @@
 //! Run-time errors of the derivative split on declared systems: each names the barrier,
 //! the order and the term (or the state) at fault, and nothing panics.
 
-use drcbf::derivatives::{Derivation, DeriveError, Estimates};
+use drcbf::derive::{Derivation, DeriveError};
+use drcbf::estimate::Estimates;
 
 drcbf::system! {
     /// The input rotates (x1, x2); the level x3 integrates their squared radius. The input

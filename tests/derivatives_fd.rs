@@ -26,7 +26,8 @@
 //! weights (Fornberg's recursion) are written here and checked on closed forms first.
 
 use drcbf::System;
-use drcbf::derivatives::{Derivation, Estimates, Split};
+use drcbf::derive::{Derivation, Split};
+use drcbf::estimate::Estimates;
 
 // ---------------------------------------------------------------------------------------
 // Numerical route: analytic disturbances, RK4 integration, Fornberg stencils.

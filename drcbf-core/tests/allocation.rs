@@ -10,7 +10,8 @@
 mod common;
 
 use common::{Cart, controller};
-use drcbf_core::derivatives::{Derivation, Estimates};
+use drcbf_core::derive::Derivation;
+use drcbf_core::estimate::Estimates;
 use std::alloc::{GlobalAlloc, Layout, System as SystemAlloc};
 use std::cell::Cell;
 

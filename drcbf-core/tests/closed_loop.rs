@@ -4,12 +4,15 @@
 mod common;
 
 use common::{Cart, Push, controller};
-use drcbf_core::barrier::BarrierError;
-use drcbf_core::controller::{ControlError, Controller, ControllerSettings, Objective, Source};
-use drcbf_core::derivatives::{Derivation, Estimates};
-use drcbf_core::sim::{SimSettings, simulate};
+use drcbf_core::decide::cascade::BarrierError;
+use drcbf_core::decide::controller::{
+    ControlError, Controller, ControllerSettings, Objective, Source,
+};
+use drcbf_core::derive::Derivation;
+use drcbf_core::estimate::Estimates;
+use drcbf_core::simulate::{SimSettings, simulate};
 
-fn run(kind: &str) -> drcbf_core::sim::Record {
+fn run(kind: &str) -> drcbf_core::simulate::Record {
     let mut c = controller(kind);
     let settings = SimSettings {
         t0: 0.0,
@@ -64,7 +67,7 @@ fn nominal_source_crosses_and_worst_case_is_conservative() {
     let worst = run("worst");
     let observer = run("observer");
     assert!(worst.min_barrier() >= -1e-6);
-    let gap = |r: &drcbf_core::sim::Record| 1.0 - r.samples.last().unwrap().x[0];
+    let gap = |r: &drcbf_core::simulate::Record| 1.0 - r.samples.last().unwrap().x[0];
     assert!(
         gap(&worst) > 2.0 * gap(&observer),
         "worst {} observer {}",
@@ -76,9 +79,9 @@ fn nominal_source_crosses_and_worst_case_is_conservative() {
 #[test]
 fn sampled_observers_match_the_continuous_one() {
     let cont = run("observer");
-    let last = |r: &drcbf_core::sim::Record| r.samples.last().unwrap().x[0];
+    let last = |r: &drcbf_core::simulate::Record| r.samples.last().unwrap().x[0];
     // Largest deviation of the d' estimate from the continuous observer's, second half.
-    let est_gap = |r: &drcbf_core::sim::Record| {
+    let est_gap = |r: &drcbf_core::simulate::Record| {
         r.samples
             .iter()
             .zip(&cont.samples)

@@ -4,10 +4,12 @@
 mod common;
 
 use common::{Cart, source};
-use drcbf_core::clf::IssClf;
-use drcbf_core::controller::{ControlError, Controller, ControllerSettings, Fallback, StepStatus};
-use drcbf_core::qp::clarabel::ClarabelQp;
-use drcbf_core::qp::{QpData, QpError, QpReport, QpSettings, QpSolver};
+use drcbf_core::decide::clf::IssClf;
+use drcbf_core::decide::controller::{
+    ControlError, Controller, ControllerSettings, Fallback, StepStatus,
+};
+use drcbf_core::decide::qp::clarabel::ClarabelQp;
+use drcbf_core::decide::qp::{QpData, QpError, QpReport, QpSettings, QpSolver};
 
 /// A back-end that fails on the main QP (two rows: the wall and the CLF); the
 /// safest-input QP (one row) is solved by Clarabel.

@@ -23,8 +23,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT::NonnegativeConeT,
 };
-use drcbf_core::qp::clarabel::ClarabelQp;
-use drcbf_core::qp::{DataField, QpData, QpError, QpSettings, QpSolver, RowSet};
+use drcbf_core::decide::qp::clarabel::ClarabelQp;
+use drcbf_core::decide::qp::{DataField, QpData, QpError, QpSettings, QpSolver, RowSet};
 use nalgebra::{DMatrix, DVector};
 
 // ---------------------------------------------------------------------------------------

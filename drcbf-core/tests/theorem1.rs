@@ -4,8 +4,8 @@
 //! observer orders q = 1, 2, 3 and real or complex poles; and the bounds are ordered
 //! `diagonalisation (11) >= exact worst case >= |e_j|`.
 
-use drcbf_core::bound::{BoundMethod, ChannelEstimator};
-use drcbf_core::observer::{DisturbanceObserver, Observer, ObserverGains};
+use drcbf_core::estimate::bound::{BoundMethod, ChannelEstimator};
+use drcbf_core::estimate::observer::{DisturbanceObserver, Observer, ObserverGains};
 use nalgebra::Complex;
 use proptest::prelude::*;
 
@@ -104,7 +104,7 @@ fn check_theorem_1(
 ) -> Result<f64, TestCaseError> {
     let gains = ObserverGains::from_poles(poles).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let q = gains.order();
-    let fail = |e: drcbf_core::bound::BoundError| TestCaseError::fail(e.to_string());
+    let fail = |e: drcbf_core::estimate::bound::BoundError| TestCaseError::fail(e.to_string());
     let mut exact = ChannelEstimator::new(
         "d",
         DisturbanceObserver::new(gains.clone()),

@@ -56,9 +56,9 @@
 use core::fmt;
 
 use drcbf::System;
-use drcbf::clf::{Clf, ClfError, ClfRow};
-use drcbf::controller::SourceKind;
-use drcbf::derivatives::Estimates;
+use drcbf::decide::clf::{Clf, ClfError, ClfRow};
+use drcbf::estimate::Estimates;
+use drcbf::estimate::SourceKind;
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 
 use super::Uav;

@@ -165,7 +165,7 @@ fn run_all(
             None => {
                 return Err((
                     run,
-                    ScenarioError::Sim(drcbf::sim::SimError::Setting {
+                    ScenarioError::Sim(drcbf::simulate::SimError::Setting {
                         field: "jobs",
                         reason: "a worker thread stopped before finishing its run".into(),
                     }),

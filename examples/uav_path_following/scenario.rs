@@ -23,14 +23,15 @@ pub mod riccati;
 
 use core::fmt;
 
-use drcbf::bound::BoundMethod;
-use drcbf::controller::{
+use drcbf::decide::controller::{
     ControlError, Controller, ControllerSettings, Fallback, Objective, ObserverChannel,
-    ObserverUpdate, Source, SourceKind,
+    ObserverUpdate, Source,
 };
-use drcbf::observer::{ObserverError, ObserverGains};
-use drcbf::qp::QpSettings;
-use drcbf::sim::{DisturbanceSignal, Record, SimError, SimSettings, simulate};
+use drcbf::decide::qp::QpSettings;
+use drcbf::estimate::SourceKind;
+use drcbf::estimate::bound::BoundMethod;
+use drcbf::estimate::observer::{ObserverError, ObserverGains};
+use drcbf::simulate::{DisturbanceSignal, Record, SimError, SimSettings, simulate};
 
 use clf::{PathClfError, PathFollowingClf, PatrolPath};
 
@@ -515,7 +516,8 @@ pub fn theorem1_margin(record: &Record, keep: impl Fn(f64) -> bool) -> f64 {
 mod tests {
     use super::*;
     use drcbf::System;
-    use drcbf::derivatives::{Derivation, Estimates};
+    use drcbf::derive::Derivation;
+    use drcbf::estimate::Estimates;
 
     #[test]
     fn declared_uav_matches_the_hand_written_dynamics() {
@@ -561,8 +563,8 @@ mod tests {
             } else {
                 (va * s, w[2], w[3], e[2], e[3], [va * c, 0.0])
             };
-            let cascade = drcbf::barrier::Cascade::from_poles("b", &[4.0, 4.0]).unwrap();
-            let mut row = drcbf::barrier::DrcbfRow::new(2);
+            let cascade = drcbf::decide::cascade::Cascade::from_poles("b", &[4.0, 4.0]).unwrap();
+            let mut row = drcbf::decide::cascade::DrcbfRow::new(2);
             cascade.row(&split, &mut row).unwrap();
             let phi0 = sign[k] * (k1 * v + k1 * w0 + w1) + k0 * b[k];
             assert!(
@@ -633,7 +635,7 @@ mod tests {
             (0.0, [1.0, 0.5], [0.8, 0.0], [0.3, 0.6]),
             (1.0, [1.0, 0.5], [0.0, 0.0], [0.5, 0.1]),
         ] {
-            record.samples.push(drcbf::sim::Sample {
+            record.samples.push(drcbf::simulate::Sample {
                 t,
                 x: vec![0.0],
                 u: vec![],

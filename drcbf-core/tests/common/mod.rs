@@ -1,13 +1,13 @@
 //! A small unmatched-disturbance system shared by the controller tests.
 #![allow(dead_code)]
 
-use drcbf_core::bound::BoundMethod;
-use drcbf_core::clf::IssClf;
-use drcbf_core::controller::{
+use drcbf_core::decide::clf::IssClf;
+use drcbf_core::decide::controller::{
     Controller, ControllerSettings, ObserverChannel, ObserverUpdate, Source,
 };
-use drcbf_core::observer::ObserverGains;
-use drcbf_core::sim::DisturbanceSignal;
+use drcbf_core::estimate::bound::BoundMethod;
+use drcbf_core::estimate::observer::ObserverGains;
+use drcbf_core::simulate::DisturbanceSignal;
 use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
 
 /// `p' = v + w` (unmatched), `v' = u`; wall `b = 1 - p` (r = 2, r_D = 1);

@@ -21,27 +21,16 @@
 //! input is never NaN. After construction a step allocates nothing.
 
 use crate::System;
-use crate::barrier::{BarrierError, Cascade, DrcbfRow};
-use crate::bound::{BoundError, BoundMethod, ChannelEstimator};
-use crate::clf::{Clf, ClfError, ClfRow};
-use crate::derivatives::{Derivation, DeriveError, Estimates};
-use crate::observer::{
+use crate::decide::cascade::{BarrierError, Cascade, DrcbfRow};
+use crate::decide::clf::{Clf, ClfError, ClfRow};
+use crate::decide::qp::clarabel::ClarabelQp;
+use crate::decide::qp::{QpData, QpError, QpReport, QpSettings, QpSolver, RowSet};
+use crate::derive::{Derivation, DeriveError};
+use crate::estimate::bound::{BoundError, BoundMethod, ChannelEstimator};
+use crate::estimate::observer::{
     DiscreteObserver, DisturbanceObserver, Observer, ObserverError, ObserverGains,
 };
-use crate::qp::clarabel::ClarabelQp;
-use crate::qp::{QpData, QpError, QpReport, QpSettings, QpSolver, RowSet};
-
-/// The three sources of disturbance information of DESIGN §2.9: the paper's three
-/// compared controllers are one controller with a different source.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum SourceKind {
-    /// Baseline of [5]: `y_hat = 0`, `eps = 0` (the disturbance is ignored).
-    Nominal,
-    /// Robust of [14], (31): `y_hat = 0`, `eps = delta` (Assumption-1 worst case).
-    WorstCase,
-    /// The DRCBF: `y_hat = w_hat_sat`, `eps = eps_sat` from the observers (12)-(13).
-    Observer,
-}
+use crate::estimate::{Estimates, SourceKind};
 
 /// Settings of the observer of one disturbance channel.
 #[derive(Clone, Debug, PartialEq)]
@@ -149,7 +138,7 @@ impl ControllerSettings {
     /// objective and the safest-input fallback.
     ///
     /// ```
-    /// use drcbf_core::controller::ControllerSettings;
+    /// use drcbf_core::decide::controller::ControllerSettings;
     /// let s = ControllerSettings::uniform(4.0, &[2, 2], 0.01, 1e-3);
     /// assert_eq!(s.cascade_poles, vec![vec![4.0, 4.0], vec![4.0, 4.0]]);
     /// ```
@@ -705,7 +694,7 @@ impl<Sys: System> Controller<Sys> {
             cascade.row(split, &mut report.row)?;
         }
         // QP data: barrier rows -phi_1 u <= phi_0 - mu.
-        let mut coeffs = [0.0; crate::qp::MAX_ROWS];
+        let mut coeffs = [0.0; crate::decide::qp::MAX_ROWS];
         let n_vars = self.data.n_vars();
         for k in 0..p {
             let row = &self.result.barriers[k].row;
@@ -795,7 +784,7 @@ impl<Sys: System> Controller<Sys> {
     /// The safest-input QP of [`Fallback::Safest`].
     fn solve_safest(&mut self) -> Result<(), QpError> {
         let m = Sys::MODEL.input_dim();
-        let mut coeffs = [0.0; crate::qp::MAX_ROWS];
+        let mut coeffs = [0.0; crate::decide::qp::MAX_ROWS];
         let p = self.result.barriers.len();
         for k in 0..p {
             let row = &self.result.barriers[k].row;

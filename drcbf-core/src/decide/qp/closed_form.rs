@@ -90,7 +90,7 @@ pub struct ClosedFormSolution {
 /// `slack_weight` is `m > 0`.
 ///
 /// ```
-/// use drcbf_core::qp::closed_form::{solve_barrier_clf, ClosedFormCase};
+/// use drcbf_core::decide::qp::closed_form::{solve_barrier_clf, ClosedFormCase};
 /// // safety -u + 1 <= 0 (u >= 1), stability u - delta + 3 <= 0, m = 0.01:
 /// // both rows bind, u = 1, delta = 4, lambda_2 = m delta, lambda_1 = u + lambda_2
 /// let mut u = [0.0];
@@ -98,7 +98,7 @@ pub struct ClosedFormSolution {
 /// assert_eq!(sol.case, ClosedFormCase::BothActive);
 /// assert!((u[0] - 1.0).abs() < 1e-12 && (sol.delta - 4.0).abs() < 1e-12);
 /// assert!((sol.multipliers[0] - 1.04).abs() < 1e-12 && (sol.multipliers[1] - 0.04).abs() < 1e-12);
-/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// # Ok::<(), drcbf_core::decide::qp::QpError>(())
 /// ```
 ///
 /// # Errors

@@ -2,14 +2,14 @@
 //!
 //! The plant (4) `x' = f(x) + g(x) u + d(t)` is integrated with fixed-step RK4 between
 //! control samples, the input held constant over each sample (zero-order hold). With the
-//! observer source in [`ObserverUpdate::Continuous`](crate::controller::ObserverUpdate)
+//! observer source in [`ObserverUpdate::Continuous`](crate::decide::controller::ObserverUpdate)
 //! mode the observer states of (9) are integrated with the plant, so the error dynamics
 //! (10) and Theorem 1 hold up to the integration error. Every sample is recorded: state,
 //! input, slack, barrier values, the true disturbance and its derivatives, the
 //! estimates and bounds the barrier rows used, and the outcome of the step.
 
 use crate::System;
-use crate::controller::{ControlError, Controller, StepStatus};
+use crate::decide::controller::{ControlError, Controller, StepStatus};
 use std::io::Write;
 use std::time::Instant;
 

@@ -67,7 +67,7 @@ pub const MAX_ROWS: usize = 64;
 /// subsystem.
 ///
 /// ```
-/// use drcbf_core::qp::RowSet;
+/// use drcbf_core::decide::qp::RowSet;
 /// let mut rows = RowSet::empty();
 /// assert!(rows.insert(3));
 /// assert!(rows.insert(0));
@@ -374,13 +374,13 @@ impl KktResiduals {
 /// what it needs. `H` must be symmetric; [`QpData::set_hessian`] writes both triangles.
 ///
 /// ```
-/// use drcbf_core::qp::QpData;
+/// use drcbf_core::decide::qp::QpData;
 /// // min 1/2 (u^2 + 0.01 delta^2)  s.t.  u - delta <= -2   (a CLF row with slack)
 /// let mut qp = QpData::new(2, 1)?;
 /// qp.set_hessian_diagonal(&[1.0, 0.01])?;
 /// qp.set_row(0, &[1.0, -1.0], -2.0)?;
 /// assert_eq!(qp.objective(&[0.0, 2.0])?, 0.02);
-/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// # Ok::<(), drcbf_core::decide::qp::QpError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct QpData {
@@ -788,11 +788,11 @@ pub trait QpSolver {
 /// | `equilibration_iterations` | 10 | Ruiz equilibration sweeps applied to the data each solve |
 ///
 /// ```
-/// use drcbf_core::qp::QpSettings;
+/// use drcbf_core::decide::qp::QpSettings;
 /// let settings = QpSettings::default().with_max_iterations(50)?.with_check_tolerance(1e-8)?;
 /// assert_eq!(settings.max_iterations, 50);
 /// assert!(QpSettings::default().with_check_tolerance(-1.0).is_err());
-/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// # Ok::<(), drcbf_core::decide::qp::QpError>(())
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSettings {

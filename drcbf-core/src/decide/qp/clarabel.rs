@@ -102,7 +102,7 @@ const REFINEMENT_STEPS: usize = 10;
 /// A dense QP solved by Clarabel, built once for `n_vars` variables and `n_rows` rows.
 ///
 /// ```
-/// use drcbf_core::qp::{QpData, QpSolver, QpSettings, clarabel::ClarabelQp};
+/// use drcbf_core::decide::qp::{QpData, QpSolver, QpSettings, clarabel::ClarabelQp};
 /// // min 1/2 (u^2 + 0.01 delta^2)  s.t.  -u <= -1 (a barrier),  u - delta <= -3 (a CLF row)
 /// let mut data = QpData::new(2, 2)?;
 /// data.set_hessian_diagonal(&[1.0, 0.01])?;
@@ -115,7 +115,7 @@ const REFINEMENT_STEPS: usize = 10;
 /// assert!((z[0] - 1.0).abs() < 1e-9 && (z[1] - 4.0).abs() < 1e-9);
 /// assert_eq!(report.active.iter().collect::<Vec<_>>(), vec![0, 1]);
 /// assert!((solver.multipliers()[0] - 1.04).abs() < 1e-9);
-/// # Ok::<(), drcbf_core::qp::QpError>(())
+/// # Ok::<(), drcbf_core::decide::qp::QpError>(())
 /// ```
 pub struct ClarabelQp {
     n: usize,

@@ -1,7 +1,7 @@
 //! The scalar trait that every function of a declared system is generic over.
 //!
 //! A declaration written once evaluates on plain `f64` (simulation, observers, the CLF)
-//! and on the truncated Taylor series of [`crate::taylor`] (the derivative split (7) and
+//! and on the truncated Taylor series of [`crate::derive::taylor`] (the derivative split (7) and
 //! the bounds of (19)). All arithmetic in generated code is `Self op Self`; constants
 //! (parameters, literals) are lifted into the evaluation context of a state with
 //! [`Scalar::constant`].
@@ -11,7 +11,7 @@ use core::ops::{Add, Div, Mul, Neg, Sub};
 
 /// A number type the dynamics, barriers and Lyapunov functions can be evaluated on.
 ///
-/// Implemented by `f64` and by [`crate::taylor::Jet`]. The elementary functions are the
+/// Implemented by `f64` and by [`crate::derive::taylor::Jet`]. The elementary functions are the
 /// ones a declaration may use; their names follow `f64`'s.
 ///
 /// ```

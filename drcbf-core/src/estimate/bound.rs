@@ -54,7 +54,7 @@ use std::borrow::Cow;
 use nalgebra::{Complex, DMatrix, DVector};
 use thiserror::Error;
 
-use crate::observer::{DisturbanceObserver, Observer, ObserverError, ObserverGains};
+use crate::estimate::observer::{DisturbanceObserver, Observer, ObserverError, ObserverGains};
 
 /// Relative eigenvalue separation `|lambda_i - lambda_j| / max_k |lambda_k|` at or below
 /// which the diagonalisation bound refuses the eigenvalues as repeated.
@@ -190,7 +190,7 @@ pub enum BoundError {
 /// `sat_M(x)`: `x` if `|x| < M`, else `M sign(x)` (12)-(13). NaN stays NaN.
 ///
 /// ```
-/// use drcbf_core::bound::sat;
+/// use drcbf_core::estimate::bound::sat;
 /// assert_eq!(sat(0.5, 1.0), 0.5);
 /// assert_eq!(sat(-3.0, 1.0), -1.0);
 /// assert_eq!(sat(3.0, 1.0), 1.0);
@@ -300,8 +300,8 @@ pub enum BoundMethod {
 /// `[lambda_j^(q-1), ..., 1] / p'(lambda_j)`: no numerical eigenvector routine is needed.
 ///
 /// ```
-/// use drcbf_core::bound::DiagonalizationBound;
-/// use drcbf_core::observer::ObserverGains;
+/// use drcbf_core::estimate::bound::DiagonalizationBound;
+/// use drcbf_core::estimate::observer::ObserverGains;
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let bound = DiagonalizationBound::new(&gains, &[4.0, 3.0, 2.0])?;
 /// let mut eps = [0.0; 2];
@@ -309,7 +309,7 @@ pub enum BoundMethod {
 /// // By hand: P = [[1, 1], [60, 40]], P^-1 = [[-2, 0.05], [3, -0.05]].
 /// assert!((eps[0] - 2.0 * 0.05 * (1.0 / 40.0 + 1.0 / 60.0)).abs() < 1e-12);
 /// assert!((eps[1] - 2.0 * 0.05 * (60.0 / 40.0 + 40.0 / 60.0)).abs() < 1e-12);
-/// # Ok::<(), drcbf_core::bound::BoundError>(())
+/// # Ok::<(), drcbf_core::estimate::bound::BoundError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct DiagonalizationBound {
@@ -550,8 +550,8 @@ impl WorstCaseSettings {
 /// A relative margin of `1e-9` on top covers floating-point rounding.
 ///
 /// ```
-/// use drcbf_core::bound::{DiagonalizationBound, WorstCaseBound};
-/// use drcbf_core::observer::ObserverGains;
+/// use drcbf_core::estimate::bound::{DiagonalizationBound, WorstCaseBound};
+/// use drcbf_core::estimate::observer::ObserverGains;
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let delta = [4.0, 3.0, 2.0];
 /// let exact = WorstCaseBound::new(&gains, &delta)?;
@@ -561,7 +561,7 @@ impl WorstCaseSettings {
 /// diag.steady_state(&mut d)?;
 /// assert!((d[0] / e[0] - 5.0).abs() < 1e-3);
 /// assert!((d[1] / e[1] - 2.6).abs() < 1e-3);
-/// # Ok::<(), drcbf_core::bound::BoundError>(())
+/// # Ok::<(), drcbf_core::estimate::bound::BoundError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct WorstCaseBound {
@@ -882,8 +882,8 @@ enum BoundKind {
 /// An estimation-error bound of either [`BoundMethod`].
 ///
 /// ```
-/// use drcbf_core::bound::{BoundMethod, ErrorBound};
-/// use drcbf_core::observer::ObserverGains;
+/// use drcbf_core::estimate::bound::{BoundMethod, ErrorBound};
+/// use drcbf_core::estimate::observer::ObserverGains;
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let bound = ErrorBound::new(&gains, &[4.0, 3.0, 2.0], BoundMethod::Diagonalization)?;
 /// let mut eps = [0.0; 2];
@@ -951,11 +951,11 @@ impl ErrorBound {
 /// [`Self::fill`] writes, for derivative orders `j = 0..needed`, the saturated estimate
 /// (12) and the saturated bound (13) for `j < q`, and estimate 0 with bound `delta_j`
 /// for `j >= q`. The observer itself is advanced by the caller (continuous:
-/// [`DisturbanceObserver::rate`]; sampled: [`crate::observer::DiscreteObserver::step`]).
+/// [`DisturbanceObserver::rate`]; sampled: [`crate::estimate::observer::DiscreteObserver::step`]).
 ///
 /// ```
-/// use drcbf_core::bound::{BoundMethod, ChannelEstimator};
-/// use drcbf_core::observer::{DisturbanceObserver, ObserverGains};
+/// use drcbf_core::estimate::bound::{BoundMethod, ChannelEstimator};
+/// use drcbf_core::estimate::observer::{DisturbanceObserver, ObserverGains};
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let mut wx = ChannelEstimator::new(
 ///     "wx",
@@ -972,7 +972,7 @@ impl ErrorBound {
 /// // Order 3 has no declared bound.
 /// let err = wx.fill(-220.0, 0.0, &mut [0.0; 4], &mut [0.0; 4]).unwrap_err();
 /// assert_eq!(err.to_string().split(':').next(), Some("channel `wx`"));
-/// # Ok::<(), drcbf_core::bound::BoundError>(())
+/// # Ok::<(), drcbf_core::estimate::bound::BoundError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelEstimator<O: Observer = DisturbanceObserver> {

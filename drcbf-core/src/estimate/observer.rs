@@ -22,7 +22,7 @@
 //! ([`ObserverGains::from_poles`]). Starting from `xi(0) = -L x_i(0)`
 //! ([`DisturbanceObserver::reset`]) gives `w_hat(0) = 0`, hence `|e(0)| <= [delta_0, ...,
 //! delta_(q-1)]` under Assumption 1: the starting point of the bounds (11) in
-//! [`crate::bound`].
+//! [`crate::estimate::bound`].
 //!
 //! Two time bases are provided:
 //!
@@ -146,7 +146,7 @@ pub enum ObserverError {
 /// Both constructors guarantee that `A - L C` is Hurwitz.
 ///
 /// ```
-/// use drcbf_core::observer::ObserverGains;
+/// use drcbf_core::estimate::observer::ObserverGains;
 /// // The UAV observer of Section IV: poles -40 and -60.
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// assert_eq!(gains.gains(), &[100.0, 2400.0]);
@@ -155,7 +155,7 @@ pub enum ObserverError {
 /// let mut re: Vec<f64> = back.poles().iter().map(|p| p.re).collect();
 /// re.sort_by(f64::total_cmp);
 /// assert!((re[0] + 60.0).abs() < 1e-9 && (re[1] + 40.0).abs() < 1e-9);
-/// # Ok::<(), drcbf_core::observer::ObserverError>(())
+/// # Ok::<(), drcbf_core::estimate::observer::ObserverError>(())
 /// ```
 ///
 /// Two gain sets are equal when their gains are equal (the order in which the poles are
@@ -466,7 +466,7 @@ pub trait Observer {
 /// The continuous-time observer (9) of one channel.
 ///
 /// ```
-/// use drcbf_core::observer::{DisturbanceObserver, Observer, ObserverGains};
+/// use drcbf_core::estimate::observer::{DisturbanceObserver, Observer, ObserverGains};
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let mut obs = DisturbanceObserver::new(gains);
 /// // Channel x' = nu + d with d = 2 (constant), nu = 0, x(0) = 1; explicit Euler.
@@ -483,7 +483,7 @@ pub trait Observer {
 /// let mut w_hat = [0.0; 2];
 /// obs.estimate(x, &mut w_hat)?;
 /// assert!((w_hat[0] - d).abs() < 1e-6 && w_hat[1].abs() < 1e-4);
-/// # Ok::<(), drcbf_core::observer::ObserverError>(())
+/// # Ok::<(), drcbf_core::estimate::observer::ObserverError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct DisturbanceObserver {
@@ -579,7 +579,7 @@ impl Observer for DisturbanceObserver {
 /// sampling error to first order (see the tests for the size of both).
 ///
 /// ```
-/// use drcbf_core::observer::{DiscreteObserver, Observer, ObserverGains};
+/// use drcbf_core::estimate::observer::{DiscreteObserver, Observer, ObserverGains};
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let mut obs = DiscreteObserver::new(gains, 1e-3)?;
 /// let (mut x, d) = (0.0, 2.0);
@@ -592,7 +592,7 @@ impl Observer for DisturbanceObserver {
 /// let mut w_hat = [0.0; 2];
 /// obs.estimate(x, &mut w_hat)?;
 /// assert!((w_hat[0] - d).abs() < 1e-9 && w_hat[1].abs() < 1e-7);
-/// # Ok::<(), drcbf_core::observer::ObserverError>(())
+/// # Ok::<(), drcbf_core::estimate::observer::ObserverError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct DiscreteObserver {

@@ -20,7 +20,7 @@
 //! Theorem 2 asks `eta_i(x(0), y_hat(0)) - mu_i(0) > 0` for `i = 0..r-1` at the start,
 //! with `mu_i = sum_{j=1}^{i} k^(i)_j Gamma_j`.
 
-use crate::derivatives::Split;
+use crate::derive::Split;
 
 /// Errors of the cascade.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -90,7 +90,7 @@ impl DrcbfRow {
 /// The eta cascade of one barrier: its poles and the coefficients of every level.
 ///
 /// ```
-/// use drcbf_core::barrier::Cascade;
+/// use drcbf_core::decide::cascade::Cascade;
 /// let c = Cascade::from_poles("x_low", &[4.0, 4.0]).unwrap();
 /// assert_eq!(c.coefficients(), &[16.0, 8.0, 1.0]); // the paper's k_0 = 16, k_1 = 8
 /// ```

@@ -22,9 +22,9 @@
 //! the worst-case source, the estimate plus the ISS term for the observer source.
 
 use crate::System;
-use crate::controller::SourceKind;
-use crate::derivatives::Estimates;
-use crate::taylor::{Basis, Jet, Tape, TapeError, Variable};
+use crate::derive::taylor::{Basis, Jet, Tape, TapeError, Variable};
+use crate::estimate::Estimates;
+use crate::estimate::SourceKind;
 
 /// Errors of a CLF row.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -94,9 +94,9 @@ pub trait Clf<Sys: System> {
 /// The generic ISS-CLF of (21) from the declared Lyapunov function.
 ///
 /// ```
-/// use drcbf_core::clf::{Clf, ClfRow, IssClf};
-/// use drcbf_core::controller::SourceKind;
-/// use drcbf_core::derivatives::Estimates;
+/// use drcbf_core::decide::clf::{Clf, ClfRow, IssClf};
+/// use drcbf_core::estimate::SourceKind;
+/// use drcbf_core::estimate::Estimates;
 /// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
 ///
 /// /// x' = u + w with V = x^2.

@@ -17,7 +17,7 @@
 //!
 //! is a rigorous bound (Assumption 2 with the tightest functions the polynomial admits),
 //! attained when `beta_i` is linear in `y`. Everything comes from one forward pass of the
-//! Taylor-series autodiff of [`crate::taylor`] (DESIGN §2.2, §2.6): the constant term of
+//! Taylor-series autodiff of [`crate::derive::taylor`] (DESIGN §2.2, §2.6): the constant term of
 //! `b^(i)` is `alpha_i + beta_i(y_hat)`, its `u`-linear terms give `beta_u`, its pure `e`
 //! terms give the `c_a`; `alpha_i` itself is the polynomial evaluated at `e = -y_hat`.
 //!
@@ -33,7 +33,8 @@
 //! pruned from the ring. A numerically vanishing `beta_u` at a state is reported, not
 //! hidden ([`Derivation::require_input_authority`]).
 
-use crate::taylor::{Basis, Jet, MAX_ORDER, Tape, TapeError, Variable};
+use crate::derive::taylor::{Basis, Jet, MAX_ORDER, Tape, TapeError, Variable};
+use crate::estimate::Estimates;
 use crate::{Model, System};
 use core::fmt;
 use core::marker::PhantomData;
@@ -195,69 +196,6 @@ pub enum DeriveError {
     /// Evaluation was nested inside another on the same thread.
     #[error(transparent)]
     Tape(#[from] TapeError),
-}
-
-/// Disturbance estimates `y_hat_{c,j}` and error bounds `eps_{c,j}` per channel `c` and
-/// derivative order `j`: what a source of disturbance information (§2.9) provides.
-///
-/// ```
-/// use drcbf_core::derivatives::Estimates;
-/// let mut est = Estimates::new(2, 2);
-/// est.set(0, 1, 0.5, 0.1);
-/// assert_eq!(est.estimate(0, 1), 0.5);
-/// assert_eq!(est.bound(0, 1), 0.1);
-/// assert_eq!(est.estimate(1, 0), 0.0);
-/// ```
-#[derive(Clone, Debug, PartialEq)]
-pub struct Estimates {
-    channels: usize,
-    orders: usize,
-    estimate: Vec<f64>,
-    bound: Vec<f64>,
-}
-
-impl Estimates {
-    /// Zero estimates and zero bounds for `channels` disturbances and derivative orders
-    /// `0..orders`.
-    pub fn new(channels: usize, orders: usize) -> Self {
-        Estimates {
-            channels,
-            orders,
-            estimate: vec![0.0; channels * orders],
-            bound: vec![0.0; channels * orders],
-        }
-    }
-    /// Number of disturbance channels.
-    pub fn channels(&self) -> usize {
-        self.channels
-    }
-    /// Number of derivative orders held per channel.
-    pub fn orders(&self) -> usize {
-        self.orders
-    }
-    /// The estimate of `d_c^(j)` (0 outside the held range).
-    pub fn estimate(&self, c: usize, j: usize) -> f64 {
-        self.index(c, j).map_or(0.0, |i| self.estimate[i])
-    }
-    /// The bound on `|d_c^(j) - y_hat_{c,j}|` (0 outside the held range).
-    pub fn bound(&self, c: usize, j: usize) -> f64 {
-        self.index(c, j).map_or(0.0, |i| self.bound[i])
-    }
-    /// Sets estimate and bound of `d_c^(j)`; ignored outside the held range.
-    pub fn set(&mut self, c: usize, j: usize, estimate: f64, bound: f64) {
-        if let Some(i) = self.index(c, j) {
-            self.estimate[i] = estimate;
-            self.bound[i] = bound;
-        }
-    }
-    /// Sets every estimate and bound to zero (the nominal source).
-    pub fn clear(&mut self) {
-        self.estimate.iter_mut().for_each(|v| *v = 0.0);
-        self.bound.iter_mut().for_each(|v| *v = 0.0);
-    }
-    fn index(&self, c: usize, j: usize) -> Option<usize> {
-        (c < self.channels && j < self.orders).then_some(c * self.orders + j)
-    }
 }
 
 /// The structural facts of one barrier.
@@ -959,7 +897,8 @@ fn analyse(model: &Model, index: usize) -> Result<BarrierStructure, DeriveError>
 /// The derivation engines of every barrier of a system.
 ///
 /// ```
-/// use drcbf_core::derivatives::{Derivation, Estimates};
+/// use drcbf_core::derive::Derivation;
+/// use drcbf_core::estimate::Estimates;
 /// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
 ///
 /// /// A double integrator `p'' = u` with a disturbance on `p'`, and the barrier `1 - p`.

@@ -9,7 +9,7 @@
 //! `drcbf::system!` writes the implementation; a hand-written one must keep the same
 //! conventions. The [`Model`] carries the structural facts known at declaration time
 //! (names, which states each expression reads, where inputs and disturbances enter);
-//! [`crate::derivatives`] computes relative degrees and prunes the disturbance
+//! [`crate::derive`] computes relative degrees and prunes the disturbance
 //! derivatives from them.
 
 use crate::Scalar;

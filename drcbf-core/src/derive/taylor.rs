@@ -80,7 +80,7 @@ impl Basis {
     /// The basis for series up to `t^order` in the given variables.
     ///
     /// ```
-    /// use drcbf_core::taylor::{Basis, Variable};
+    /// use drcbf_core::derive::taylor::{Basis, Variable};
     /// // e_0 (weight 1), e_1 (weight 2), one input (weight 1, linear), order 2:
     /// let basis = Basis::new(2, &[
     ///     Variable { weight: 1, linear: false },
@@ -723,7 +723,7 @@ impl Tape {
     /// Records the jets created by `f` on this tape (cleared first).
     ///
     /// ```
-    /// use drcbf_core::taylor::{Basis, Tape};
+    /// use drcbf_core::derive::taylor::{Basis, Tape};
     /// use drcbf_core::Scalar;
     /// // d^k/dt^k sin(t) at t = 0.3 from the series of sin(0.3 + t):
     /// let mut tape = Tape::new(Basis::new(3, &[]));

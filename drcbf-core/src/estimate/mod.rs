@@ -1,0 +1,14 @@
+//! Estimate: what the controller knows about the disturbance.
+//!
+//! - [`observer`]: the high-order disturbance observer (9) of each disturbed channel and
+//!   its discretisations;
+//! - [`bound`]: the estimation-error bounds (11), the exact worst case, saturation
+//!   (12)-(13) and Theorem 1;
+//! - [`estimates`]: the estimates and bounds handed to the decision stage, and the three
+//!   sources of disturbance information of DESIGN §2.9.
+
+pub mod bound;
+pub mod estimates;
+pub mod observer;
+
+pub use estimates::{Estimates, SourceKind};

@@ -1,0 +1,15 @@
+//! Declare: the traits a declaration implements and the scalar its functions run on.
+//!
+//! ```text
+//! x' = f(x) + g(x) u + d,   b_k(x) >= 0,   V(x)                        (4), (2)
+//! ```
+//!
+//! `drcbf::system!` writes an implementation of [`System`]; every function of it is
+//! generic over [`Scalar`], so one declaration evaluates on `f64` and on the Taylor series
+//! of [`crate::derive::taylor`].
+
+pub mod scalar;
+pub mod system;
+
+pub use scalar::Scalar;
+pub use system::{BarrierDecl, Disturbance, InputEntry, Model, System};
