@@ -2,9 +2,6 @@
 //! observers) and its parts: observers and bounds, the derivative split of all four
 //! barriers, the CLF row, and the Clarabel solve of the QP (21).
 
-#[path = "../examples/uav_path_following/scenario.rs"]
-#[allow(dead_code, unused_imports)]
-mod scenario;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use drcbf::decide::clf::{Clf, ClfRow};
@@ -15,7 +12,7 @@ use drcbf::estimate::Estimates;
 use drcbf::estimate::SourceKind;
 use drcbf::estimate::bound::{BoundMethod, ChannelEstimator};
 use drcbf::estimate::observer::{DisturbanceObserver, ObserverGains};
-use scenario::{Parameters, Run, Timing};
+use drcbf::robots::uav::{Parameters, Run, Timing};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -23,7 +20,7 @@ fn bench(c: &mut Criterion) {
     let timing = Timing::fast();
     // A state on the way along the path, after the observers have converged.
     let x = [-120.0, 12.0, 0.3, 10.0, 1.2];
-    let mut ctl = scenario::controller(Run::Drcbf, &params, &timing).unwrap();
+    let mut ctl = drcbf::robots::uav::controller(Run::Drcbf, &params, &timing).unwrap();
     ctl.start(0.0, &params.x0).unwrap();
     let mut t = 1.0;
     c.bench_function("step/uav_drcbf_full", |b| {
@@ -75,7 +72,7 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    let mut clf = scenario::clf::PathFollowingClf::new(
+    let mut clf = drcbf::robots::uav::clf::PathFollowingClf::new(
         params.path,
         params.q,
         params.clf_rate,

@@ -6,11 +6,7 @@ use drcbf::derive::Derivation;
 use drcbf::estimate::Estimates;
 use std::hint::black_box;
 
-/// The UAV of the reference scenario, as the example declares it.
-#[path = "../examples/uav_path_following/scenario.rs"]
-#[allow(dead_code, unused_imports)]
-mod scenario;
-use scenario::Uav;
+use drcbf::robots::uav::Uav;
 
 drcbf::system! {
     /// One UAV barrier only.

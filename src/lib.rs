@@ -46,7 +46,12 @@
 //! assert!(split.gamma[1] > 0.0 && split.beta_u[0] != 0.0);
 //! # Ok::<(), drcbf::derive::DeriveError>(())
 //! ```
+extern crate self as drcbf;
+
 pub use drcbf_core::*;
+
+pub mod guide;
+pub mod robots;
 
 /// Declares a control-affine system `x' = f(x) + g(x) u + d` (4) with its safety
 /// functions `b_k(x) >= 0` (2) and an optional Lyapunov function; writes the parameter
@@ -101,14 +106,22 @@ pub use drcbf_core::*;
 /// ```
 pub use drcbf_macros::system;
 
-/// The names most programs need.
+/// The names most programs need: declare, derive, estimate, decide, simulate.
 pub mod prelude {
+    pub use drcbf_core::decide::clf::{Clf, IssClf};
     pub use drcbf_core::decide::controller::{
-        Controller, ControllerSettings, Fallback, Objective, ObserverChannel, ObserverUpdate,
-        Source,
+        BuildError, ControlError, Controller, ControllerBuilder, Fallback, Objective, StepResult,
+        StepStatus,
     };
     pub use drcbf_core::derive::{Derivation, Split};
-    pub use drcbf_core::estimate::{Estimates, SourceKind};
+    pub use drcbf_core::estimate::{
+        BoundMethod, ChannelSpec, Estimates, ObserverDesign, ObserverUpdate, SourceKind,
+    };
+    pub use drcbf_core::model::{Barrier, Channel, Input, State};
+    pub use drcbf_core::simulate::{
+        DisturbanceSignal, NoDisturbance, Policy, Record, SimSettings, Sinusoids, simulate,
+        simulate_filter,
+    };
     pub use drcbf_core::{Model, Scalar, System};
     pub use drcbf_macros::system;
 }

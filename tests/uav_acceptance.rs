@@ -1,7 +1,8 @@
 //! Acceptance test: the claims of the paper's Section IV for the UAV scenario.
 //!
 //! The four runs of `examples/uav_path_following` (baseline, robust, drcbf, nominal)
-//! are simulated through the library with the example's own scenario code, over the
+//! are simulated through the library with the reference scenario of
+//! [`drcbf::robots::uav`] (the one the example runs), over the
 //! same 36 s horizon, at `T = h = 2 ms` ([`Timing::fast`]) to keep the test within
 //! seconds. The state-based figures asserted here agree there with the converged ones
 //! (`T = h = 0.1 ms`, unchanged at 0.05 ms) to 0.5 % (the study is in the example's
@@ -19,17 +20,10 @@
 //! | drcbf follows the path clearly better than robust | RMS 4.429 vs 6.919 m (0.640 / 0.641) | ratio `< 0.8` |
 //! | drcbf close to nominal | RMS 4.429 vs 4.252 m (1.042 / 1.042); max 10.21 vs 10.22 m | ratios `< 1.10`, `< 1.05` |
 //! | drcbf uses the safe set like nominal | `min_barrier` 0.0226 vs 0.0237 m | within 0.01 m |
-//!
-//! The unit tests of the scenario, the path-following CLF and the Riccati solver run in
-//! this binary too (they are compiled in with the scenario module).
-
-#[allow(dead_code)]
-#[path = "../examples/uav_path_following/scenario.rs"]
-mod scenario;
 
 use std::sync::OnceLock;
 
-use scenario::{Outcome, Parameters, RUNS, Run, RunSummary, Timing, simulate_run};
+use drcbf::robots::uav::{Outcome, Parameters, RUNS, Run, RunSummary, Timing, simulate_run};
 
 /// The four runs, simulated once (two threads) and shared by the tests.
 fn outcomes() -> &'static [Outcome] {

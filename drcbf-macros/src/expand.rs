@@ -335,8 +335,12 @@ pub fn expand(a: &Analysis) -> TokenStream {
         }
     });
 
+    let names = typed_names(a);
+
     quote! {
         #type_def
+
+        #names
 
         impl ::drcbf::System for #name {
             const MODEL: ::drcbf::Model = ::drcbf::Model {
@@ -362,6 +366,62 @@ pub fn expand(a: &Analysis) -> TokenStream {
             #barrier_fn
 
             #lyapunov_fn
+        }
+    }
+}
+
+/// `theta_dot` -> `THETA_DOT`.
+fn upper_snake(ident: &Ident) -> String {
+    ident.unraw().to_string().to_uppercase()
+}
+
+/// One associated constant per declared state, input, disturbance and barrier, of the
+/// typed names of `::drcbf::model::names`; two names that differ only in case collide and
+/// are reported at the second.
+fn typed_names(a: &Analysis) -> TokenStream {
+    let name = &a.name;
+    let groups: [(&str, &str, Vec<&Ident>); 4] = [
+        ("State", "state", a.states.iter().collect()),
+        ("Input", "input", a.inputs.iter().collect()),
+        (
+            "Channel",
+            "disturbance",
+            a.disturbances.iter().map(|(d, _)| d).collect(),
+        ),
+        (
+            "Barrier",
+            "barrier",
+            a.barriers.iter().map(|b| &b.name).collect(),
+        ),
+    ];
+    let mut seen: Vec<(String, &Ident)> = Vec::new();
+    let mut items = Vec::new();
+    for (ty, what, idents) in &groups {
+        let ty = format_ident!("{}", ty);
+        for (i, ident) in idents.iter().enumerate() {
+            let upper = upper_snake(ident);
+            if let Some((_, first)) = seen.iter().find(|(u, _)| *u == upper) {
+                let msg = format!(
+                    "`{ident}` and `{first}` both give the constant `{name}::{upper}`; names must differ in more than case"
+                );
+                items.push(syn::Error::new(ident.span(), msg).to_compile_error());
+                continue;
+            }
+            seen.push((upper.clone(), ident));
+            let konst = Ident::new(&upper, ident.span());
+            let lit = name_lit(ident);
+            let index = Literal::usize_unsuffixed(i);
+            let doc = format!("The {what} `{}`.", ident.unraw());
+            items.push(quote! {
+                #[doc = #doc]
+                pub const #konst: ::drcbf::model::names::#ty<#name> =
+                    ::drcbf::model::names::Name::declared(#index, #lit);
+            });
+        }
+    }
+    quote! {
+        impl #name {
+            #(#items)*
         }
     }
 }

@@ -4,7 +4,7 @@
 //! cargo run --release --example uav_path_following [-- --out DIR]     (default target/uav)
 //! ```
 //!
-//! declares the fixed-wing UAV of (23) with `drcbf::system!` (in [`scenario`]) and runs
+//! declares the fixed-wing UAV of (23) with `drcbf::system!` (in [`drcbf::robots::uav`]) and runs
 //! four closed loops of the same scenario: `baseline` (CLF-CBF ignoring the wind),
 //! `robust` (worst-case disturbance, (31)), `drcbf` (disturbance observers with the
 //! saturated bounds, the proposed controller) and `nominal` (the DRCBF controller without
@@ -25,10 +25,10 @@
 //! ## Typos of the paper and how they are resolved
 //!
 //! - (25) puts `+d_x'` in `z_2'`; it belongs to the derivative of `z_2 + d_x`, which is
-//!   what (26) differentiates (`Z_hat` carries `w_hat_{.,0}`); see [`scenario::clf`].
+//!   what (26) differentiates (`Z_hat` carries `w_hat_{.,0}`); see [`drcbf::robots::uav::clf`].
 //! - `F_hat` and `F` print `p_x^c` in both non-zero entries; the `y` entries use `p_y^c`.
 //! - (29) is missing from the text; the barrier rows are rebuilt from (20) and (30) by
-//!   the library's derivative split (tested against the closed form in [`scenario`]).
+//!   the library's derivative split (tested against the closed form in [`drcbf::robots::uav`]).
 //! - In (30) `phi^1_{y,2}` must be `-phi^1_{y,1}`.
 //! - After (31) the second entry is `phi_bar^0_{x,2}`, not `_{y,2}`.
 //! - (31)'s robust term `|2 Z^T P F_delta|` is not an upper bound; the element-wise
@@ -78,7 +78,7 @@
 //! 0.35 s robust, 0.5 s baseline), where the zero-order hold's error is of first order;
 //! all others change by less than 2e-5. State-based figures (barrier minima, path
 //! errors, `theta`, the Theorem-1 margin) agree to 0.5 % already at 2 ms: `--fast` and
-//! the acceptance test use 2 ms ([`scenario::Timing::fast`]).
+//! the acceptance test use 2 ms ([`drcbf::robots::uav::Timing::fast`]).
 //!
 //! With the defaults the four runs (360,001 samples each) take about 70 s on two cores;
 //! a control step (observers' bounds, derivation of the four barriers, CLF row, QP) has
@@ -86,18 +86,16 @@
 
 #[path = "plots.rs"]
 mod plots;
-mod scenario;
 #[path = "summary.rs"]
 mod summary;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Parser;
+use rayon::prelude::*;
 
-use scenario::{Outcome, Parameters, RUNS, Run, ScenarioError, Timing, simulate_run};
+use drcbf::robots::uav::{Outcome, Parameters, RUNS, Run, ScenarioError, Timing, simulate_run};
 
 /// The UAV path-following scenario of the DRCBF paper (Section IV, Figs. 3-6).
 #[derive(Debug, Parser)]
@@ -139,41 +137,18 @@ fn run_all(
     timing: &Timing,
     jobs: usize,
 ) -> Result<Vec<Outcome>, (Run, ScenarioError)> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Outcome, ScenarioError>>>> =
-        Mutex::new(RUNS.iter().map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.clamp(1, RUNS.len()) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(&run) = RUNS.get(i) else { break };
-                    let outcome = simulate_run(run, params, timing);
-                    if let Ok(mut r) = results.lock() {
-                        r[i] = Some(outcome);
-                    }
-                }
-            });
-        }
-    });
-    let results = results.into_inner().unwrap_or_default();
-    let mut outcomes = Vec::with_capacity(RUNS.len());
-    for (run, r) in RUNS.into_iter().zip(results) {
-        match r {
-            Some(Ok(o)) => outcomes.push(o),
-            Some(Err(e)) => return Err((run, e)),
-            None => {
-                return Err((
-                    run,
-                    ScenarioError::Sim(drcbf::simulate::SimError::Setting {
-                        field: "jobs",
-                        reason: "a worker thread stopped before finishing its run".into(),
-                    }),
-                ));
-            }
-        }
+    let all = || {
+        RUNS.par_iter()
+            .map(|&run| simulate_run(run, params, timing).map_err(|e| (run, e)))
+            .collect()
+    };
+    match rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.clamp(1, RUNS.len()))
+        .build()
+    {
+        Ok(pool) => pool.install(all),
+        Err(_) => all(),
     }
-    Ok(outcomes)
 }
 
 /// Writes `<run>.csv` with one row every `csv_step` seconds.

@@ -19,8 +19,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::scenario::clf::PatrolPath;
-use crate::scenario::{Outcome, Run};
+use drcbf::robots::uav::clf::PatrolPath;
+use drcbf::robots::uav::{Outcome, Run};
 
 type Res = Result<(), Box<dyn Error>>;
 

@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::scenario::{Outcome, Run, RunSummary, Timing};
+use drcbf::robots::uav::{Outcome, Run, RunSummary, Timing};
 
 /// The figures of one run as written to `summary.json`.
 #[derive(Clone, Debug, Serialize)]

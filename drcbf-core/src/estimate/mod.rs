@@ -5,10 +5,19 @@
 //! - [`bound`]: the estimation-error bounds (11), the exact worst case, saturation
 //!   (12)-(13) and Theorem 1;
 //! - [`estimates`]: the estimates and bounds handed to the decision stage, and the three
-//!   sources of disturbance information of DESIGN §2.9.
+//!   sources of disturbance information of DESIGN §2.9;
+//! - [`estimator`]: the stage itself, which owns the observers, their discretisation and
+//!   their bounds, and the [`ContinuousState`] trait through which a simulator integrates
+//!   continuous observers with the plant.
 
 pub mod bound;
 pub mod estimates;
+pub mod estimator;
 pub mod observer;
 
+pub use bound::BoundMethod;
 pub use estimates::{Estimates, SourceKind};
+pub use estimator::{
+    ChannelInput, ChannelSpec, ContinuousState, DEFAULT_BANDWIDTH, EstimateError, Estimator,
+    ObserverDesign, ObserverUpdate,
+};

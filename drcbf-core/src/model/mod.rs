@@ -4,12 +4,15 @@
 //! x' = f(x) + g(x) u + d,   b_k(x) >= 0,   V(x)                        (4), (2)
 //! ```
 //!
-//! `drcbf::system!` writes an implementation of [`System`]; every function of it is
+//! `drcbf::system!` writes an implementation of [`System`] and the typed [`names`] of
+//! what it declares; every function of it is
 //! generic over [`Scalar`], so one declaration evaluates on `f64` and on the Taylor series
 //! of [`crate::derive::taylor`].
 
+pub mod names;
 pub mod scalar;
 pub mod system;
 
+pub use names::{Barrier, Channel, Input, Name, NameError, State};
 pub use scalar::Scalar;
 pub use system::{BarrierDecl, Disturbance, InputEntry, Model, System};

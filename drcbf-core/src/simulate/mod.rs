@@ -1,46 +1,28 @@
-//! Closed-loop simulation and records.
+//! Simulate: closed-loop runs and their records.
 //!
 //! The plant (4) `x' = f(x) + g(x) u + d(t)` is integrated with fixed-step RK4 between
-//! control samples, the input held constant over each sample (zero-order hold). With the
-//! observer source in [`ObserverUpdate::Continuous`](crate::decide::controller::ObserverUpdate)
-//! mode the observer states of (9) are integrated with the plant, so the error dynamics
-//! (10) and Theorem 1 hold up to the integration error. Every sample is recorded: state,
-//! input, slack, barrier values, the true disturbance and its derivatives, the
-//! estimates and bounds the barrier rows used, and the outcome of the step.
+//! control samples, the input held constant over each sample (zero-order hold). The
+//! continuous states of the estimation stage (the observers (9) of
+//! [`ObserverUpdate::Continuous`](crate::estimate::ObserverUpdate)) are integrated with the
+//! plant through [`ContinuousState`], so the error dynamics (10) and Theorem 1 hold up to
+//! the integration error. Sample `k` is at `t0 + k T` (computed from the index, so long
+//! runs do not drift). Every sample is recorded: state, input, slack, barrier values, the
+//! true disturbance and its derivatives, the estimates and bounds the barrier rows used,
+//! and how the input was obtained.
+//!
+//! [`simulate`] runs the controller's own objective (`u_ref = 0`); [`simulate_filter`] runs
+//! it as a safety filter of any [`Policy`].
+
+mod record;
+mod signal;
+
+pub use record::{Record, Sample};
+pub use signal::{DisturbanceSignal, NoDisturbance, Policy, Sinusoids};
 
 use crate::System;
 use crate::decide::controller::{ControlError, Controller, StepStatus};
-use std::io::Write;
+use crate::estimate::{ContinuousState, EstimateError};
 use std::time::Instant;
-
-/// A disturbance signal `d_c(t)` with its time derivatives, one per declared channel.
-pub trait DisturbanceSignal {
-    /// Number of derivative orders `d_c^(0..orders)` provided per channel.
-    fn orders(&self) -> usize;
-    /// Writes `d_c^(j)(t)` into `out[c * orders + j]`.
-    fn evaluate(&self, t: f64, out: &mut [f64]);
-    /// Called after every integrator step with the new time and state (for signals that
-    /// switch on events, such as the UAV wind that stops once `p_x >= 0`).
-    fn update(&mut self, t: f64, x: &[f64]) {
-        let _ = (t, x);
-    }
-}
-
-/// No disturbance at all.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct NoDisturbance {
-    /// Derivative orders reported (all zero).
-    pub orders: usize,
-}
-
-impl DisturbanceSignal for NoDisturbance {
-    fn orders(&self) -> usize {
-        self.orders
-    }
-    fn evaluate(&self, _t: f64, out: &mut [f64]) {
-        out.iter_mut().for_each(|v| *v = 0.0);
-    }
-}
 
 /// Settings of a simulation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,8 +31,55 @@ pub struct SimSettings {
     pub t0: f64,
     /// Length of the run in seconds.
     pub horizon: f64,
-    /// RK4 step; the controller's sample time must be an integer multiple of it.
-    pub integrator_step: f64,
+    /// RK4 step (`None`: the controller's sample time, one step per sample); the sample
+    /// time must be an integer multiple of it.
+    pub integrator_step: Option<f64>,
+}
+
+impl SimSettings {
+    /// A run of `horizon` seconds from `t = 0`, one RK4 step per control sample.
+    pub fn new(horizon: f64) -> Self {
+        SimSettings {
+            t0: 0.0,
+            horizon,
+            integrator_step: None,
+        }
+    }
+
+    /// With an RK4 step of `h` seconds.
+    pub fn integrator_step(self, h: f64) -> Self {
+        SimSettings {
+            integrator_step: Some(h),
+            ..self
+        }
+    }
+}
+
+/// A setting of a simulation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimField {
+    /// [`SimSettings::t0`].
+    StartTime,
+    /// [`SimSettings::horizon`].
+    Horizon,
+    /// [`SimSettings::integrator_step`].
+    IntegratorStep,
+    /// The initial state.
+    InitialState,
+    /// The disturbance signal's channel count.
+    Signal,
+}
+
+impl core::fmt::Display for SimField {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            SimField::StartTime => "t0",
+            SimField::Horizon => "horizon",
+            SimField::IntegratorStep => "integrator_step",
+            SimField::InitialState => "x0",
+            SimField::Signal => "signal",
+        })
+    }
 }
 
 /// Errors of a simulation.
@@ -60,17 +89,25 @@ pub enum SimError {
     #[error("simulation setting `{field}`: {reason}")]
     Setting {
         /// The setting.
-        field: &'static str,
+        field: SimField,
         /// What is wrong.
         reason: String,
     },
-    /// The controller failed at a sample.
+    /// The controller failed at a sample (or at the start).
     #[error("controller at t = {t}: {source}")]
     Control {
         /// Time of the failure.
         t: f64,
         /// The error.
         source: ControlError,
+    },
+    /// The estimator's continuous states could not be integrated.
+    #[error("estimator at t = {t}: {source}")]
+    Estimate {
+        /// Time of the failure.
+        t: f64,
+        /// The error.
+        source: EstimateError,
     },
     /// The plant state became non-finite.
     #[error("plant state `{state}` became non-finite at t = {t}")]
@@ -88,122 +125,62 @@ pub enum SimError {
     Csv(#[from] csv::Error),
 }
 
-/// One recorded sample.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Sample {
-    /// Time.
-    pub t: f64,
-    /// State.
-    pub x: Vec<f64>,
-    /// Applied input.
-    pub u: Vec<f64>,
-    /// CLF slack.
-    pub slack: f64,
-    /// Barrier values.
-    pub barriers: Vec<f64>,
-    /// True `d_c^(j)`, `c * orders + j`.
-    pub disturbance: Vec<f64>,
-    /// Estimates used by the barrier rows, `c * orders + j`.
-    pub estimate: Vec<f64>,
-    /// Bounds used by the barrier rows, `c * orders + j`.
-    pub bound: Vec<f64>,
-    /// The CLF value `V`, if the QP has a CLF row.
-    pub clf_value: Option<f64>,
-    /// Whether the QP was solved (otherwise the fallback input was applied).
-    pub solved: bool,
-    /// Wall time of the control step in seconds.
-    pub step_time: f64,
+fn setting(field: SimField, reason: String) -> SimError {
+    SimError::Setting { field, reason }
 }
 
-/// The record of a simulation: names and samples.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Record {
-    /// State names.
-    pub states: Vec<&'static str>,
-    /// Input names.
-    pub inputs: Vec<&'static str>,
-    /// Barrier names.
-    pub barriers: Vec<&'static str>,
-    /// Disturbance names.
-    pub channels: Vec<&'static str>,
-    /// Derivative orders recorded per channel.
-    pub orders: usize,
-    /// The samples.
-    pub samples: Vec<Sample>,
-}
-
-impl Record {
-    /// The CSV column names: `t`, states, inputs, `slack`, barriers, then per channel and
-    /// order `d_<c>[_<j>]`, `est_<c>[_<j>]`, `eps_<c>[_<j>]`, then `clf`, `solved`.
-    pub fn columns(&self) -> Vec<String> {
-        let mut cols = vec!["t".to_string()];
-        cols.extend(self.states.iter().map(|s| s.to_string()));
-        cols.extend(self.inputs.iter().map(|s| s.to_string()));
-        cols.push("slack".into());
-        cols.extend(self.barriers.iter().map(|s| s.to_string()));
-        for prefix in ["d", "est", "eps"] {
-            for c in &self.channels {
-                for j in 0..self.orders {
-                    cols.push(match j {
-                        0 => format!("{prefix}_{c}"),
-                        _ => format!("{prefix}_{c}_{j}"),
-                    });
-                }
-            }
-        }
-        cols.push("clf".into());
-        cols.push("solved".into());
-        cols
-    }
-
-    /// Writes the record as CSV (one row per sample, header from [`Record::columns`]).
-    pub fn write_csv<W: Write>(&self, writer: W) -> Result<(), SimError> {
-        let mut w = csv::Writer::from_writer(writer);
-        w.write_record(self.columns())?;
-        let mut row: Vec<String> = Vec::new();
-        for s in &self.samples {
-            row.clear();
-            row.push(s.t.to_string());
-            row.extend(s.x.iter().map(f64::to_string));
-            row.extend(s.u.iter().map(f64::to_string));
-            row.push(s.slack.to_string());
-            row.extend(s.barriers.iter().map(f64::to_string));
-            for v in [&s.disturbance, &s.estimate, &s.bound] {
-                row.extend(v.iter().map(f64::to_string));
-            }
-            row.push(s.clf_value.map_or(String::new(), |v| v.to_string()));
-            row.push(u8::from(s.solved).to_string());
-            w.write_record(&row)?;
-        }
-        w.flush()?;
-        Ok(())
-    }
-
-    /// The column of state `name` over time.
-    pub fn state(&self, name: &str) -> Option<Vec<f64>> {
-        let i = self.states.iter().position(|s| *s == name)?;
-        Some(self.samples.iter().map(|s| s.x[i]).collect())
-    }
-
-    /// The smallest barrier value over time and barriers.
-    pub fn min_barrier(&self) -> f64 {
-        self.samples
-            .iter()
-            .flat_map(|s| s.barriers.iter().copied())
-            .fold(f64::INFINITY, f64::min)
-    }
-
-    /// Number of samples whose QP was not solved.
-    pub fn qp_failures(&self) -> usize {
-        self.samples.iter().filter(|s| !s.solved).count()
-    }
-}
-
-/// Runs the closed loop from `x0` over the horizon and records every sample.
+/// Runs the closed loop of the controller's own objective (`u_ref = 0`) from `x0` over
+/// the horizon and records every sample. The controller is started at `settings.t0`
+/// (observers reset, Theorem 2 and the QP checked).
 ///
-/// The controller is started at `settings.t0` (observers reset, Theorem 2 checked).
+/// ```
+/// use drcbf::prelude::*;
+///
+/// drcbf::system! {
+///     pub struct Cart {
+///         states { p, v }
+///         inputs { a }
+///         dynamics { dot(p) = v; dot(v) = a; }
+///         barriers { wall = 1.0 - p; }
+///     }
+/// }
+/// let mut ctl = Controller::builder(Cart).sample_time(0.01).build()?;
+/// // Drive towards the wall at 1 with u_ref = 2; the filter stops the cart before it.
+/// let record = simulate_filter(
+///     &mut ctl,
+///     &mut |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 2.0,
+///     &[0.0, 0.0],
+///     &mut NoDisturbance::default(),
+///     SimSettings::new(5.0),
+/// )?;
+/// assert!(record.min_barrier() > -1e-6 && record.qp_failures() == 0);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn simulate<Sys: System>(
     controller: &mut Controller<Sys>,
+    x0: &[f64],
+    signal: &mut dyn DisturbanceSignal,
+    settings: SimSettings,
+) -> Result<Record, SimError> {
+    run(controller, None, x0, signal, settings)
+}
+
+/// Runs the controller as a safety filter of `policy`: at every sample the input is the
+/// one closest to `policy`'s reference that satisfies every barrier row (with the DRCBF
+/// objective, the reference enters the cost of (21)). Otherwise as [`simulate`].
+pub fn simulate_filter<Sys: System>(
+    controller: &mut Controller<Sys>,
+    policy: &mut dyn Policy,
+    x0: &[f64],
+    signal: &mut dyn DisturbanceSignal,
+    settings: SimSettings,
+) -> Result<Record, SimError> {
+    run(controller, Some(policy), x0, signal, settings)
+}
+
+fn run<Sys: System>(
+    controller: &mut Controller<Sys>,
+    mut policy: Option<&mut dyn Policy>,
     x0: &[f64],
     signal: &mut dyn DisturbanceSignal,
     settings: SimSettings,
@@ -212,33 +189,39 @@ pub fn simulate<Sys: System>(
     let n = model.state_dim();
     let m = model.input_dim();
     let channels = model.disturbances.len();
-    let sample_time = controller.settings().sample_time;
-    let h = settings.integrator_step;
+    let sample_time = controller.sample_time();
+    let h = settings.integrator_step.unwrap_or(sample_time);
     if !(h.is_finite() && h > 0.0) {
-        return Err(SimError::Setting {
-            field: "integrator_step",
-            reason: format!("{h} must be finite and > 0"),
-        });
+        return Err(setting(
+            SimField::IntegratorStep,
+            format!("{h} must be finite and > 0"),
+        ));
     }
     let substeps = (sample_time / h).round();
     if substeps < 1.0 || ((substeps * h) - sample_time).abs() > 1e-9 * sample_time {
-        return Err(SimError::Setting {
-            field: "integrator_step",
-            reason: format!("the sample time {sample_time} is not a multiple of {h}"),
-        });
+        return Err(setting(
+            SimField::IntegratorStep,
+            format!("the sample time {sample_time} is not a multiple of {h}"),
+        ));
     }
     let substeps = substeps as usize;
     if !(settings.horizon.is_finite() && settings.horizon >= 0.0) {
-        return Err(SimError::Setting {
-            field: "horizon",
-            reason: format!("{} must be finite and >= 0", settings.horizon),
-        });
+        return Err(setting(
+            SimField::Horizon,
+            format!("{} must be finite and >= 0", settings.horizon),
+        ));
+    }
+    if !settings.t0.is_finite() {
+        return Err(setting(
+            SimField::StartTime,
+            format!("{} must be finite", settings.t0),
+        ));
     }
     if x0.len() != n {
-        return Err(SimError::Setting {
-            field: "x0",
-            reason: format!("{} entries for {n} states", x0.len()),
-        });
+        return Err(setting(
+            SimField::InitialState,
+            format!("{} entries for {n} states", x0.len()),
+        ));
     }
     let samples = (settings.horizon / sample_time).round() as usize;
     let orders = signal.orders().max(1);
@@ -246,16 +229,14 @@ pub fn simulate<Sys: System>(
     controller
         .start(t0, x0)
         .map_err(|source| SimError::Control { t: t0, source })?;
-    let with_observer = controller.integrates_observer();
-    let q = if with_observer {
-        controller.observer_dim()
-    } else {
-        0
-    };
+    let q = controller.estimator().continuous_dim();
     // Augmented state [x; xi].
     let mut y = vec![0.0; n + q];
     y[..n].copy_from_slice(x0);
-    controller.observer_state(&mut y[n..]);
+    controller
+        .estimator()
+        .continuous_state(&mut y[n..])
+        .map_err(|source| SimError::Estimate { t: t0, source })?;
     let mut plant = Plant::new(n, q, channels, orders, model.input_entries.len());
     let mut record = Record {
         states: model.states.to_vec(),
@@ -267,19 +248,34 @@ pub fn simulate<Sys: System>(
     };
     let mut dist = vec![0.0; channels * orders];
     let mut u = vec![0.0; m];
+    let mut u_ref = vec![0.0; m];
     for k in 0..=samples {
         let t = t0 + k as f64 * sample_time;
-        if with_observer {
-            controller.set_observer_state(&y[n..]);
+        if q > 0 {
+            controller
+                .estimator_mut()
+                .set_continuous_state(&y[n..])
+                .map_err(|source| SimError::Estimate { t, source })?;
         }
         let clock = Instant::now();
-        let result = controller
-            .step(t, &y[..n])
-            .map_err(|source| SimError::Control { t, source })?;
+        let result = match policy.as_mut() {
+            Some(policy) => {
+                policy.reference(t, &y[..n], &mut u_ref);
+                controller.step_with_reference(t, &y[..n], &u_ref)
+            }
+            None => controller.step(t, &y[..n]),
+        }
+        .map_err(|source| SimError::Control { t, source })?;
         let step_time = clock.elapsed().as_secs_f64();
         u.copy_from_slice(&result.u);
+        let (solved, fallback) = match &result.status {
+            StepStatus::Solved => (true, None),
+            StepStatus::Fallback { rule, .. } => (false, Some(*rule)),
+        };
+        let (slack, barriers) = (result.slack, result.barriers.iter().map(|b| b.b).collect());
+        let clf_value = result.clf.as_ref().map(|c| c.value);
         signal.evaluate(t, &mut dist);
-        let est = &result.estimates;
+        let est = controller.estimator().estimates();
         let mut estimate = vec![0.0; channels * orders];
         let mut bound = vec![0.0; channels * orders];
         for c in 0..channels {
@@ -292,13 +288,14 @@ pub fn simulate<Sys: System>(
             t,
             x: y[..n].to_vec(),
             u: u.clone(),
-            slack: result.slack,
-            barriers: result.barriers.iter().map(|b| b.b).collect(),
+            slack,
+            barriers,
             disturbance: dist.clone(),
             estimate,
             bound,
-            clf_value: result.clf.as_ref().map(|c| c.value),
-            solved: matches!(result.status, StepStatus::Solved),
+            clf_value,
+            solved,
+            fallback,
             step_time,
         });
         if k == samples {
@@ -318,7 +315,6 @@ pub fn simulate<Sys: System>(
     }
     Ok(record)
 }
-
 /// Scratch of the RK4 integrator of the augmented plant.
 struct Plant {
     n: usize,
@@ -359,17 +355,19 @@ impl Plant {
         controller
             .system()
             .nominal_rate(&y[..n], u, &mut self.rate, &mut self.gain);
+        if y.len() > n {
+            // The observers see the nominal rate, without the disturbance.
+            let (x, xi) = y.split_at(n);
+            controller
+                .estimator()
+                .continuous_rate(x, &self.rate, xi, &mut out[n..])
+                .map_err(|source| SimError::Estimate { t, source })?;
+        }
         signal.evaluate(t, &mut self.dist);
         for (c, d) in model.disturbances.iter().enumerate() {
             self.rate[d.state] += self.dist[c * self.orders];
         }
         out[..n].copy_from_slice(&self.rate);
-        if y.len() > n {
-            let (x, xi) = y.split_at(n);
-            controller
-                .observer_rate(x, u, xi, &mut out[n..])
-                .map_err(|source| SimError::Control { t, source })?;
-        }
         Ok(())
     }
 

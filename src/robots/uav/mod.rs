@@ -1,10 +1,10 @@
 //! The UAV path-following scenario of Section IV, run through the library.
 //!
-//! This module holds everything the example and the acceptance test share: the
-//! declaration of the UAV with `drcbf::system!`, the wind, the parameters of DESIGN §3,
-//! the four compared runs, and the figures of the summary. It has no plotting and no
-//! command-line code, so `tests/uav_acceptance.rs` includes it with
-//! `#[path = "../examples/uav_path_following/scenario.rs"] mod scenario;`.
+//! The one home of the reference system: the declaration of the UAV with
+//! `drcbf::system!`, the wind, the parameters of DESIGN §3, the path-following CLF
+//! (25)-(28), the four compared runs and the figures of their summary. The example
+//! `uav_path_following` (figures, command line), the acceptance test and the benchmarks
+//! all use it from here.
 //!
 //! The four runs are one [`Controller`] with a different source of disturbance
 //! information (DESIGN §2.9):
@@ -16,22 +16,15 @@
 //! | `drcbf`    | observers  | `w_hat_sat`, `mu = k_1 eps_sat_0 + eps_sat_1` | `Z_hat`, ISS term (28) |
 //! | `nominal`  | observers  | as `drcbf`, wind switched off             | as `drcbf`                  |
 
-#[path = "clf.rs"]
 pub mod clf;
-#[path = "riccati.rs"]
 pub mod riccati;
 
 use core::fmt;
 
-use drcbf::decide::controller::{
-    ControlError, Controller, ControllerSettings, Fallback, Objective, ObserverChannel,
-    ObserverUpdate, Source,
-};
-use drcbf::decide::qp::QpSettings;
-use drcbf::estimate::SourceKind;
-use drcbf::estimate::bound::BoundMethod;
-use drcbf::estimate::observer::{ObserverError, ObserverGains};
-use drcbf::simulate::{DisturbanceSignal, Record, SimError, SimSettings, simulate};
+use crate::decide::controller::{BuildError, Controller, Fallback};
+use crate::estimate::{BoundMethod, ChannelSpec, ObserverUpdate, SourceKind};
+use crate::model::Barrier;
+use crate::simulate::{DisturbanceSignal, Record, SimError, SimSettings, simulate};
 
 use clf::{PathClfError, PathFollowingClf, PatrolPath};
 
@@ -225,11 +218,10 @@ pub struct Wind {
 impl Wind {
     /// The wind of `params`; `blowing = false` gives a calm run.
     pub fn new(params: &Parameters, blowing: bool) -> Self {
-        use drcbf::System;
         Wind {
             amplitude: params.wind_amplitude,
             frequency: params.wind_frequency,
-            px: <Uav as System>::MODEL.state_index("px").unwrap_or(0),
+            px: Uav::PX.index(),
             blowing,
             switched_off: None,
         }
@@ -270,95 +262,47 @@ impl DisturbanceSignal for Wind {
 }
 
 /// Why a run could not be set up or completed.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The CLF could not be built.
-    Clf(PathClfError),
-    /// Observer gains are invalid.
-    Observer(ObserverError),
+    #[error(transparent)]
+    Clf(#[from] PathClfError),
     /// The controller could not be built.
-    Control(ControlError),
+    #[error("controller: {0}")]
+    Build(#[from] BuildError),
     /// The simulation failed.
-    Sim(SimError),
+    #[error("simulation: {0}")]
+    Sim(#[from] SimError),
 }
 
-impl fmt::Display for ScenarioError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ScenarioError::Clf(e) => write!(f, "{e}"),
-            ScenarioError::Observer(e) => write!(f, "observer: {e}"),
-            ScenarioError::Control(e) => write!(f, "controller: {e}"),
-            ScenarioError::Sim(e) => write!(f, "simulation: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for ScenarioError {}
-
-impl From<PathClfError> for ScenarioError {
-    fn from(e: PathClfError) -> Self {
-        ScenarioError::Clf(e)
-    }
-}
-impl From<ObserverError> for ScenarioError {
-    fn from(e: ObserverError) -> Self {
-        ScenarioError::Observer(e)
-    }
-}
-impl From<ControlError> for ScenarioError {
-    fn from(e: ControlError) -> Self {
-        ScenarioError::Control(e)
-    }
-}
-impl From<SimError> for ScenarioError {
-    fn from(e: SimError) -> Self {
-        ScenarioError::Sim(e)
-    }
-}
-
-/// The controller of `run`.
+/// The controller of `run`: the four barriers with cascade poles `(4, 4)`, the
+/// path-following CLF, and the run's source of disturbance information.
 pub fn controller(
     run: Run,
     params: &Parameters,
     timing: &Timing,
 ) -> Result<Controller<Uav>, ScenarioError> {
-    let source = match run.source_kind() {
-        SourceKind::Nominal => Source::Nominal,
-        SourceKind::WorstCase => Source::WorstCase {
-            delta: params.delta.iter().map(|d| d.to_vec()).collect(),
-        },
-        SourceKind::Observer => {
-            let gains = ObserverGains::new(&params.observer_gains)?;
-            Source::Observer {
-                channels: params
-                    .delta
-                    .iter()
-                    .map(|d| ObserverChannel {
-                        gains: gains.clone(),
-                        delta: d.to_vec(),
-                        method: params.bound_method,
-                    })
-                    .collect(),
-                update: ObserverUpdate::Continuous,
-            }
-        }
-    };
     let clf = PathFollowingClf::new(params.path, params.q, params.clf_rate, params.epsilon)?;
-    let settings = ControllerSettings {
-        cascade_poles: vec![params.cascade_poles.to_vec(); 4],
-        slack_weight: params.slack_weight,
-        input_bounds: None,
-        sample_time: timing.sample_time,
-        fallback: Fallback::Safest,
-        objective: Objective::Drcbf,
-        qp: QpSettings::default(),
+    let mut builder = Controller::builder(params.uav)
+        .default_pole(params.cascade_poles[0])
+        .drcbf(clf, params.slack_weight)
+        .sample_time(timing.sample_time)
+        .fallback(Fallback::Safest);
+    for barrier in Barrier::<Uav>::all() {
+        builder = builder.barrier(barrier, &params.cascade_poles);
+    }
+    builder = match run.source_kind() {
+        SourceKind::Nominal => builder.nominal(),
+        SourceKind::WorstCase => builder.worst_case(),
+        SourceKind::Observer => builder.observers(ObserverUpdate::Continuous),
     };
-    Ok(Controller::new(
-        params.uav,
-        source,
-        Some(Box::new(clf)),
-        settings,
-    )?)
+    for (channel, delta) in [Uav::WX, Uav::WY].into_iter().zip(&params.delta) {
+        let spec = ChannelSpec::bounds(delta)
+            .gains(&params.observer_gains)
+            .method(params.bound_method);
+        builder = builder.disturbance(channel, spec);
+    }
+    Ok(builder.build()?)
 }
 
 /// The figures of one run (the entries of `summary.json`).
@@ -419,11 +363,7 @@ pub fn simulate_run(
         &mut ctl,
         &params.x0,
         &mut wind,
-        SimSettings {
-            t0: 0.0,
-            horizon: timing.horizon,
-            integrator_step: timing.integrator_step,
-        },
+        SimSettings::new(timing.horizon).integrator_step(timing.integrator_step),
     )?;
     let summary = summarize(run, &record, &params.path, wind.switched_off());
     Ok(Outcome {
@@ -646,6 +586,7 @@ mod tests {
                 bound: eps.to_vec(),
                 clf_value: None,
                 solved: true,
+                fallback: None,
                 step_time: 0.0,
             });
         }

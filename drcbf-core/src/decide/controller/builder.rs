@@ -1,0 +1,305 @@
+//! The validating builder of a [`Controller`]: names, not indices; defaults for what has
+//! a sensible one; every error typed and naming its barrier, channel, input or field.
+
+use super::error::{BuildError, Field};
+use super::problem::{Problem, SolverFactory};
+use super::report::{BarrierReport, StepCounts, StepResult, StepStatus};
+use super::{Controller, Fallback};
+use crate::System;
+use crate::decide::cascade::{Cascade, DrcbfRow};
+use crate::decide::clf::{Clf, ClfRow};
+use crate::decide::qp::clarabel::ClarabelQp;
+use crate::decide::qp::{QpSettings, QpSolver, RowSet};
+use crate::derive::Derivation;
+use crate::estimate::{ChannelInput, ChannelSpec, Estimator, ObserverUpdate, SourceKind};
+use crate::model::{Barrier, Channel, Input};
+
+/// The default cascade pole: every level of a barrier without poles of its own gets
+/// `p = 1` (so `eta_i = (d/dt + 1) eta_(i-1)`); change it with
+/// [`ControllerBuilder::default_pole`].
+pub const DEFAULT_CASCADE_POLE: f64 = 1.0;
+
+/// The default control sample time `T` (s).
+pub const DEFAULT_SAMPLE_TIME: f64 = 1e-3;
+
+/// What the QP (21) minimises. Each variant carries what it needs, so a DRCBF objective
+/// without a CLF cannot be written.
+pub enum Objective<Sys: System> {
+    /// A safety filter: `1/2 |u - u_ref|^2` subject to the barrier rows (and the input
+    /// bounds); `u_ref` comes from [`Controller::step_with_reference`] (0 otherwise).
+    SafetyFilter,
+    /// The DRCBF QP (21): `1/2 |u - u_ref|^2 + m/2 delta^2` with the CLF row.
+    Drcbf {
+        /// The CLF.
+        clf: Box<dyn Clf<Sys>>,
+        /// The slack weight `m`.
+        slack_weight: f64,
+    },
+}
+
+/// Builds a [`Controller`]; start with [`Controller::builder`].
+///
+/// | setting | default |
+/// |---|---|
+/// | cascade poles of a barrier | [`DEFAULT_CASCADE_POLE`] at every level (relative degree inferred) |
+/// | source of disturbance information | nominal (the disturbance is ignored) |
+/// | observer of a channel | order the barriers need, [`crate::estimate::ObserverDesign::Bandwidth`] |
+/// | objective | [`Objective::SafetyFilter`] |
+/// | input bounds | none |
+/// | sample time | [`DEFAULT_SAMPLE_TIME`] |
+/// | fallback | [`Fallback::Safest`] |
+/// | QP back-end | Clarabel with [`QpSettings::default`] |
+pub struct ControllerBuilder<Sys: System> {
+    sys: Sys,
+    poles: Vec<Option<Vec<f64>>>,
+    default_pole: f64,
+    kind: SourceKind,
+    update: ObserverUpdate,
+    channels: Vec<Option<ChannelSpec>>,
+    objective: Objective<Sys>,
+    input_bounds: Vec<Option<(f64, f64)>>,
+    sample_time: f64,
+    fallback: Fallback,
+    qp: QpSettings,
+    solver: Option<SolverFactory>,
+}
+
+impl<Sys: System> ControllerBuilder<Sys> {
+    pub(super) fn new(sys: Sys) -> Self {
+        let model = Sys::MODEL;
+        ControllerBuilder {
+            sys,
+            poles: vec![None; model.barriers.len()],
+            default_pole: DEFAULT_CASCADE_POLE,
+            kind: SourceKind::Nominal,
+            update: ObserverUpdate::default(),
+            channels: vec![None; model.disturbances.len()],
+            objective: Objective::SafetyFilter,
+            input_bounds: vec![None; model.input_dim()],
+            sample_time: DEFAULT_SAMPLE_TIME,
+            fallback: Fallback::Safest,
+            qp: QpSettings::default(),
+            solver: None,
+        }
+    }
+
+    /// The cascade poles `p_1..p_r` of `barrier` (one per level: as many as its relative
+    /// degree).
+    pub fn barrier(mut self, barrier: Barrier<Sys>, poles: &[f64]) -> Self {
+        if let Some(slot) = self.poles.get_mut(barrier.index()) {
+            *slot = Some(poles.to_vec());
+        }
+        self
+    }
+
+    /// The pole used at every level of the barriers given no poles of their own.
+    pub fn default_pole(mut self, pole: f64) -> Self {
+        self.default_pole = pole;
+        self
+    }
+
+    /// Ignore the disturbance (the baseline of [5]).
+    pub fn nominal(mut self) -> Self {
+        self.kind = SourceKind::Nominal;
+        self
+    }
+
+    /// The Assumption-1 worst case of every channel (the robust controller of [14]).
+    pub fn worst_case(mut self) -> Self {
+        self.kind = SourceKind::WorstCase;
+        self
+    }
+
+    /// Disturbance observers on every channel the barriers need (the DRCBF), advanced as
+    /// `update` says.
+    pub fn observers(mut self, update: ObserverUpdate) -> Self {
+        self.kind = SourceKind::Observer;
+        self.update = update;
+        self
+    }
+
+    /// The settings of one disturbance channel: its Assumption-1 bounds, its observer, its
+    /// bound method.
+    pub fn disturbance(mut self, channel: Channel<Sys>, spec: ChannelSpec) -> Self {
+        if let Some(slot) = self.channels.get_mut(channel.index()) {
+            *slot = Some(spec);
+        }
+        self
+    }
+
+    /// The DRCBF QP (21) with `clf` and slack weight `m`.
+    pub fn drcbf(mut self, clf: impl Clf<Sys> + 'static, slack_weight: f64) -> Self {
+        self.objective = Objective::Drcbf {
+            clf: Box::new(clf),
+            slack_weight,
+        };
+        self
+    }
+
+    /// A safety filter of a reference input (no CLF).
+    pub fn safety_filter(mut self) -> Self {
+        self.objective = Objective::SafetyFilter;
+        self
+    }
+
+    /// The objective.
+    pub fn objective(mut self, objective: Objective<Sys>) -> Self {
+        self.objective = objective;
+        self
+    }
+
+    /// Bounds `lower <= u <= upper` on one input (`-inf`/`+inf` for a one-sided bound).
+    pub fn input_bounds(mut self, input: Input<Sys>, lower: f64, upper: f64) -> Self {
+        if let Some(slot) = self.input_bounds.get_mut(input.index()) {
+            *slot = Some((lower, upper));
+        }
+        self
+    }
+
+    /// The control sample time `T` (s).
+    pub fn sample_time(mut self, sample_time: f64) -> Self {
+        self.sample_time = sample_time;
+        self
+    }
+
+    /// What to apply when the QP fails.
+    pub fn fallback(mut self, fallback: Fallback) -> Self {
+        self.fallback = fallback;
+        self
+    }
+
+    /// Settings of the default (Clarabel) QP back-end.
+    pub fn qp_settings(mut self, settings: QpSettings) -> Self {
+        self.qp = settings;
+        self
+    }
+
+    /// The QP back-end: `make(n_vars, n_rows)` builds a solver for problems of that size.
+    /// It is called twice: for the QP (21) and for the safest-input QP of
+    /// [`Fallback::Safest`].
+    pub fn qp_solver(
+        mut self,
+        make: impl FnMut(usize, usize) -> Result<Box<dyn QpSolver>, crate::decide::qp::QpError>
+        + 'static,
+    ) -> Self {
+        self.solver = Some(Box::new(make));
+        self
+    }
+
+    /// Validates everything and builds the controller.
+    ///
+    /// # Errors
+    /// The first setting at fault, named: [`BuildError::NotPositive`] (sample time, slack
+    /// weight, default pole), [`BuildError::PoleCount`] (a barrier's poles against its
+    /// relative degree), a bad pole ([`BuildError::Cascade`]), a missing channel, a bound
+    /// list of the wrong length or a bad observer ([`BuildError::Estimate`]),
+    /// [`BuildError::InputInterval`], a derivation error ([`BuildError::Derive`]).
+    pub fn build(self) -> Result<Controller<Sys>, BuildError> {
+        let model = Sys::MODEL;
+        let m = model.input_dim();
+        positive(Field::SampleTime, self.sample_time)?;
+        positive(Field::DefaultPole, self.default_pole)?;
+        let (clf, slack_weight) = match self.objective {
+            Objective::SafetyFilter => (None, None),
+            Objective::Drcbf { clf, slack_weight } => {
+                positive(Field::SlackWeight, slack_weight)?;
+                (Some(clf), Some(slack_weight))
+            }
+        };
+        let derivation = Derivation::new(&self.sys)?;
+        let mut cascades = Vec::with_capacity(model.barriers.len());
+        for (st, poles) in derivation.structures().iter().zip(&self.poles) {
+            let r = st.relative_degree;
+            let poles = match poles {
+                Some(p) if p.len() != r => {
+                    return Err(BuildError::PoleCount {
+                        barrier: st.name,
+                        relative_degree: r,
+                        given: p.len(),
+                    });
+                }
+                Some(p) => p.clone(),
+                None => vec![self.default_pole; r],
+            };
+            cascades.push(Cascade::from_poles(st.name, &poles)?);
+        }
+        let mut bounded = Vec::new();
+        for (j, b) in self.input_bounds.iter().enumerate() {
+            if let &Some((lower, upper)) = b {
+                if lower.is_nan() || upper.is_nan() || lower > upper {
+                    return Err(BuildError::InputInterval {
+                        input: model.inputs[j],
+                        lower,
+                        upper,
+                    });
+                }
+                bounded.push((j, lower, upper));
+            }
+        }
+        let required = derivation.required_orders();
+        let channels = model
+            .disturbances
+            .iter()
+            .zip(self.channels)
+            .zip(&required)
+            .map(|((d, spec), &needed)| ChannelInput {
+                name: d.name,
+                state: d.state,
+                needed,
+                spec,
+            })
+            .collect();
+        let estimator = Estimator::new(self.kind, self.update, channels, self.sample_time)?;
+        let qp = self.qp;
+        let mut make = self.solver.unwrap_or_else(|| {
+            Box::new(move |n_vars, n_rows| {
+                Ok(Box::new(ClarabelQp::new(n_vars, n_rows, qp)?) as Box<dyn QpSolver>)
+            })
+        });
+        let problem = Problem::new(model, slack_weight, bounded, &mut make)?;
+        let result = StepResult {
+            t: 0.0,
+            u: vec![0.0; m],
+            slack: 0.0,
+            status: StepStatus::Solved,
+            barriers: model
+                .barriers
+                .iter()
+                .map(|b| BarrierReport {
+                    name: b.name,
+                    b: 0.0,
+                    row: DrcbfRow::new(m),
+                    residual: 0.0,
+                    active: false,
+                })
+                .collect(),
+            clf: clf.as_ref().map(|_| ClfRow::new(m)),
+            active: RowSet::default(),
+            qp: None,
+        };
+        Ok(Controller {
+            derivation,
+            cascades,
+            estimator,
+            clf,
+            problem,
+            fallback: self.fallback,
+            sample_time: self.sample_time,
+            started: false,
+            counts: StepCounts::default(),
+            last_u: vec![0.0; m],
+            rate: vec![0.0; model.state_dim()],
+            scratch: vec![0.0; model.input_entries.len()],
+            result,
+            sys: self.sys,
+        })
+    }
+}
+
+fn positive(field: Field, value: f64) -> Result<(), BuildError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(BuildError::NotPositive { field, value })
+    }
+}

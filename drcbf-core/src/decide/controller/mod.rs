@@ -1,0 +1,367 @@
+//! The controller: the DRCBF QP step (21) at every sample.
+//!
+//! At every sample the [`Controller`]
+//!
+//! 1. asks its estimation stage ([`crate::estimate::Estimator`]) for the disturbance
+//!    information: nothing (nominal), the Assumption-1 worst case, or the observers'
+//!    saturated estimates and bounds (12)-(13);
+//! 2. splits every barrier (7) and bounds the estimation error (19) in one expansion;
+//! 3. builds each barrier's DRCBF row (20) with its eta cascade (15)-(18);
+//! 4. adds the CLF row with slack (DRCBF objective), the input bounds, and solves
+//!
+//! ```text
+//! min_(u, delta)  1/2 |u - u_ref|^2 + m/2 delta^2                               (21)
+//! s.t.  phi_0,k + phi_1,k u - mu_k >= 0     for every barrier k
+//!       gain . u - delta <= bound            (the CLF row, DRCBF objective only)
+//!       u_min <= u <= u_max                  (if given)
+//! ```
+//!
+//! with `u_ref = 0` in [`Controller::step`] and the caller's reference in
+//! [`Controller::step_with_reference`]; 5. advances sampled observers.
+//!
+//! Build it by name with [`Controller::builder`]:
+//!
+//! ```
+//! use drcbf::prelude::*;
+//!
+//! drcbf::system! {
+//!     /// A point on a line pushed by wind, kept below a wall at 1.
+//!     pub struct Cart {
+//!         states { p, v }
+//!         inputs { a }
+//!         disturbances { w -> v }
+//!         dynamics { dot(p) = v; dot(v) = a + w; }
+//!         barriers { wall = 1.0 - p; }
+//!     }
+//! }
+//!
+//! let mut ctl = Controller::builder(Cart)
+//!     .barrier(Cart::WALL, &[2.0, 2.0])
+//!     .observers(ObserverUpdate::Continuous)
+//!     .disturbance(Cart::W, ChannelSpec::bounds(&[0.5, 1.0]).poles(&[-30.0]))
+//!     .input_bounds(Cart::A, -5.0, 5.0)
+//!     .build()?;
+//! ctl.start(0.0, &[0.0, 0.0])?;
+//! let step = ctl.step_with_reference(0.0, &[0.0, 0.0], &[3.0])?;
+//! assert!(step.status.is_solved() && step.u[0] < 3.0); // the filter holds the cart back
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! A failed solve is a typed outcome: the [`Fallback`] rule gives the input, which is
+//! never NaN, and the step says so in [`StepResult::status`] and counts it in
+//! [`Controller::counts`]. After construction a step allocates nothing in the
+//! controller's own code.
+
+mod builder;
+mod error;
+mod problem;
+mod report;
+
+pub use builder::{ControllerBuilder, DEFAULT_CASCADE_POLE, DEFAULT_SAMPLE_TIME, Objective};
+pub use error::{BuildError, ControlError, Field, Row, Rows};
+pub use problem::{SAFEST_WEIGHT, SolverFactory};
+pub use report::{BarrierReport, StepCounts, StepResult, StepStatus};
+
+use crate::System;
+use crate::decide::cascade::Cascade;
+use crate::decide::clf::Clf;
+use crate::decide::qp::RowSet;
+use crate::derive::Derivation;
+use crate::estimate::Estimator;
+use problem::Problem;
+
+/// What the controller applies when the QP fails (infeasible rows, or a numerical
+/// failure of the solver). Every such step reports [`StepStatus::Fallback`] with the
+/// solver's error and is counted in [`StepCounts::fallbacks`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fallback {
+    /// Return [`ControlError::Qp`] with the rows at fault; the caller decides.
+    Error,
+    /// Apply the previous input (zero before the first solved step).
+    HoldLast,
+    /// The safest input: minimise `1/2 |u|^2 + 10^6/2 s^2` subject to every barrier row
+    /// relaxed by one common slack `s` and the input bounds: the input that violates the
+    /// barrier rows least. If even this fails, the step returns [`ControlError::Qp`].
+    Safest,
+}
+
+/// A DRCBF controller (or safety filter) for a declared system.
+pub struct Controller<Sys: System> {
+    sys: Sys,
+    derivation: Derivation<Sys>,
+    cascades: Vec<Cascade>,
+    estimator: Estimator,
+    clf: Option<Box<dyn Clf<Sys>>>,
+    problem: Problem,
+    fallback: Fallback,
+    sample_time: f64,
+    started: bool,
+    counts: StepCounts,
+    last_u: Vec<f64>,
+    /// Nominal rate `f(x) + g(x) u` and the entries of `g` (sampled observers).
+    rate: Vec<f64>,
+    scratch: Vec<f64>,
+    result: StepResult,
+}
+
+impl<Sys: System> core::fmt::Debug for Controller<Sys> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Controller")
+            .field("model", &Sys::MODEL.name)
+            .field("source", &self.estimator.kind())
+            .field("sample_time", &self.sample_time)
+            .field("fallback", &self.fallback)
+            .field("counts", &self.counts)
+            .finish()
+    }
+}
+
+impl<Sys: System> Controller<Sys> {
+    /// A builder for a controller of `sys`.
+    pub fn builder(sys: Sys) -> ControllerBuilder<Sys> {
+        ControllerBuilder::new(sys)
+    }
+
+    /// The controlled system (its parameters).
+    pub fn system(&self) -> &Sys {
+        &self.sys
+    }
+
+    /// The system's parameters, to change between steps (a moving goal, a perceived
+    /// obstacle). The next step uses the new values, with nothing rebuilt or allocated.
+    /// The structure (relative degrees, which disturbance derivatives each barrier
+    /// needs) was fixed at construction from the declaration.
+    pub fn system_mut(&mut self) -> &mut Sys {
+        &mut self.sys
+    }
+
+    /// The derivation engine (structure of every barrier).
+    pub fn derivation(&self) -> &Derivation<Sys> {
+        &self.derivation
+    }
+
+    /// The cascades, in barrier order.
+    pub fn cascades(&self) -> &[Cascade] {
+        &self.cascades
+    }
+
+    /// The estimation stage.
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// The estimation stage, for an integrator of its continuous states
+    /// ([`crate::estimate::ContinuousState`]).
+    pub fn estimator_mut(&mut self) -> &mut Estimator {
+        &mut self.estimator
+    }
+
+    /// The control sample time `T`.
+    pub fn sample_time(&self) -> f64 {
+        self.sample_time
+    }
+
+    /// The fallback rule.
+    pub fn fallback(&self) -> Fallback {
+        self.fallback
+    }
+
+    /// The result of the last step.
+    pub fn last(&self) -> &StepResult {
+        &self.result
+    }
+
+    /// Steps and fallbacks since the start.
+    pub fn counts(&self) -> StepCounts {
+        self.counts
+    }
+
+    /// Whether [`Self::start`] succeeded (and no start failed since).
+    pub fn is_started(&self) -> bool {
+        self.started
+    }
+
+    /// Starts the controller at time `t0` in state `x0`: resets the observers to
+    /// `w_hat(0) = 0`, checks Theorem 2's start condition for every barrier, and checks
+    /// that the QP can be solved at `x0` under the input bounds.
+    ///
+    /// # Errors
+    /// A bad state, [`ControlError::Cascade`] naming the barrier and the level of the
+    /// cascade that fails Theorem 2, or [`ControlError::InfeasibleAtStart`] with the rows
+    /// at fault. On error the controller is left unstarted.
+    pub fn start(&mut self, t0: f64, x0: &[f64]) -> Result<(), ControlError> {
+        self.started = false;
+        check_state::<Sys>(x0)?;
+        self.estimator.start(t0, x0)?;
+        self.last_u.iter_mut().for_each(|v| *v = 0.0);
+        self.counts = StepCounts::default();
+        self.estimator.fill(t0, x0)?;
+        self.assemble(x0, None)?;
+        for (k, cascade) in self.cascades.iter().enumerate() {
+            if let Some(split) = self.derivation.split(k) {
+                cascade.check_start(split)?;
+            }
+        }
+        if let Err(source) = self.problem.solve() {
+            return Err(ControlError::InfeasibleAtStart {
+                t: t0,
+                rows: self.problem.rows_of(&source),
+                source,
+            });
+        }
+        self.started = true;
+        Ok(())
+    }
+
+    /// One step at sample time `t` in state `x` with `u_ref = 0` (the DRCBF QP (21)).
+    pub fn step(&mut self, t: f64, x: &[f64]) -> Result<&StepResult, ControlError> {
+        self.step_inner(t, x, None)
+    }
+
+    /// One step with reference input `u_ref`: a safety filter of `u_ref` (the input
+    /// closest to it that satisfies every barrier row); with the DRCBF objective the cost
+    /// is `1/2 |u - u_ref|^2 + m/2 delta^2`.
+    pub fn step_with_reference(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        u_ref: &[f64],
+    ) -> Result<&StepResult, ControlError> {
+        let model = Sys::MODEL;
+        if u_ref.len() != model.input_dim() {
+            return Err(ControlError::ReferenceDimension {
+                got: u_ref.len(),
+                want: model.input_dim(),
+            });
+        }
+        if let Some((j, &value)) = u_ref.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(ControlError::NonFiniteReference {
+                input: model.inputs[j],
+                value,
+            });
+        }
+        self.step_inner(t, x, Some(u_ref))
+    }
+
+    /// Splits every barrier, fills the rows and loads the QP at `x` with the current
+    /// estimates.
+    fn assemble(&mut self, x: &[f64], u_ref: Option<&[f64]>) -> Result<(), ControlError> {
+        let splits = self
+            .derivation
+            .evaluate_all(&self.sys, x, self.estimator.estimates())?;
+        for ((cascade, split), report) in self
+            .cascades
+            .iter()
+            .zip(splits)
+            .zip(self.result.barriers.iter_mut())
+        {
+            report.b = split.b;
+            cascade.row(split, &mut report.row)?;
+        }
+        if let (Some(clf), Some(row)) = (self.clf.as_mut(), self.result.clf.as_mut()) {
+            clf.row(
+                &self.sys,
+                x,
+                self.estimator.kind(),
+                self.estimator.clf_estimates(),
+                row,
+            )?;
+        }
+        self.problem
+            .load(&self.result.barriers, self.result.clf.as_ref(), u_ref)?;
+        Ok(())
+    }
+
+    fn step_inner(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        u_ref: Option<&[f64]>,
+    ) -> Result<&StepResult, ControlError> {
+        if !self.started {
+            return Err(ControlError::NotStarted);
+        }
+        check_state::<Sys>(x)?;
+        if self.estimator.is_sampled() {
+            // The input held over the sample that just ended is `last_u`.
+            self.sys
+                .nominal_rate(x, &self.last_u, &mut self.rate, &mut self.scratch);
+            self.estimator.catch_up(x, &self.rate);
+        }
+        self.estimator.fill(t, x)?;
+        self.assemble(x, u_ref)?;
+        self.result.t = t;
+        self.counts.steps += 1;
+        match self.problem.solve() {
+            Ok(report) => {
+                self.result.u.copy_from_slice(self.problem.input());
+                self.result.slack = self.problem.slack();
+                self.result.status = StepStatus::Solved;
+                self.result.active = report.active;
+                self.result.qp = Some(report);
+            }
+            Err(error) => {
+                self.result.qp = None;
+                self.result.active = RowSet::default();
+                self.result.slack = 0.0;
+                let applied = match self.fallback {
+                    Fallback::Error => None,
+                    Fallback::HoldLast => {
+                        self.result.u.copy_from_slice(&self.last_u);
+                        Some(())
+                    }
+                    Fallback::Safest => match self.problem.solve_safest(&self.result.barriers) {
+                        Ok(u) => {
+                            self.result.u.copy_from_slice(u);
+                            Some(())
+                        }
+                        Err(_) => None,
+                    },
+                };
+                if applied.is_none() {
+                    // The original failure is the one the caller can act on.
+                    return Err(ControlError::Qp {
+                        t,
+                        rows: self.problem.rows_of(&error),
+                        source: error,
+                    });
+                }
+                self.counts.fallbacks += 1;
+                self.result.status = StepStatus::Fallback {
+                    error,
+                    rule: self.fallback,
+                };
+            }
+        }
+        for (k, report) in self.result.barriers.iter_mut().enumerate() {
+            report.residual = report.row.residual(&self.result.u);
+            report.active = self.result.active.contains(k);
+        }
+        self.last_u.copy_from_slice(&self.result.u);
+        if self.estimator.is_sampled() {
+            self.sys
+                .nominal_rate(x, &self.result.u, &mut self.rate, &mut self.scratch);
+            self.estimator.advance(x, &self.rate);
+        }
+        Ok(&self.result)
+    }
+}
+
+/// The state has the model's dimension and is finite (else the error names the state).
+fn check_state<Sys: System>(x: &[f64]) -> Result<(), ControlError> {
+    let model = Sys::MODEL;
+    if x.len() != model.state_dim() {
+        return Err(ControlError::StateDimension {
+            model: model.name,
+            got: x.len(),
+            want: model.state_dim(),
+        });
+    }
+    if let Some((s, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(ControlError::NonFiniteState {
+            state: model.states[s],
+            value,
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! What a control step returns: the input, how it was obtained, and the diagnostics of
+//! every barrier and of the CLF.
+
+use super::Fallback;
+use crate::decide::cascade::DrcbfRow;
+use crate::decide::clf::ClfRow;
+use crate::decide::qp::{QpError, QpReport, RowSet};
+
+/// How a step's input was obtained.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepStatus {
+    /// The QP was solved.
+    Solved,
+    /// The QP failed; the input of the fallback rule was applied.
+    Fallback {
+        /// The solver's error.
+        error: QpError,
+        /// The rule that produced the input.
+        rule: Fallback,
+    },
+}
+
+impl StepStatus {
+    /// Whether the QP was solved.
+    pub fn is_solved(&self) -> bool {
+        matches!(self, StepStatus::Solved)
+    }
+}
+
+/// Diagnostics of one barrier at a step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BarrierReport {
+    /// The barrier.
+    pub name: &'static str,
+    /// Barrier value `b(x)`.
+    pub b: f64,
+    /// The DRCBF row (20).
+    pub row: DrcbfRow,
+    /// `phi_0 + phi_1 u - mu` at the applied input (`>= 0` when the row holds).
+    pub residual: f64,
+    /// Whether the row is active at the solution.
+    pub active: bool,
+}
+
+/// Counts of the steps taken since the start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepCounts {
+    /// Steps taken.
+    pub steps: u64,
+    /// Steps whose QP failed and whose input came from the fallback rule.
+    pub fallbacks: u64,
+}
+
+/// The outcome of one control step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepResult {
+    /// Sample time.
+    pub t: f64,
+    /// The input to apply (finite).
+    pub u: Vec<f64>,
+    /// The CLF slack `delta` (0 without a CLF).
+    pub slack: f64,
+    /// How the input was obtained.
+    pub status: StepStatus,
+    /// Per barrier, in declaration order: value, row, residual, activity.
+    pub barriers: Vec<BarrierReport>,
+    /// The CLF row, if the QP has one.
+    pub clf: Option<ClfRow>,
+    /// Active QP rows.
+    pub active: RowSet,
+    /// The solver's report, when solved.
+    pub qp: Option<QpReport>,
+}

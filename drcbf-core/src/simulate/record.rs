@@ -1,0 +1,131 @@
+//! Records of closed-loop runs: one [`Sample`] per control step, CSV output.
+
+use std::io::Write;
+
+use super::SimError;
+use crate::decide::controller::Fallback;
+
+/// One recorded sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Time.
+    pub t: f64,
+    /// State.
+    pub x: Vec<f64>,
+    /// Applied input.
+    pub u: Vec<f64>,
+    /// CLF slack.
+    pub slack: f64,
+    /// Barrier values.
+    pub barriers: Vec<f64>,
+    /// True `d_c^(j)`, `c * orders + j`.
+    pub disturbance: Vec<f64>,
+    /// Estimates used by the barrier rows, `c * orders + j`.
+    pub estimate: Vec<f64>,
+    /// Bounds used by the barrier rows, `c * orders + j`.
+    pub bound: Vec<f64>,
+    /// The CLF value `V`, if the QP has a CLF row.
+    pub clf_value: Option<f64>,
+    /// Whether the QP was solved.
+    pub solved: bool,
+    /// The fallback rule whose input was applied when the QP was not solved.
+    pub fallback: Option<Fallback>,
+    /// Wall time of the control step in seconds.
+    pub step_time: f64,
+}
+
+/// The record of a simulation: names and samples.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Record {
+    /// State names.
+    pub states: Vec<&'static str>,
+    /// Input names.
+    pub inputs: Vec<&'static str>,
+    /// Barrier names.
+    pub barriers: Vec<&'static str>,
+    /// Disturbance names.
+    pub channels: Vec<&'static str>,
+    /// Derivative orders recorded per channel.
+    pub orders: usize,
+    /// The samples.
+    pub samples: Vec<Sample>,
+}
+
+impl Record {
+    /// The CSV column names: `t`, states, inputs, `slack`, barriers, then per channel and
+    /// order `d_<c>[_<j>]`, `est_<c>[_<j>]`, `eps_<c>[_<j>]`, then `clf`, `solved`, `fallback` (the
+    /// rule applied when the QP was not solved: `error`, `hold_last`, `safest`).
+    pub fn columns(&self) -> Vec<String> {
+        let mut cols = vec!["t".to_string()];
+        cols.extend(self.states.iter().map(|s| s.to_string()));
+        cols.extend(self.inputs.iter().map(|s| s.to_string()));
+        cols.push("slack".into());
+        cols.extend(self.barriers.iter().map(|s| s.to_string()));
+        for prefix in ["d", "est", "eps"] {
+            for c in &self.channels {
+                for j in 0..self.orders {
+                    cols.push(match j {
+                        0 => format!("{prefix}_{c}"),
+                        _ => format!("{prefix}_{c}_{j}"),
+                    });
+                }
+            }
+        }
+        cols.push("clf".into());
+        cols.push("solved".into());
+        cols.push("fallback".into());
+        cols
+    }
+
+    /// Writes the record as CSV (one row per sample, header from [`Record::columns`]).
+    pub fn write_csv<W: Write>(&self, writer: W) -> Result<(), SimError> {
+        let mut w = csv::Writer::from_writer(writer);
+        w.write_record(self.columns())?;
+        let mut row: Vec<String> = Vec::new();
+        for s in &self.samples {
+            row.clear();
+            row.push(s.t.to_string());
+            row.extend(s.x.iter().map(f64::to_string));
+            row.extend(s.u.iter().map(f64::to_string));
+            row.push(s.slack.to_string());
+            row.extend(s.barriers.iter().map(f64::to_string));
+            for v in [&s.disturbance, &s.estimate, &s.bound] {
+                row.extend(v.iter().map(f64::to_string));
+            }
+            row.push(s.clf_value.map_or(String::new(), |v| v.to_string()));
+            row.push(u8::from(s.solved).to_string());
+            row.push(
+                match s.fallback {
+                    None => "",
+                    Some(Fallback::Error) => "error",
+                    Some(Fallback::HoldLast) => "hold_last",
+                    Some(Fallback::Safest) => "safest",
+                }
+                .to_string(),
+            );
+            w.write_record(&row)?;
+        }
+        w.flush()?;
+        Ok(())
+    }
+
+    /// The column of state `name` over time.
+    pub fn state(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.states.iter().position(|s| *s == name)?;
+        Some(self.samples.iter().map(|s| s.x[i]).collect())
+    }
+
+    /// The smallest barrier value over time and barriers.
+    pub fn min_barrier(&self) -> f64 {
+        self.samples
+            .iter()
+            .flat_map(|s| s.barriers.iter().copied())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Number of samples whose QP was not solved and whose input came from the fallback
+    /// rule.
+    pub fn qp_failures(&self) -> usize {
+        self.samples.iter().filter(|s| !s.solved).count()
+    }
+}
