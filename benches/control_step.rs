@@ -2,7 +2,6 @@
 //! observers) and its parts: observers and bounds, the derivative split of all four
 //! barriers, the CLF row, and the Clarabel solve of the QP (21).
 
-
 use criterion::{Criterion, criterion_group, criterion_main};
 use drcbf::decide::clf::{Clf, ClfRow};
 use drcbf::decide::qp::clarabel::ClarabelQp;

@@ -5,20 +5,16 @@ mod common;
 
 use common::{Cart, Push, controller};
 use drcbf_core::decide::cascade::BarrierError;
-use drcbf_core::decide::controller::{
-    ControlError, Controller, ControllerSettings, Objective, Source,
-};
+use drcbf_core::decide::controller::{BuildError, ControlError, Controller};
 use drcbf_core::derive::Derivation;
 use drcbf_core::estimate::Estimates;
+use drcbf_core::estimate::{ChannelSpec, EstimateError};
+use drcbf_core::model::{Barrier, Channel};
 use drcbf_core::simulate::{SimSettings, simulate};
 
 fn run(kind: &str) -> drcbf_core::simulate::Record {
     let mut c = controller(kind);
-    let settings = SimSettings {
-        t0: 0.0,
-        horizon: 8.0,
-        integrator_step: 0.002,
-    };
+    let settings = SimSettings::new(8.0).integrator_step(0.002);
     simulate(&mut c, &[0.0, 0.0], &mut Push, settings).unwrap()
 }
 
@@ -117,7 +113,7 @@ fn theorem2_start_check_names_the_barrier_and_level() {
     let err = c.start(0.0, &[1.5, 0.0]).unwrap_err();
     assert_eq!(
         err,
-        ControlError::Barrier(BarrierError::StartCondition {
+        ControlError::Cascade(BarrierError::StartCondition {
             barrier: "wall",
             level: 0,
             margin: -0.5
@@ -128,7 +124,7 @@ fn theorem2_start_check_names_the_barrier_and_level() {
     assert!(
         matches!(
             err,
-            ControlError::Barrier(BarrierError::StartCondition { level: 1, .. })
+            ControlError::Cascade(BarrierError::StartCondition { level: 1, .. })
         ),
         "{err}"
     );
@@ -144,37 +140,51 @@ fn bad_settings_are_typed_errors() {
     c.start(0.0, &[0.0, 0.0]).unwrap();
     let err = c.step(0.0, &[f64::NAN, 0.0]).unwrap_err();
     assert_eq!(err.to_string(), "state `p` is not finite (NaN)");
-    let mut settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
-    settings.cascade_poles = vec![vec![2.0]];
-    let err = Controller::new(Cart, Source::Nominal, None, settings.clone()).unwrap_err();
-    assert!(err.to_string().contains("clf"), "{err}");
-    settings.objective = Objective::SafetyFilter;
-    let err = Controller::new(Cart, Source::Nominal, None, settings.clone()).unwrap_err();
+    assert!(!c.is_started() || c.step(0.0, &[0.0, 0.0]).is_ok());
+    let wall = Barrier::<Cart>::named("wall").unwrap();
+    let err = Controller::builder(Cart)
+        .barrier(wall, &[2.0])
+        .build()
+        .unwrap_err();
     assert_eq!(
-        err.to_string(),
-        "barrier `wall` has relative degree 2, 1 cascade poles given"
+        err,
+        BuildError::PoleCount {
+            barrier: "wall",
+            relative_degree: 2,
+            given: 1
+        }
     );
-    settings.cascade_poles = vec![vec![2.0, 2.0]];
-    let err = Controller::new(
-        Cart,
-        Source::WorstCase {
-            delta: vec![vec![0.5]],
-        },
-        None,
-        settings,
-    )
-    .unwrap_err();
     assert_eq!(
         err.to_string(),
-        "controller setting `delta[w]`: a bound on derivative order 1 is needed, 1 given"
+        "barrier `wall` has relative degree 2: it needs 2 cascade poles, 1 given"
+    );
+    let w = Channel::<Cart>::named("w").unwrap();
+    let err = Controller::builder(Cart)
+        .worst_case()
+        .disturbance(w, ChannelSpec::bounds(&[0.5]))
+        .build()
+        .unwrap_err();
+    assert_eq!(
+        err,
+        BuildError::Estimate(EstimateError::BoundCount {
+            channel: "w",
+            needed: 2,
+            given: 1
+        })
+    );
+    assert_eq!(
+        err.to_string(),
+        "disturbance `w`: 2 Assumption-1 bounds delta_0..delta_1 are needed, 1 given"
     );
 }
 
 #[test]
 fn safety_filter_passes_safe_inputs_and_corrects_unsafe_ones() {
-    let mut settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
-    settings.objective = Objective::SafetyFilter;
-    let mut c = Controller::new(Cart, Source::Nominal, None, settings).unwrap();
+    let mut c = Controller::builder(Cart)
+        .default_pole(2.0)
+        .sample_time(0.01)
+        .build()
+        .unwrap();
     c.start(0.0, &[0.0, 0.0]).unwrap();
     // Far from the wall a gentle push is passed through unchanged.
     let r = c.step_with_reference(0.0, &[0.0, 0.0], &[0.1]).unwrap();

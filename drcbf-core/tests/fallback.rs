@@ -3,18 +3,19 @@
 
 mod common;
 
-use common::{Cart, source};
-use drcbf_core::decide::clf::IssClf;
+use common::{Cart, builder};
 use drcbf_core::decide::controller::{
-    ControlError, Controller, ControllerSettings, Fallback, StepStatus,
+    BuildError, ControlError, Controller, Fallback, Row, StepStatus,
 };
 use drcbf_core::decide::qp::clarabel::ClarabelQp;
 use drcbf_core::decide::qp::{QpData, QpError, QpReport, QpSettings, QpSolver};
+use drcbf_core::model::Input;
 
-/// A back-end that fails on the main QP (two rows: the wall and the CLF); the
-/// safest-input QP (one row) is solved by Clarabel.
+/// A back-end that fails on the main QP (two rows: the wall and the CLF) after its first
+/// solve (the start check); the safest-input QP (one row) is solved by Clarabel.
 struct Failing {
     dims: (usize, usize),
+    solves: usize,
     inner: ClarabelQp,
 }
 
@@ -23,7 +24,8 @@ impl QpSolver for Failing {
         self.dims
     }
     fn solve(&mut self, data: &QpData, z: &mut [f64]) -> Result<QpReport, QpError> {
-        if self.dims.1 == 2 {
+        self.solves += 1;
+        if self.dims.1 == 2 && self.solves > 1 {
             return Err(QpError::NumericalFailure {
                 status: "test failure",
                 attempts: 1,
@@ -37,22 +39,17 @@ impl QpSolver for Failing {
 }
 
 fn failing(fallback: Fallback) -> Controller<Cart> {
-    let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
-    let mut settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
-    settings.fallback = fallback;
-    Controller::with_solvers(
-        Cart,
-        source("nominal"),
-        Some(Box::new(clf)),
-        settings,
-        |n, m| {
+    builder("nominal")
+        .fallback(fallback)
+        .qp_solver(|n, m| {
             Ok(Box::new(Failing {
                 dims: (n, m),
+                solves: 0,
                 inner: ClarabelQp::new(n, m, QpSettings::default())?,
             }) as Box<dyn QpSolver>)
-        },
-    )
-    .unwrap()
+        })
+        .build()
+        .unwrap()
 }
 
 #[test]
@@ -63,6 +60,7 @@ fn fallbacks_apply_their_rules() {
     c.start(0.0, &[0.0, 0.0]).unwrap();
     let err = c.step(0.0, &x).unwrap_err();
     assert!(matches!(err, ControlError::Qp { .. }), "{err}");
+    assert_eq!(c.counts().fallbacks, 0);
 
     let mut c = failing(Fallback::HoldLast);
     c.start(0.0, &[0.0, 0.0]).unwrap();
@@ -94,22 +92,21 @@ fn fallbacks_apply_their_rules() {
         r.u
     );
     assert!(r.u[0] < 0.0);
+    assert_eq!((c.counts().steps, c.counts().fallbacks), (1, 1));
 }
 
 #[test]
 fn infeasible_rows_are_named() {
     // The wall needs u <= -(phi0 - mu)/1 = ...; an input floor of 0 forbids braking.
-    let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
-    let mut settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
-    settings.input_bounds = Some((vec![0.0], vec![5.0]));
-    settings.fallback = Fallback::Error;
-    let mut c = Controller::new(
-        Cart,
-        source("nominal"),
-        Some(Box::new(clf)),
-        settings.clone(),
-    )
-    .unwrap();
+    let u = Input::<Cart>::named("u").unwrap();
+    let floored = |fallback| {
+        builder("nominal")
+            .input_bounds(u, 0.0, 5.0)
+            .fallback(fallback)
+            .build()
+            .unwrap()
+    };
+    let mut c = floored(Fallback::Error);
     c.start(0.0, &[0.0, 0.0]).unwrap();
     let err = c.step(0.0, &[0.9, 1.0]).unwrap_err();
     let ControlError::Qp {
@@ -124,13 +121,23 @@ fn infeasible_rows_are_named() {
     // The rows of the certificate: the wall and the input floor (the certificate need not
     // be minimal, so the ceiling may be listed too).
     assert!(
-        rows.contains("barrier `wall`") && rows.contains("u_min[u]"),
+        rows.0.contains(&Row::Barrier("wall")) && rows.0.contains(&Row::InputMin("u")),
         "{rows}"
     );
+    // Starting there is refused with the same rows; the controller stays unstarted.
+    let mut c = floored(Fallback::Error);
+    let err = c.start(0.0, &[0.9, 1.0]).unwrap_err();
+    let ControlError::InfeasibleAtStart { rows, .. } = &err else {
+        panic!("expected an infeasible start, got {err}");
+    };
+    assert!(rows.0.contains(&Row::Barrier("wall")), "{rows}");
+    assert!(!c.is_started());
+    assert_eq!(
+        c.step(0.0, &[0.9, 1.0]).unwrap_err(),
+        ControlError::NotStarted
+    );
     // With the safest-input rule the input respects the bounds and is as safe as they allow.
-    settings.fallback = Fallback::Safest;
-    let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
-    let mut c = Controller::new(Cart, source("nominal"), Some(Box::new(clf)), settings).unwrap();
+    let mut c = floored(Fallback::Safest);
     c.start(0.0, &[0.0, 0.0]).unwrap();
     let r = c.step(0.0, &[0.9, 1.0]).unwrap();
     assert!(r.u[0].abs() < 1e-6, "{:?}", r.u);
@@ -138,19 +145,18 @@ fn infeasible_rows_are_named() {
 
 #[test]
 fn a_solver_of_the_wrong_size_is_refused() {
-    let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
-    let settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
-    let err = Controller::with_solvers(
-        Cart,
-        source("nominal"),
-        Some(Box::new(clf)),
-        settings,
-        |n, m| Ok(Box::new(ClarabelQp::new(n + 1, m, QpSettings::default())?) as Box<dyn QpSolver>),
-    )
-    .unwrap_err();
-    assert!(
-        err.to_string()
-            .starts_with("controller setting `qp solver`"),
-        "{err}"
+    let err = builder("nominal")
+        .qp_solver(|n, m| {
+            Ok(Box::new(ClarabelQp::new(n + 1, m, QpSettings::default())?) as Box<dyn QpSolver>)
+        })
+        .build()
+        .unwrap_err();
+    assert_eq!(
+        err,
+        BuildError::SolverSize {
+            problem: "QP",
+            built: (3, 2),
+            needed: (2, 2)
+        }
     );
 }

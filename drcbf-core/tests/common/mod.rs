@@ -2,11 +2,9 @@
 #![allow(dead_code)]
 
 use drcbf_core::decide::clf::IssClf;
-use drcbf_core::decide::controller::{
-    Controller, ControllerSettings, ObserverChannel, ObserverUpdate, Source,
-};
-use drcbf_core::estimate::bound::BoundMethod;
-use drcbf_core::estimate::observer::ObserverGains;
+use drcbf_core::decide::controller::{Controller, ControllerBuilder};
+use drcbf_core::estimate::{BoundMethod, ChannelSpec, ObserverUpdate};
+use drcbf_core::model::Channel;
 use drcbf_core::simulate::DisturbanceSignal;
 use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
 
@@ -71,29 +69,27 @@ impl DisturbanceSignal for Push {
 
 pub const DELTA: [f64; 3] = [0.5, 0.3, 0.45];
 
-pub fn source(kind: &str) -> Source {
-    match kind {
-        "nominal" => Source::Nominal,
-        "worst" => Source::WorstCase {
-            delta: vec![DELTA.to_vec()],
-        },
-        _ => Source::Observer {
-            channels: vec![ObserverChannel {
-                gains: ObserverGains::from_real_poles(&[-20.0, -30.0]).unwrap(),
-                delta: DELTA.to_vec(),
-                method: BoundMethod::WorstCase,
-            }],
-            update: match kind {
-                "zoh" => ObserverUpdate::ZeroOrderHold,
-                "foh" => ObserverUpdate::FirstOrderHold,
-                _ => ObserverUpdate::Continuous,
-            },
-        },
-    }
+/// The controller builder of source `kind` (`nominal`, `worst`, `zoh`, `foh`, else
+/// continuous observers): cascade poles (2, 2), the ISS-CLF with slack weight 0.1, T = 10 ms.
+pub fn builder(kind: &str) -> ControllerBuilder<Cart> {
+    let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
+    let builder = Controller::builder(Cart)
+        .default_pole(2.0)
+        .drcbf(clf, 0.1)
+        .sample_time(0.01);
+    let builder = match kind {
+        "nominal" => builder.nominal(),
+        "worst" => builder.worst_case(),
+        "zoh" => builder.observers(ObserverUpdate::ZeroOrderHold),
+        "foh" => builder.observers(ObserverUpdate::FirstOrderHold),
+        _ => builder.observers(ObserverUpdate::Continuous),
+    };
+    let spec = ChannelSpec::bounds(&DELTA)
+        .poles(&[-20.0, -30.0])
+        .method(BoundMethod::WorstCase);
+    builder.disturbance(Channel::<Cart>::named("w").unwrap(), spec)
 }
 
 pub fn controller(kind: &str) -> Controller<Cart> {
-    let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
-    let settings = ControllerSettings::uniform(2.0, &[2], 0.1, 0.01);
-    Controller::new(Cart, source(kind), Some(Box::new(clf)), settings).unwrap()
+    builder(kind).build().unwrap()
 }
