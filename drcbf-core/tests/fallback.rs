@@ -126,7 +126,8 @@ fn infeasible_rows_are_named() {
     );
     // Starting there is refused with the same rows; the controller stays unstarted.
     let mut c = floored(Fallback::Error);
-    let err = c.start(0.0, &[0.9, 1.0]).unwrap_err();
+    // (Theorem 2 holds there: eta_1 = b' + 2 b = 0.4 > 0; the row needs u <= -0.4.)
+    let err = c.start(0.0, &[0.5, 0.6]).unwrap_err();
     let ControlError::InfeasibleAtStart { rows, .. } = &err else {
         panic!("expected an infeasible start, got {err}");
     };
