@@ -1,5 +1,5 @@
-//! The derivative split (7) with the Gamma bounds (19): one UAV barrier (r = 2), all four
-//! UAV barriers from one shared expansion, and an r = 4 barrier of a nonlinear chain.
+//! The derivative split (7) with the Gamma bounds (19): the four UAV barriers (r = 2)
+//! from one shared expansion, and an r = 4 barrier of a nonlinear chain.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use drcbf::derive::Derivation;
@@ -7,24 +7,6 @@ use drcbf::estimate::Estimates;
 use std::hint::black_box;
 
 use drcbf::robots::uav::Uav;
-
-drcbf::system! {
-    /// One UAV barrier only.
-    pub struct UavOne {
-        params { va: f64 = 15.0, yb: f64 = 40.0 }
-        states { px, py, psi, theta, theta_dot }
-        inputs { u_psi, u_theta }
-        disturbances { wx -> px, wy -> py }
-        dynamics {
-            dot(px) = va * psi.cos() + wx;
-            dot(py) = va * psi.sin() + wy;
-            dot(psi) = u_psi;
-            dot(theta) = theta_dot;
-            dot(theta_dot) = u_theta;
-        }
-        barriers { y_high = yb - py; }
-    }
-}
 
 drcbf::system! {
     /// A nonlinear chain of relative degree 4 with an unmatched disturbance on x1.
@@ -54,11 +36,6 @@ fn uav_estimates() -> Estimates {
 fn bench(c: &mut Criterion) {
     let x = [-120.0, 12.0, 0.4, 3.0, 0.2];
     let est = uav_estimates();
-    let mut one = Derivation::new(&UavOne::default()).unwrap();
-    let sys = UavOne::default();
-    c.bench_function("split/uav_one_barrier_r2", |b| {
-        b.iter(|| black_box(one.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[2]))
-    });
     let sys = Uav::default();
     let mut all = Derivation::new(&sys).unwrap();
     c.bench_function("split/uav_four_barriers_r2", |b| {

@@ -1,4 +1,4 @@
-//! Declares the UAV of the reference scenario and prints what the library derives for
+//! Takes the UAV of the reference scenario ([`drcbf::robots::uav`]) and prints what the library derives for
 //! its four box barriers: the structure (relative degrees, disturbance derivatives
 //! needed, degree of each beta_i) and the split with its bounds at a state.
 //!
@@ -8,30 +8,7 @@ use drcbf::decide::cascade::{Cascade, DrcbfRow};
 use drcbf::derive::Derivation;
 use drcbf::estimate::Estimates;
 
-drcbf::system! {
-    /// Fixed-wing UAV in the horizontal plane with a virtual path parameter.
-    pub struct Uav {
-        params {
-            /// Airspeed (m/s).
-            va: f64 = 15.0,
-            /// Half-width of the safe box in x (m).
-            xb: f64 = 230.0,
-            /// Half-width of the safe box in y (m).
-            yb: f64 = 40.0,
-        }
-        states { px, py, psi, theta, theta_dot }
-        inputs { u_psi, u_theta }
-        disturbances { wx -> px, wy -> py }
-        dynamics {
-            dot(px) = va * psi.cos() + wx;
-            dot(py) = va * psi.sin() + wy;
-            dot(psi) = u_psi;
-            dot(theta) = theta_dot;
-            dot(theta_dot) = u_theta;
-        }
-        barriers { x_low = xb + px; x_high = xb - px; y_low = yb + py; y_high = yb - py; }
-    }
-}
+use drcbf::robots::uav::Uav;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let uav = Uav::default();

@@ -13,31 +13,8 @@ use core::ops::{Add, Div, Mul, Neg, Sub};
 use drcbf::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
 use proptest::prelude::*;
 
-drcbf::system! {
-    /// Fixed-wing UAV in the horizontal plane with a virtual path parameter.
-    #[derive(Copy)]
-    pub struct Uav {
-        params {
-            /// Airspeed (m/s).
-            va: f64 = 15.0,
-            /// Half width of the corridor in x (m).
-            xb: f64 = 230.0,
-            yb: f64 = 40.0,
-        }
-        states { px, py, psi, theta, theta_dot }
-        inputs { u_psi, u_theta }
-        disturbances { wx -> px, wy -> py }
-        dynamics {
-            dot(px) = va * psi.cos() + wx;
-            dot(py) = va * psi.sin() + wy;
-            dot(psi) = u_psi;
-            dot(theta) = theta_dot;
-            dot(theta_dot) = u_theta;
-        }
-        barriers { x_low = xb + px; x_high = xb - px; y_low = yb + py; y_high = yb - py; }
-        lyapunov = px * px + py * py;
-    }
-}
+// The UAV is the library's reference declaration (its one home).
+use drcbf::robots::uav::Uav;
 
 drcbf::system! {
     /// Pendulum with a torque input whose gain depends on the angle.
@@ -180,7 +157,7 @@ fn uav_model() {
                 reads: &[1],
             },
         ],
-        lyapunov_reads: Some(&[0, 1]),
+        lyapunov_reads: None,
     };
     assert_eq!(Uav::MODEL, expected);
     assert_eq!(Uav::MODEL.barrier_index("y_low"), Some(2));
@@ -353,7 +330,7 @@ proptest! {
         assert_close(&f, &[va * psi.cos(), va * psi.sin(), 0.0, theta_dot, 0.0], "f");
         assert_close(&g, &[1.0, 1.0], "g");
         assert_close(&b, &[230.0 + px, 230.0 - px, 40.0 + py, 40.0 - py], "b");
-        assert_close(&[v.unwrap_or(f64::NAN)], &[px * px + py * py], "V");
+        assert_eq!(v, None);
         let mut rate = [0.0; 5];
         let mut scratch = [0.0; 2];
         sys.nominal_rate(&x, &u, &mut rate, &mut scratch);

@@ -12,9 +12,9 @@
 /// compared controllers are one controller with a different source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SourceKind {
-    /// Baseline of [5]: `y_hat = 0`, `eps = 0` (the disturbance is ignored).
+    /// Baseline of \[5\]: `y_hat = 0`, `eps = 0` (the disturbance is ignored).
     Nominal,
-    /// Robust of [14], (31): `y_hat = 0`, `eps = delta` (Assumption-1 worst case).
+    /// Robust of \[14\], (31): `y_hat = 0`, `eps = delta` (Assumption-1 worst case).
     WorstCase,
     /// The DRCBF: `y_hat = w_hat_sat`, `eps = eps_sat` from the observers (12)-(13).
     Observer,

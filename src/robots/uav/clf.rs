@@ -41,7 +41,7 @@
 //!
 //! | source     | errors                      | `F_hat`          | `D`                              |
 //! |------------|-----------------------------|------------------|----------------------------------|
-//! | nominal    | `Z` (no estimates)          | `F`              | 0 (plain CLF of the baseline [5]) |
+//! | nominal    | `Z` (no estimates)          | `F`              | 0 (plain CLF of the baseline \[5\]) |
 //! | worst case | `Z`                         | `F`              | `|2 Z^T P| F_delta` element-wise (31) |
 //! | observer   | `Z_hat`, raw `w_hat_{.,0}`  | raw `w_hat_{.,1}` | `(1/eps) |2 Z_hat^T P|^2` (28) |
 //!

@@ -57,9 +57,9 @@ drcbf::system! {
 /// The compared runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Run {
-    /// CLF-CBF ignoring the wind (nominal source), the baseline of [5].
+    /// CLF-CBF ignoring the wind (nominal source), the baseline of \[5\].
     Baseline,
-    /// Worst-case source, the robust controller (31) of [14].
+    /// Worst-case source, the robust controller (31) of \[14\].
     Robust,
     /// Observer source, the proposed DRCBF controller.
     Drcbf,

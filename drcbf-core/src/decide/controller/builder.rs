@@ -98,13 +98,13 @@ impl<Sys: System> ControllerBuilder<Sys> {
         self
     }
 
-    /// Ignore the disturbance (the baseline of [5]).
+    /// Ignore the disturbance (the baseline of \[5\]).
     pub fn nominal(mut self) -> Self {
         self.kind = SourceKind::Nominal;
         self
     }
 
-    /// The Assumption-1 worst case of every channel (the robust controller of [14]).
+    /// The Assumption-1 worst case of every channel (the robust controller of \[14\]).
     pub fn worst_case(mut self) -> Self {
         self.kind = SourceKind::WorstCase;
         self
