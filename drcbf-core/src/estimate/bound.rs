@@ -62,7 +62,7 @@ pub const REPEATED_EIGENVALUE_TOLERANCE: f64 = 1e-6;
 
 /// Relative margin added to every tabulated worst-case value to cover floating-point
 /// rounding in the matrix exponentials and products (about `1e-13` relative).
-const WORST_CASE_ROUNDING_MARGIN: f64 = 1e-9;
+pub(crate) const WORST_CASE_ROUNDING_MARGIN: f64 = 1e-9;
 
 /// First cell of the worst-case table, as a fraction of `1 / max |lambda|`.
 const WORST_CASE_FIRST_STEP: f64 = 1e-3;
@@ -253,7 +253,7 @@ fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), Bo
 
 /// Checks Assumption-1 bounds for an observer of order `q`: at least `q + 1` entries,
 /// each finite and positive.
-fn validate_deltas(q: usize, delta: &[f64]) -> Result<(), BoundError> {
+pub(crate) fn validate_deltas(q: usize, delta: &[f64]) -> Result<(), BoundError> {
     if let Some((order, &value)) = delta
         .iter()
         .enumerate()

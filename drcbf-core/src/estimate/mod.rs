@@ -4,11 +4,14 @@
 //!   its discretisations;
 //! - [`bound`]: the estimation-error bounds (11), the exact worst case, saturation
 //!   (12)-(13) and Theorem 1;
+//! - [`sampled`]: the sampled-data bound of the digital observer (DESIGN §2.10), which
+//!   with a declared intersample motion makes Theorem 1 hold at every sample;
 //! - [`estimates`]: the estimates and bounds handed to the decision stage, and the three
 //!   sources of disturbance information of DESIGN §2.9.
 
 pub mod bound;
 pub mod estimates;
 pub mod observer;
+pub mod sampled;
 
 pub use estimates::{Estimates, SourceKind};

@@ -1,0 +1,791 @@
+//! A rigorous sampled-data bound for the digital disturbance observer (DESIGN §2.10).
+//!
+//! # What it bounds
+//!
+//! A controller runs the observer (9) digitally at sample time `T`
+//! ([`DiscreteObserver`], zero-order hold [`DiscreteObserver::step`] or first-order hold
+//! [`DiscreteObserver::step_first_order_hold`]). The continuous bounds of
+//! [`crate::estimate::bound`] ((11) and the exact worst case) hold for the continuous
+//! observer; the digital one differs from it by a sampling error that, under a
+//! zero-order hold, is of the size `L x_i' T / 2` and violates them. This module bounds
+//! that difference: with the term `eps_sampled(k)` of [`SampledBound`],
+//!
+//! ```text
+//! |w(t_k) - w_hat_digital(k)| <= eps(t_k) + eps_sampled(k)        at every sample k
+//! ```
+//!
+//! element-wise, with `eps` any continuous bound of [`ErrorBound`]. Saturating the sum by
+//! (13) and the estimate by (12) then gives Theorem 1 for the digital observer, by the same
+//! projection argument as in the continuous case.
+//!
+//! # Derivation
+//!
+//! Writing (9) as `xi' = A_bar xi + B s(t)` with `A_bar = A - L C`, `B = [A_bar L, -L]`
+//! and the signal `s = [x_i, nu_i]^T`, `nu_i = f_i(x) + (g(x) u)_i`, the continuous
+//! observer obeys exactly
+//!
+//! ```text
+//! xi(t_(k+1)) = Phi xi(t_k) + int_0^T e^(A_bar (T - s)) B s(t_k + s) ds,     Phi = e^(A_bar T)
+//! ```
+//!
+//! and the digital observer is the same formula with `s(t_k + s)` replaced by its hold
+//! `h_k(s)` (ZOH: the values at the start of the sample; FOH: the line through both ends).
+//! Both start from `xi(0) = -L x_i(0)` (`w_hat(0) = 0`), so `delta_k = xi_k - xi(t_k)`
+//! obeys
+//!
+//! ```text
+//! delta_0 = 0,   delta_(k+1) = Phi delta_k + r_k,   r_k = int_0^T e^(A_bar (T - s)) B (h_k(s) - s(t_k + s)) ds
+//! |r_k| <= r_bar = c_x int_0^T |e^(A_bar u) A_bar L| W(u) du + c_nu int_0^T |e^(A_bar u) L| W(u) du
+//! ```
+//!
+//! element-wise (`u = T - s`), where the hold error is enveloped by `|x_i - hold| <=
+//! c_x W` and `|nu_i - hold| <= c_nu W`:
+//!
+//! | hold | `W(u)` (`u = T - s`) | `c_x` | `c_nu` |
+//! |------|----------------------|-------|--------|
+//! | zero order  | `T - u` (that is, `s`) | `sup |nu_i| + delta_0` (bounds `|x_i'|`) | `sup |nu_i'|` |
+//! | first order | `u (T - u) / 2`        | `sup |nu_i'| + delta_1` (bounds `|x_i''|`) | `sup |nu_i''|` |
+//!
+//! (ZOH: mean value theorem; FOH: the linear interpolation error `s (T - s) / 2 sup |f''|`
+//! of a function that is `C^2` on the closed sample). Hence `|delta_k| <= sum_(j<k)
+//! |Phi^j| r_bar`, a series that converges because `Phi` is Schur (the eigenvalues of
+//! `A_bar` have negative real parts), and because `x_i` enters `w_hat = xi + L x_i` at the
+//! same sample in both observers, `w_hat_digital(k) - w_hat(t_k) = delta_k`. The triangle
+//! inequality with `|w(t_k) - w_hat(t_k)| <= eps(t_k)` ((10)-(11)) gives the bound above.
+//!
+//! # What the user certifies ([`Intersample`])
+//!
+//! The input is held constant over a sample (`u = u_k` on `[t_k, t_(k+1))`), so within a
+//! sample `nu_i(t) = f_i(x(t)) + (g(x(t)) u_k)_i` is as smooth as the state, while at a
+//! sample instant it may jump when the input does. The holds of the controller use:
+//!
+//! - zero order: `x_i(t_k)` and `nu_i(t_k^+) = f_i(x_k) + (g(x_k) u_k)_i`, the rate with
+//!   the input applied over the coming sample (the right limit), so a jump of `u` at
+//!   `t_k` is inside the held value and costs nothing. Declared: `rate >= |nu_i(t)|` for
+//!   all `t` and `rate_slope >= |d/dt nu_i(t)|` inside every sample, the derivative taken
+//!   along the disturbed trajectory with the input frozen at its held value,
+//!   `d/dt nu_i = grad(f_i + g_i u_k) . (f + g u_k + d)`;
+//! - first order: over `[t_(k-1), t_k]` the end values `nu_i(t_(k-1)^+)` and `nu_i(t_k^-)`,
+//!   both with the input `u_(k-1)` applied over that sample (the start value is stored with
+//!   the input just computed, the end value is formed with the previous input once `x_k`
+//!   is measured), i.e. both one-sided limits of one `C^2` function on the closed sample;
+//!   a jump of `u` never falls inside an interpolated interval. Declared: `rate_slope >=
+//!   |d/dt nu_i|` and `rate_curvature >= |d^2/dt^2 nu_i|` inside every sample, input
+//!   frozen; `|x_i''| = |nu_i' + d_i'| <= rate_slope + delta_1` follows.
+//!
+//! Assumption 1 (`|d^(j)| <= delta_j`, `j = 0..q`) is needed as for the continuous bound.
+//! The intersample bounds are facts about the plant and its input range, like `delta`;
+//! [`Intersample::check`] compares them with the sups seen along a run. A digital
+//! observer used with a continuous bound alone, without such a declaration, is an
+//! approximation and carries no guarantee.
+//!
+//! # Computation and cost
+//!
+//! The two integrals of `r_bar` are upper quadratures by the argument of
+//! [`crate::estimate::bound::WorstCaseBound`]: on a cell of length `h`, every entry `y` of
+//! `e^(A_bar u) b` lies within `theta (1 - theta) h^2 / 2 (E_h |A_bar^2 e^(A_bar u_0) b|)`
+//! of its linear interpolant, `E_h = e^(|A_bar| h) >= sup_(tau <= h) |e^(A_bar tau)|`
+//! element-wise; the integral of `|interpolant| W` is exact (Simpson on each side of a
+//! sign change integrates the cubic exactly) and the curvature part adds at most
+//! `h^3 / 12 max_cell W` times that bound. The series is tabulated, `S_k = sum_(j<k)
+//! |Phi^j| r_bar`, up to the first `K` with `rho = max_i (|Phi^K| S_K)_i / (S_K)_i <=
+//! tail_ratio`; since `|Phi^(mK + j)| <= |Phi^K|^m |Phi^j|`, `sum_(j >= K) |Phi^j| r_bar
+//! <= sum_(m >= 1) rho^m S_K`, so `S_k <= S_K / (1 - rho)` for every `k`, the value
+//! reported beyond the table and as the limit. A relative margin of `1e-9` (as for the
+//! worst-case table) covers floating-point rounding. Construction costs `O((N + K) q^2)`
+//! with `N` quadrature cells and `K` tabulated samples (`K` about `ln(1/tail_ratio) /
+//! (sigma T)`, `sigma` the slowest decay rate) and stores `K q` numbers; an evaluation is
+//! `O(q)` and allocates nothing.
+//!
+//! ```
+//! use drcbf_core::estimate::bound::{BoundMethod, ErrorBound};
+//! use drcbf_core::estimate::observer::ObserverGains;
+//! use drcbf_core::estimate::sampled::{Hold, Intersample, SampledBound};
+//! // The UAV observer on p_x: poles -40, -60, delta = (4, 3, 2), |nu| <= 15,
+//! // |nu'| <= 15 * 20 and |nu''| <= 15 * 20^2 (|u_psi| <= 20 rad/s).
+//! let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
+//! let delta = [4.0, 3.0, 2.0];
+//! let declared = Intersample::new(15.0, 300.0, 6000.0)?;
+//! let zoh = SampledBound::new(&gains, &delta, Hold::ZeroOrder, 1e-3, &declared)?;
+//! let foh = SampledBound::new(&gains, &delta, Hold::FirstOrder, 1e-3, &declared)?;
+//! let (mut z, mut f) = ([0.0; 2], [0.0; 2]);
+//! zoh.limit(&mut z)?;
+//! foh.limit(&mut f)?;
+//! assert!(f[0] < z[0] && f[1] < z[1]);
+//! // The bound of the digital observer at sample 250 (t = 0.25 s).
+//! let continuous = ErrorBound::new(&gains, &delta, BoundMethod::WorstCase)?;
+//! let mut total = [0.0; 2];
+//! foh.certified_bound_at_sample(&continuous, 250, &mut total)?;
+//! let mut eps = [0.0; 2];
+//! continuous.bound_at(0.25, &mut eps)?;
+//! assert!(total[0] > eps[0] && total[1] > eps[1]);
+//! # Ok::<(), drcbf_core::estimate::sampled::SampledBoundError>(())
+//! ```
+
+use nalgebra::{DMatrix, DVector};
+use thiserror::Error;
+
+use crate::estimate::bound::{BoundError, ErrorBound, WORST_CASE_ROUNDING_MARGIN, validate_deltas};
+use crate::estimate::observer::{DiscreteObserver, ObserverError, ObserverGains};
+
+/// Errors of the sampled-data bound.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum SampledBoundError {
+    /// A declared intersample bound is negative or not finite.
+    #[error("intersample bound `{field}` = {value} must be finite and >= 0")]
+    InvalidIntersample {
+        /// The field of [`Intersample`].
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// The hold needs an intersample bound that was not declared.
+    #[error(
+        "the {hold:?} hold needs the intersample bound `{field}`, which was not declared \
+         (see Intersample::new)"
+    )]
+    MissingIntersample {
+        /// The field of [`Intersample`].
+        field: &'static str,
+        /// The hold that needs it.
+        hold: Hold,
+    },
+    /// A sup observed along a run exceeds the declared intersample bound.
+    #[error(
+        "intersample bound `{field}` is exceeded: declared {declared}, observed {observed} \
+         (the sampled bound is not certified for this run)"
+    )]
+    IntersampleExceeded {
+        /// The field of [`Intersample`].
+        field: &'static str,
+        /// The declared bound.
+        declared: f64,
+        /// The observed sup.
+        observed: f64,
+    },
+    /// The sample time is not a finite positive number.
+    #[error("the sample time must be finite and positive, got {value}")]
+    InvalidSampleTime {
+        /// The offending sample time.
+        value: f64,
+    },
+    /// A setting of [`SampledSettings`] is out of range.
+    #[error("sampled-bound setting `{field}` = {value} is out of range: {reason}")]
+    InvalidSettings {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The admissible range.
+        reason: &'static str,
+    },
+    /// The series `sum_j |Phi^j| r_bar` needs more samples than allowed to reach its tail.
+    #[error(
+        "the sampled bound needs more than {max_samples} samples to reach the tail of \
+         sum |Phi^j| r_bar (tail ratio still {ratio:.3e}); the observer is slow for this \
+         sample time: raise max_samples or tail_ratio"
+    )]
+    TooManySamples {
+        /// The sample budget of the settings.
+        max_samples: usize,
+        /// `max_i (|Phi^K| S_K)_i / (S_K)_i` when the budget ran out.
+        ratio: f64,
+    },
+    /// The quadrature of `r_bar` would need more cells than allowed.
+    #[error(
+        "the quadrature of r_bar needs {needed} cells (T max|lambda| = {stiffness:.3e}), \
+         more than max_cells = {max_cells}"
+    )]
+    TooManyCells {
+        /// Cells needed.
+        needed: f64,
+        /// `T max |lambda|`.
+        stiffness: f64,
+        /// The cell budget of the settings.
+        max_cells: usize,
+    },
+    /// A matrix exponential of the quadrature is not finite.
+    #[error("e^((A - L C) h) is not finite for the quadrature cell h = {step}")]
+    NonFiniteExponential {
+        /// The cell length.
+        step: f64,
+    },
+    /// A slice has the wrong length.
+    #[error("`{what}` has length {found}, expected {expected}")]
+    DimensionMismatch {
+        /// Name of the argument.
+        what: &'static str,
+        /// The length required.
+        expected: usize,
+        /// The length passed.
+        found: usize,
+    },
+    /// The continuous bound belongs to an observer of another order.
+    #[error("the continuous bound has order {continuous}, the sampled bound order {sampled}")]
+    OrderMismatch {
+        /// Order of the sampled bound.
+        sampled: usize,
+        /// Order of the continuous bound.
+        continuous: usize,
+    },
+    /// An error of the continuous bound or of the Assumption-1 bounds.
+    #[error(transparent)]
+    Bound(#[from] BoundError),
+    /// An observer error (sample time, discretisation).
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+}
+
+/// The hold a digital observer applies to `[x_i, nu_i]` over a sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Hold {
+    /// Values at the start of the sample ([`DiscreteObserver::step`]); sampling error
+    /// `O(T)`.
+    ZeroOrder,
+    /// The line through both ends of the sample
+    /// ([`DiscreteObserver::step_first_order_hold`]); sampling error `O(T^2)`.
+    FirstOrder,
+}
+
+/// Declared intersample motion of a disturbed channel's nominal rate `nu_i = f_i(x) +
+/// (g(x) u)_i`, along every admissible trajectory and with the input frozen at its held
+/// value inside a sample (see the module docs for exactly which values each hold uses).
+///
+/// - `rate >= sup |nu_i|` (zero-order hold);
+/// - `rate_slope >= sup |d/dt nu_i|` inside a sample (both holds);
+/// - `rate_curvature >= sup |d^2/dt^2 nu_i|` inside a sample (first-order hold).
+///
+/// ```
+/// use drcbf_core::estimate::sampled::{Intersample, SampledBoundError};
+/// let zoh = Intersample::zero_order_hold(15.0, 300.0)?;
+/// assert_eq!((zoh.rate(), zoh.rate_slope(), zoh.rate_curvature()), (Some(15.0), 300.0, None));
+/// let err = Intersample::new(15.0, f64::NAN, 1.0).unwrap_err();
+/// assert!(matches!(err, SampledBoundError::InvalidIntersample { field: "rate_slope", .. }));
+/// // Sups seen along a run: the curvature exceeds its declaration.
+/// let declared = Intersample::new(15.0, 300.0, 6000.0)?;
+/// assert!(declared.check(14.9, 120.0, 7000.0).is_err());
+/// # Ok::<(), SampledBoundError>(())
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intersample {
+    rate: Option<f64>,
+    rate_slope: f64,
+    rate_curvature: Option<f64>,
+}
+
+fn check_nonnegative(field: &'static str, value: f64) -> Result<f64, SampledBoundError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(SampledBoundError::InvalidIntersample { field, value })
+    }
+}
+
+impl Intersample {
+    /// All three bounds (either hold).
+    pub fn new(rate: f64, rate_slope: f64, rate_curvature: f64) -> Result<Self, SampledBoundError> {
+        Ok(Self {
+            rate: Some(check_nonnegative("rate", rate)?),
+            rate_slope: check_nonnegative("rate_slope", rate_slope)?,
+            rate_curvature: Some(check_nonnegative("rate_curvature", rate_curvature)?),
+        })
+    }
+
+    /// What the zero-order hold needs: `sup |nu_i|` and `sup |nu_i'|`.
+    pub fn zero_order_hold(rate: f64, rate_slope: f64) -> Result<Self, SampledBoundError> {
+        Ok(Self {
+            rate: Some(check_nonnegative("rate", rate)?),
+            rate_slope: check_nonnegative("rate_slope", rate_slope)?,
+            rate_curvature: None,
+        })
+    }
+
+    /// What the first-order hold needs: `sup |nu_i'|` and `sup |nu_i''|`.
+    pub fn first_order_hold(
+        rate_slope: f64,
+        rate_curvature: f64,
+    ) -> Result<Self, SampledBoundError> {
+        Ok(Self {
+            rate: None,
+            rate_slope: check_nonnegative("rate_slope", rate_slope)?,
+            rate_curvature: Some(check_nonnegative("rate_curvature", rate_curvature)?),
+        })
+    }
+
+    /// The declared `sup |nu_i|`, if any.
+    pub fn rate(&self) -> Option<f64> {
+        self.rate
+    }
+
+    /// The declared `sup |nu_i'|` inside a sample.
+    pub fn rate_slope(&self) -> f64 {
+        self.rate_slope
+    }
+
+    /// The declared `sup |nu_i''|` inside a sample, if any.
+    pub fn rate_curvature(&self) -> Option<f64> {
+        self.rate_curvature
+    }
+
+    /// Compares the sups observed along a run with the declaration; the first declared
+    /// field that is exceeded (or an observed value that is NaN) is reported as
+    /// [`SampledBoundError::IntersampleExceeded`]. Undeclared fields are not checked.
+    pub fn check(
+        &self,
+        rate: f64,
+        rate_slope: f64,
+        rate_curvature: f64,
+    ) -> Result<(), SampledBoundError> {
+        let pairs = [
+            ("rate", self.rate, rate),
+            ("rate_slope", Some(self.rate_slope), rate_slope),
+            ("rate_curvature", self.rate_curvature, rate_curvature),
+        ];
+        for (field, declared, observed) in pairs {
+            if let Some(declared) = declared {
+                if !(observed.abs() <= declared) {
+                    return Err(SampledBoundError::IntersampleExceeded {
+                        field,
+                        declared,
+                        observed,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The envelope constants `(c_x, c_nu)` of the hold error for `hold`, given
+    /// Assumption-1 bounds `delta` (validated by the caller, `delta.len() >= 2`).
+    fn envelope(&self, hold: Hold, delta: &[f64]) -> Result<(f64, f64), SampledBoundError> {
+        match hold {
+            Hold::ZeroOrder => {
+                let rate = self.rate.ok_or(SampledBoundError::MissingIntersample {
+                    field: "rate",
+                    hold,
+                })?;
+                Ok((rate + delta[0], self.rate_slope))
+            }
+            Hold::FirstOrder => {
+                let curvature =
+                    self.rate_curvature
+                        .ok_or(SampledBoundError::MissingIntersample {
+                            field: "rate_curvature",
+                            hold,
+                        })?;
+                Ok((self.rate_slope + delta[1], curvature))
+            }
+        }
+    }
+}
+
+/// Accuracy and size settings of [`SampledBound`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampledSettings {
+    /// Quadrature cells per sample for `T max|lambda| <= 1`, and per unit of `T
+    /// max|lambda|` above; at least 8. The curvature part of the quadrature is about
+    /// `(T max|lambda| / cells)^2 / 12` relative.
+    pub cells: usize,
+    /// Maximum number of quadrature cells.
+    pub max_cells: usize,
+    /// The series is tabulated until `max_i (|Phi^K| S_K)_i / (S_K)_i <= tail_ratio`;
+    /// in `(0, 0.5]`.
+    pub tail_ratio: f64,
+    /// Maximum number of tabulated samples `K` before construction fails.
+    pub max_samples: usize,
+}
+
+impl Default for SampledSettings {
+    fn default() -> Self {
+        Self {
+            cells: 256,
+            max_cells: 1_000_000,
+            tail_ratio: 1e-9,
+            max_samples: 1_000_000,
+        }
+    }
+}
+
+impl SampledSettings {
+    fn validate(&self) -> Result<(), SampledBoundError> {
+        let invalid = |field, value: usize, reason| SampledBoundError::InvalidSettings {
+            field,
+            value: value as f64,
+            reason,
+        };
+        if self.cells < 8 {
+            return Err(invalid("cells", self.cells, "must be at least 8"));
+        }
+        if self.max_cells < self.cells {
+            return Err(invalid(
+                "max_cells",
+                self.max_cells,
+                "must be at least `cells`",
+            ));
+        }
+        if self.max_samples == 0 {
+            return Err(invalid("max_samples", 0, "must be at least 1"));
+        }
+        if !(self.tail_ratio > 0.0 && self.tail_ratio <= 0.5) {
+            return Err(SampledBoundError::InvalidSettings {
+                field: "tail_ratio",
+                value: self.tail_ratio,
+                reason: "must lie in (0, 0.5]",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The weight `W(u)` of the hold-error envelope, `u = T - s` the time to the end of the
+/// sample.
+#[derive(Clone, Copy, Debug)]
+enum Weight {
+    /// `T - u` (zero-order hold: the error grows like `s`).
+    Ramp(f64),
+    /// `u (T - u) / 2` (first-order hold: linear interpolation error).
+    Bump(f64),
+}
+
+impl Weight {
+    fn at(self, u: f64) -> f64 {
+        match self {
+            Weight::Ramp(t) => (t - u).max(0.0),
+            Weight::Bump(t) => (0.5 * u * (t - u)).max(0.0),
+        }
+    }
+
+    /// `max W` over `[u0, u1]`.
+    fn max_on(self, u0: f64, u1: f64) -> f64 {
+        match self {
+            Weight::Ramp(_) => self.at(u0),
+            Weight::Bump(t) => {
+                if u0 <= 0.5 * t && 0.5 * t <= u1 {
+                    t * t / 8.0
+                } else {
+                    self.at(u0).max(self.at(u1))
+                }
+            }
+        }
+    }
+}
+
+/// `int_(u0)^(u0 + h) |l(u)| W(u) du` for `l` linear from `a` to `b`: exact, split at a
+/// sign change of `l` (`W >= 0`; on each piece `l W` is a cubic of one sign, which
+/// Simpson's rule integrates exactly).
+fn abs_linear_weighted(a: f64, b: f64, u0: f64, h: f64, w: Weight) -> f64 {
+    let f = |theta: f64| ((1.0 - theta) * a + theta * b) * w.at(u0 + theta * h);
+    let piece =
+        |lo: f64, hi: f64| ((hi - lo) / 6.0 * (f(lo) + 4.0 * f(0.5 * (lo + hi)) + f(hi))).abs();
+    if a * b < 0.0 {
+        let theta0 = a / (a - b);
+        h * (piece(0.0, theta0) + piece(theta0, 1.0))
+    } else {
+        h * piece(0.0, 1.0)
+    }
+}
+
+fn finite(m: &DMatrix<f64>, step: f64) -> Result<(), SampledBoundError> {
+    if m.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(SampledBoundError::NonFiniteExponential { step })
+    }
+}
+
+/// Upper bounds of `int_0^T |e^(A u) b_c| W(u) du` for every column `b_c` of `cols`
+/// (element-wise), on `cells` cells.
+fn weighted_abs_integrals(
+    a: &DMatrix<f64>,
+    cols: &DMatrix<f64>,
+    t: f64,
+    w: Weight,
+    cells: usize,
+) -> Result<DMatrix<f64>, SampledBoundError> {
+    let (q, n) = cols.shape();
+    let h = t / cells as f64;
+    let phi = (a * h).exp();
+    let sup = (a.abs() * h).exp();
+    finite(&phi, h)?;
+    finite(&sup, h)?;
+    let a2 = a * a;
+    let mut y = cols.clone();
+    let mut out = DMatrix::zeros(q, n);
+    for k in 0..cells {
+        let u0 = k as f64 * h;
+        let y1 = &phi * &y;
+        let curvature = &sup * (&a2 * &y).abs();
+        let w_max = w.max_on(u0, u0 + h);
+        for c in 0..n {
+            for i in 0..q {
+                out[(i, c)] += abs_linear_weighted(y[(i, c)], y1[(i, c)], u0, h, w)
+                    + h * h * h / 12.0 * w_max * curvature[(i, c)];
+            }
+        }
+        y = y1;
+    }
+    Ok(out)
+}
+
+/// The certified sampled-data term `eps_sampled(k) = sum_(j<k) |Phi^j| r_bar` of a
+/// digital observer (see the module docs for the derivation and what is assumed).
+///
+/// `k` counts the observer updates since the reset `w_hat(0) = 0`, i.e. the estimate at
+/// `t_k = t_0 + k T`. For a single-pole observer everything has a closed form, which the
+/// tests check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampledBound {
+    q: usize,
+    hold: Hold,
+    sample_time: f64,
+    settings: SampledSettings,
+    intersample: Intersample,
+    /// `(c_x, c_nu)`.
+    envelope: (f64, f64),
+    /// `r_bar`.
+    residual: Vec<f64>,
+    /// `S_k` for `k = 0..=K`, sample-major.
+    table: Vec<f64>,
+    /// `rho` at `K`.
+    tail_decay: f64,
+    /// `S_K / (1 - rho)`.
+    limit: Vec<f64>,
+}
+
+impl SampledBound {
+    /// The sampled term for an observer with `gains`, Assumption-1 bounds `delta =
+    /// [delta_0, ..., delta_q, ...]`, a `hold` at `sample_time`, and the declared
+    /// `intersample` motion, with [`SampledSettings::default`].
+    pub fn new(
+        gains: &ObserverGains,
+        delta: &[f64],
+        hold: Hold,
+        sample_time: f64,
+        intersample: &Intersample,
+    ) -> Result<Self, SampledBoundError> {
+        Self::with_settings(
+            gains,
+            delta,
+            hold,
+            sample_time,
+            intersample,
+            SampledSettings::default(),
+        )
+    }
+
+    /// As [`Self::new`] with explicit settings.
+    pub fn with_settings(
+        gains: &ObserverGains,
+        delta: &[f64],
+        hold: Hold,
+        sample_time: f64,
+        intersample: &Intersample,
+        settings: SampledSettings,
+    ) -> Result<Self, SampledBoundError> {
+        if !(sample_time.is_finite() && sample_time > 0.0) {
+            return Err(SampledBoundError::InvalidSampleTime { value: sample_time });
+        }
+        settings.validate()?;
+        let q = gains.order();
+        validate_deltas(q, delta)?;
+        let envelope = intersample.envelope(hold, delta)?;
+
+        // r_bar by the upper quadrature.
+        let rho = gains.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
+        let stiffness = sample_time * rho;
+        let needed = (settings.cells as f64 * stiffness.max(1.0)).ceil();
+        if needed > settings.max_cells as f64 {
+            return Err(SampledBoundError::TooManyCells {
+                needed,
+                stiffness,
+                max_cells: settings.max_cells,
+            });
+        }
+        let a = gains.error_matrix();
+        let l = DVector::from_column_slice(gains.gains());
+        let mut cols = DMatrix::zeros(q, 2);
+        cols.set_column(0, &(&a * &l));
+        cols.set_column(1, &l);
+        let weight = match hold {
+            Hold::ZeroOrder => Weight::Ramp(sample_time),
+            Hold::FirstOrder => Weight::Bump(sample_time),
+        };
+        let integrals = weighted_abs_integrals(&a, &cols, sample_time, weight, needed as usize)?;
+        let r_bar = DVector::from_fn(q, |i, _| {
+            envelope.0 * integrals[(i, 0)] + envelope.1 * integrals[(i, 1)]
+        });
+
+        // S_k = sum_(j<k) |Phi^j| r_bar with the Phi of the digital observer.
+        let observer = DiscreteObserver::new(gains.clone(), sample_time)?;
+        let phi = DMatrix::from_row_slice(q, q, observer.phi());
+        let mut power = DMatrix::<f64>::identity(q, q);
+        let mut s = DVector::<f64>::zeros(q);
+        let mut table: Vec<f64> = s.iter().copied().collect();
+        let mut k = 0usize;
+        let tail_decay = loop {
+            let abs_power = power.abs();
+            if k >= 1 {
+                let image = &abs_power * &s;
+                let ratio = image
+                    .iter()
+                    .zip(s.iter())
+                    .map(|(&im, &sv)| {
+                        if im == 0.0 {
+                            0.0
+                        } else if sv > 0.0 {
+                            im / sv
+                        } else {
+                            f64::INFINITY
+                        }
+                    })
+                    .fold(0.0, f64::max);
+                if ratio <= settings.tail_ratio {
+                    break ratio;
+                }
+                if k >= settings.max_samples {
+                    return Err(SampledBoundError::TooManySamples {
+                        max_samples: settings.max_samples,
+                        ratio,
+                    });
+                }
+            }
+            s += &abs_power * &r_bar;
+            power = &phi * &power;
+            table.extend(s.iter());
+            k += 1;
+        };
+        let limit: Vec<f64> = s.iter().map(|v| v / (1.0 - tail_decay)).collect();
+        Ok(Self {
+            q,
+            hold,
+            sample_time,
+            settings,
+            intersample: *intersample,
+            envelope,
+            residual: r_bar.iter().copied().collect(),
+            table,
+            tail_decay,
+            limit,
+        })
+    }
+
+    /// The observer order `q`.
+    pub fn order(&self) -> usize {
+        self.q
+    }
+
+    /// The hold.
+    pub fn hold(&self) -> Hold {
+        self.hold
+    }
+
+    /// The sample time `T`.
+    pub fn sample_time(&self) -> f64 {
+        self.sample_time
+    }
+
+    /// The settings used.
+    pub fn settings(&self) -> SampledSettings {
+        self.settings
+    }
+
+    /// The declared intersample motion the bound is certified for.
+    pub fn intersample(&self) -> &Intersample {
+        &self.intersample
+    }
+
+    /// The hold-error envelope constants `(c_x, c_nu)`: ZOH `(sup|nu| + delta_0,
+    /// sup|nu'|)`, FOH `(sup|nu'| + delta_1, sup|nu''|)`.
+    pub fn envelope(&self) -> (f64, f64) {
+        self.envelope
+    }
+
+    /// `r_bar >= |r_k|`, the per-sample residual bound (element-wise, rounding margin
+    /// included).
+    pub fn residual(&self) -> DVector<f64> {
+        DVector::from_iterator(
+            self.q,
+            self.residual
+                .iter()
+                .map(|v| v * (1.0 + WORST_CASE_ROUNDING_MARGIN)),
+        )
+    }
+
+    /// Number `K` of tabulated samples; beyond it the limit is returned.
+    pub fn samples_tabulated(&self) -> usize {
+        self.table.len() / self.q - 1
+    }
+
+    /// `rho = max_i (|Phi^K| S_K)_i / (S_K)_i` at the end of the table.
+    pub fn tail_decay(&self) -> f64 {
+        self.tail_decay
+    }
+
+    /// `eps_sampled(k) >= |w_hat_digital(k) - w_hat(t_k)|` into `out` (`out.len() == q`);
+    /// `eps_sampled(0) = 0`. Allocates nothing.
+    pub fn at_sample(&self, k: u64, out: &mut [f64]) -> Result<(), SampledBoundError> {
+        self.check_out(out)?;
+        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
+        let row = usize::try_from(k)
+            .ok()
+            .filter(|&k| k <= self.samples_tabulated())
+            .map(|k| &self.table[k * self.q..(k + 1) * self.q])
+            .unwrap_or(&self.limit);
+        for (o, v) in out.iter_mut().zip(row) {
+            *o = v * scale;
+        }
+        Ok(())
+    }
+
+    /// `sup_k eps_sampled(k)`, the steady state, into `out` (`out.len() == q`).
+    pub fn limit(&self, out: &mut [f64]) -> Result<(), SampledBoundError> {
+        self.check_out(out)?;
+        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
+        for (o, v) in out.iter_mut().zip(&self.limit) {
+            *o = v * scale;
+        }
+        Ok(())
+    }
+
+    /// The certified bound on `|w(t_k) - w_hat_digital(k)|`: the continuous bound
+    /// `eps(k T)` of `continuous` plus `eps_sampled(k)`, into `out` (`out.len() == q`).
+    /// Saturate it with [`crate::estimate::bound::saturate_bounds`] for Theorem 1.
+    /// Allocates nothing.
+    pub fn certified_bound_at_sample(
+        &self,
+        continuous: &ErrorBound,
+        k: u64,
+        out: &mut [f64],
+    ) -> Result<(), SampledBoundError> {
+        if continuous.order() != self.q {
+            return Err(SampledBoundError::OrderMismatch {
+                sampled: self.q,
+                continuous: continuous.order(),
+            });
+        }
+        self.check_out(out)?;
+        continuous.bound_at(k as f64 * self.sample_time, out)?;
+        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
+        let row = usize::try_from(k)
+            .ok()
+            .filter(|&k| k <= self.samples_tabulated())
+            .map(|k| &self.table[k * self.q..(k + 1) * self.q])
+            .unwrap_or(&self.limit);
+        for (o, v) in out.iter_mut().zip(row) {
+            *o += v * scale;
+        }
+        Ok(())
+    }
+
+    fn check_out(&self, out: &[f64]) -> Result<(), SampledBoundError> {
+        if out.len() == self.q {
+            Ok(())
+        } else {
+            Err(SampledBoundError::DimensionMismatch {
+                what: "out",
+                expected: self.q,
+                found: out.len(),
+            })
+        }
+    }
+}
