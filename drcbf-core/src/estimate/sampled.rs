@@ -789,3 +789,309 @@ impl SampledBound {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::bound::BoundMethod;
+    use nalgebra::Complex;
+
+    fn c(re: f64, im: f64) -> Complex<f64> {
+        Complex::new(re, im)
+    }
+
+    fn declared() -> Intersample {
+        Intersample::new(15.0, 300.0, 6000.0).unwrap()
+    }
+
+    /// Brute force `int_0^T |e^(A u) b| W(u) du` (element-wise) by the trapezoid rule on
+    /// `n` sub-intervals, the exponential from nalgebra at every node.
+    fn brute(a: &DMatrix<f64>, b: &DVector<f64>, t: f64, w: Weight, n: usize) -> DVector<f64> {
+        let h = t / n as f64;
+        let f = |u: f64| (a * u).exp() * b;
+        let mut out = DVector::zeros(b.len());
+        let mut y0 = f(0.0).abs() * w.at(0.0);
+        for k in 1..=n {
+            let u = k as f64 * h;
+            let y1 = f(u).abs() * w.at(u);
+            out += (&y0 + &y1) * (0.5 * h);
+            y0 = y1;
+        }
+        out
+    }
+
+    #[test]
+    fn single_pole_closed_form() {
+        // q = 1: A_bar = -l, A_bar L = -l^2, e^(A u) = e^(-l u), Phi = e^(-l T), and
+        // S_k = r_bar (1 - Phi^k) / (1 - Phi).
+        let l = 25.0;
+        let gains = ObserverGains::new(&[l]).unwrap();
+        let delta = [3.0, 7.0];
+        let t = 4e-3;
+        let e = (-l * t).exp();
+        // int_0^T e^(-l u) (T - u) du, int_0^T e^(-l u) u du, int_0^T e^(-l u) u^2 du.
+        let j0 = t / l - (1.0 - e) / (l * l);
+        let j1 = (1.0 - e * (1.0 + l * t)) / (l * l);
+        let j2 = (2.0 - e * (l * l * t * t + 2.0 * l * t + 2.0)) / (l * l * l);
+        let bump = 0.5 * (t * j1 - j2);
+        let s = declared();
+        for (hold, weight, cx, cnu) in [
+            (Hold::ZeroOrder, j0, 15.0 + 3.0, 300.0),
+            (Hold::FirstOrder, bump, 300.0 + 7.0, 6000.0),
+        ] {
+            let b = SampledBound::new(&gains, &delta, hold, t, &s).unwrap();
+            assert_eq!(b.envelope(), (cx, cnu));
+            let r = cx * l * l * weight + cnu * l * weight;
+            let got = b.residual()[0];
+            assert!(
+                got >= r && got <= r * (1.0 + 1e-5),
+                "{hold:?}: {got} vs {r}"
+            );
+            let mut out = [0.0];
+            for k in [0u64, 1, 2, 17, 300] {
+                b.at_sample(k, &mut out).unwrap();
+                let want = r * (1.0 - e.powi(k as i32)) / (1.0 - e);
+                assert!(
+                    out[0] >= want && out[0] <= want * (1.0 + 1e-5) + 1e-300,
+                    "{hold:?} k = {k}: {} vs {want}",
+                    out[0]
+                );
+            }
+            b.limit(&mut out).unwrap();
+            let want = r / (1.0 - e);
+            assert!(out[0] >= want && out[0] <= want * (1.0 + 1e-5));
+            // Far beyond the table: the limit.
+            let mut far = [0.0];
+            b.at_sample(u64::MAX, &mut far).unwrap();
+            assert_eq!(far, out);
+        }
+    }
+
+    #[test]
+    fn quadrature_is_an_upper_bound_close_to_brute_force() {
+        for poles in [
+            vec![c(-40.0, 0.0), c(-60.0, 0.0)],
+            vec![c(-5.0, 80.0), c(-5.0, -80.0)],
+            vec![c(-30.0, 0.0), c(-20.0, 25.0), c(-20.0, -25.0)],
+        ] {
+            let g = ObserverGains::from_poles(&poles).unwrap();
+            let a = g.error_matrix();
+            let l = DVector::from_column_slice(g.gains());
+            let cols = DMatrix::from_columns(&[&a * &l, l.clone()]);
+            // Long samples too, where entries of e^(A u) b change sign inside [0, T].
+            for t in [1e-3, 0.03, 0.2] {
+                for w in [Weight::Ramp(t), Weight::Bump(t)] {
+                    let cells = (256.0 * (t * 80.0f64).max(1.0)).ceil() as usize;
+                    let upper = weighted_abs_integrals(&a, &cols, t, w, cells).unwrap();
+                    for col in 0..2 {
+                        let exact = brute(&a, &cols.column(col).into(), t, w, 20_000);
+                        for i in 0..g.order() {
+                            let (u, e) = (upper[(i, col)], exact[i]);
+                            // The trapezoid rule has error O(n^-2) of either sign.
+                            assert!(
+                                u >= e * (1.0 - 1e-6) && u <= e * (1.0 + 1e-4),
+                                "{poles:?} T = {t} {w:?} col {col} row {i}: {u} vs {e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn series_matches_direct_powers() {
+        let g =
+            ObserverGains::from_poles(&[c(-30.0, 0.0), c(-20.0, 25.0), c(-20.0, -25.0)]).unwrap();
+        let t = 2e-3;
+        let b =
+            SampledBound::new(&g, &[1.0, 2.0, 3.0, 4.0], Hold::FirstOrder, t, &declared()).unwrap();
+        let a = g.error_matrix();
+        let r = b.residual();
+        let mut sum = DVector::zeros(3);
+        let mut out = [0.0; 3];
+        for k in 0..400u64 {
+            b.at_sample(k, &mut out).unwrap();
+            for i in 0..3 {
+                assert!(
+                    out[i] >= sum[i] * (1.0 - 1e-9) && out[i] <= sum[i] * (1.0 + 1e-6),
+                    "k = {k}: {out:?} vs {sum}"
+                );
+            }
+            sum += (&a * (k as f64 * t)).exp().abs() * &r;
+        }
+        let mut lim = [0.0; 3];
+        b.limit(&mut lim).unwrap();
+        assert!((0..3).all(|i| lim[i] >= out[i]));
+        assert!(b.tail_decay() <= 1e-9 && b.samples_tabulated() > 400);
+    }
+
+    #[test]
+    fn certified_bound_adds_the_continuous_one() {
+        let g = ObserverGains::from_real_poles(&[-40.0, -60.0]).unwrap();
+        let delta = [4.0, 3.0, 2.0];
+        let b = SampledBound::new(&g, &delta, Hold::ZeroOrder, 1e-3, &declared()).unwrap();
+        let cont = ErrorBound::new(&g, &delta, BoundMethod::WorstCase).unwrap();
+        let (mut total, mut eps, mut samp) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        for k in [0u64, 3, 100, 10_000] {
+            b.certified_bound_at_sample(&cont, k, &mut total).unwrap();
+            cont.bound_at(k as f64 * 1e-3, &mut eps).unwrap();
+            b.at_sample(k, &mut samp).unwrap();
+            for i in 0..2 {
+                assert!((total[i] - eps[i] - samp[i]).abs() <= 1e-12 * total[i]);
+            }
+        }
+        let q1 = ErrorBound::new(
+            &ObserverGains::new(&[5.0]).unwrap(),
+            &[1.0, 1.0],
+            BoundMethod::WorstCase,
+        )
+        .unwrap();
+        assert_eq!(
+            b.certified_bound_at_sample(&q1, 0, &mut total),
+            Err(SampledBoundError::OrderMismatch {
+                sampled: 2,
+                continuous: 1
+            })
+        );
+        assert_eq!(
+            b.at_sample(0, &mut [0.0; 3]),
+            Err(SampledBoundError::DimensionMismatch {
+                what: "out",
+                expected: 2,
+                found: 3
+            })
+        );
+        assert!(b.limit(&mut [0.0; 1]).is_err());
+        assert!(
+            b.certified_bound_at_sample(&cont, 0, &mut [0.0; 1])
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        for (args, field) in [
+            ((-1.0, 1.0, 1.0), "rate"),
+            ((1.0, f64::INFINITY, 1.0), "rate_slope"),
+            ((1.0, 1.0, f64::NAN), "rate_curvature"),
+        ] {
+            let err = Intersample::new(args.0, args.1, args.2).unwrap_err();
+            assert!(
+                matches!(err, SampledBoundError::InvalidIntersample { field: f, .. } if f == field)
+            );
+            assert!(err.to_string().contains(field), "{err}");
+        }
+        assert!(Intersample::zero_order_hold(1.0, -2.0).is_err());
+        assert!(Intersample::first_order_hold(-1.0, 2.0).is_err());
+        let g = ObserverGains::from_real_poles(&[-40.0, -60.0]).unwrap();
+        let delta = [4.0, 3.0, 2.0];
+        let zoh_only = Intersample::zero_order_hold(15.0, 300.0).unwrap();
+        let foh_only = Intersample::first_order_hold(300.0, 6000.0).unwrap();
+        let err = SampledBound::new(&g, &delta, Hold::FirstOrder, 1e-3, &zoh_only).unwrap_err();
+        assert_eq!(
+            err,
+            SampledBoundError::MissingIntersample {
+                field: "rate_curvature",
+                hold: Hold::FirstOrder
+            }
+        );
+        assert!(err.to_string().contains("rate_curvature"));
+        assert!(matches!(
+            SampledBound::new(&g, &delta, Hold::ZeroOrder, 1e-3, &foh_only),
+            Err(SampledBoundError::MissingIntersample { field: "rate", .. })
+        ));
+        assert!(SampledBound::new(&g, &delta, Hold::ZeroOrder, 1e-3, &zoh_only).is_ok());
+        assert!(SampledBound::new(&g, &delta, Hold::FirstOrder, 1e-3, &foh_only).is_ok());
+        for t in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                SampledBound::new(&g, &delta, Hold::ZeroOrder, t, &zoh_only),
+                Err(SampledBoundError::InvalidSampleTime { .. })
+            ));
+        }
+        assert!(matches!(
+            SampledBound::new(&g, &[4.0, 3.0], Hold::ZeroOrder, 1e-3, &zoh_only),
+            Err(SampledBoundError::Bound(BoundError::TooFewDeltas { .. }))
+        ));
+        let bad = |settings| {
+            SampledBound::with_settings(&g, &delta, Hold::ZeroOrder, 1e-3, &zoh_only, settings)
+        };
+        let base = SampledSettings::default();
+        for (settings, field) in [
+            (SampledSettings { cells: 2, ..base }, "cells"),
+            (
+                SampledSettings {
+                    max_cells: 10,
+                    ..base
+                },
+                "max_cells",
+            ),
+            (
+                SampledSettings {
+                    max_samples: 0,
+                    ..base
+                },
+                "max_samples",
+            ),
+            (
+                SampledSettings {
+                    tail_ratio: 0.0,
+                    ..base
+                },
+                "tail_ratio",
+            ),
+        ] {
+            assert!(matches!(
+                bad(settings),
+                Err(SampledBoundError::InvalidSettings { field: f, .. }) if f == field
+            ));
+        }
+        assert!(matches!(
+            bad(SampledSettings {
+                max_samples: 50,
+                ..base
+            }),
+            Err(SampledBoundError::TooManySamples {
+                max_samples: 50,
+                ..
+            })
+        ));
+        assert!(matches!(
+            SampledBound::with_settings(
+                &g,
+                &delta,
+                Hold::ZeroOrder,
+                1.0,
+                &zoh_only,
+                SampledSettings {
+                    max_cells: 1_000,
+                    ..base
+                }
+            ),
+            Err(SampledBoundError::TooManyCells {
+                max_cells: 1_000,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn check_reports_the_exceeded_field() {
+        let s = declared();
+        assert_eq!(s.check(15.0, -300.0, 0.0), Ok(()));
+        assert!(matches!(
+            s.check(15.1, 0.0, 0.0),
+            Err(SampledBoundError::IntersampleExceeded { field: "rate", .. })
+        ));
+        assert!(matches!(
+            s.check(0.0, f64::NAN, 0.0),
+            Err(SampledBoundError::IntersampleExceeded {
+                field: "rate_slope",
+                ..
+            })
+        ));
+        // Undeclared fields are not checked.
+        let zoh = Intersample::zero_order_hold(15.0, 300.0).unwrap();
+        assert_eq!(zoh.check(1.0, 1.0, 1e9), Ok(()));
+    }
+}
