@@ -343,7 +343,7 @@ impl Intersample {
         ];
         for (field, declared, observed) in pairs {
             if let Some(declared) = declared {
-                if !(observed.abs() <= declared) {
+                if observed.is_nan() || observed.abs() > declared {
                     return Err(SampledBoundError::IntersampleExceeded {
                         field,
                         declared,
