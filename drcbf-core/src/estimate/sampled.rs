@@ -47,11 +47,35 @@
 //! | first order | `u (T - u) / 2`        | `sup |nu_i'| + delta_1` (bounds `|x_i''|`) | `sup |nu_i''|` |
 //!
 //! (ZOH: mean value theorem; FOH: the linear interpolation error `s (T - s) / 2 sup |f''|`
-//! of a function that is `C^2` on the closed sample). Hence `|delta_k| <= sum_(j<k)
-//! |Phi^j| r_bar`, a series that converges because `Phi` is Schur (the eigenvalues of
-//! `A_bar` have negative real parts), and because `x_i` enters `w_hat = xi + L x_i` at the
-//! same sample in both observers, `w_hat_digital(k) - w_hat(t_k) = delta_k`. The triangle
-//! inequality with `|w(t_k) - w_hat(t_k)| <= eps(t_k)` ((10)-(11)) gives the bound above.
+//! of a function that is `C^2` on the closed sample). This is the recursion of DESIGN
+//! §2.10, and `|delta_k| <= sum_(j<k) |Phi^j| r_bar` follows. A tighter bound comes from
+//! unrolling the recursion before taking moduli: with `Phi^m e^(A_bar u) = e^(A_bar (m T +
+//! u))`,
+//!
+//! ```text
+//! delta_k = sum_(j<k) Phi^(k-1-j) r_j = int_0^(k T) e^(A_bar tau) B E(t_k - tau) d tau,
+//! ```
+//!
+//! `E` the hold error `h - s` over the whole run, so `|E(t_k - tau)| <= [c_x, c_nu]
+//! omega(tau)` with the periodic weight `omega(tau) = W(tau mod T)`, and
+//!
+//! ```text
+//! |delta_k| <= eps_sampled(k) = c_x int_0^(k T) |e^(A_bar tau) A_bar L| omega(tau) d tau
+//!                             + c_nu int_0^(k T) |e^(A_bar tau) L| omega(tau) d tau
+//!                             <= sum_(j<k) |Phi^j| r_bar
+//! ```
+//!
+//! (the last step is `|Phi^j e^(A_bar u) B| <= |Phi^j| |e^(A_bar u) B|`). `eps_sampled(k)`
+//! is the exact supremum of `|delta_k|` over all hold errors inside the envelope; it keeps
+//! the signs of `e^(A_bar tau) B` along the whole kernel, which the series form loses at
+//! every sample. It is bounded in `k` because `A_bar` is Hurwitz (`Phi` Schur), and
+//! `eps_sampled(1) = r_bar`. Because `x_i` enters `w_hat = xi + L x_i` at the same sample
+//! in both observers, `w_hat_digital(k) - w_hat(t_k) = delta_k`; the triangle inequality
+//! with `|w(t_k) - w_hat(t_k)| <= eps(t_k)` ((10)-(11)) gives the bound above.
+//!
+//! Orders: for the zero-order hold `omega = O(T)`, so `eps_sampled = O(T)` (for the UAV
+//! observer it is close to `|L| c_x T / 2`, the size of the actual bias `L x_i' T / 2`);
+//! for the first-order hold `omega = O(T^2)` and `eps_sampled = O(T^2)`.
 //!
 //! # What the user certifies ([`Intersample`])
 //!
@@ -81,21 +105,22 @@
 //!
 //! # Computation and cost
 //!
-//! The two integrals of `r_bar` are upper quadratures by the argument of
-//! [`crate::estimate::bound::WorstCaseBound`]: on a cell of length `h`, every entry `y` of
-//! `e^(A_bar u) b` lies within `theta (1 - theta) h^2 / 2 (E_h |A_bar^2 e^(A_bar u_0) b|)`
-//! of its linear interpolant, `E_h = e^(|A_bar| h) >= sup_(tau <= h) |e^(A_bar tau)|`
-//! element-wise; the integral of `|interpolant| W` is exact (Simpson on each side of a
-//! sign change integrates the cubic exactly) and the curvature part adds at most
-//! `h^3 / 12 max_cell W` times that bound. The series is tabulated, `S_k = sum_(j<k)
-//! |Phi^j| r_bar`, up to the first `K` with `rho = max_i (|Phi^K| S_K)_i / (S_K)_i <=
-//! tail_ratio`; since `|Phi^(mK + j)| <= |Phi^K|^m |Phi^j|`, `sum_(j >= K) |Phi^j| r_bar
-//! <= sum_(m >= 1) rho^m S_K`, so `S_k <= S_K / (1 - rho)` for every `k`, the value
-//! reported beyond the table and as the limit. A relative margin of `1e-9` (as for the
-//! worst-case table) covers floating-point rounding. Construction costs `O((N + K) q^2)`
-//! with `N` quadrature cells and `K` tabulated samples (`K` about `ln(1/tail_ratio) /
-//! (sigma T)`, `sigma` the slowest decay rate) and stores `K q` numbers; an evaluation is
-//! `O(q)` and allocates nothing.
+//! The integrals are upper quadratures by the argument of
+//! [`crate::estimate::bound::WorstCaseBound`]: `e^(A_bar tau) B` is marched over cells of
+//! length `h` (an integer number per sample, so `omega` is smooth on each cell) with
+//! `e^(A_bar h)`; on a cell every entry `y` lies within `theta (1 - theta) h^2 / 2 (E_h
+//! |A_bar^2 y(tau_0)|)` of its linear interpolant, `E_h = e^(|A_bar| h) >= sup_(tau <= h)
+//! |e^(A_bar tau)|` element-wise; the integral of `|interpolant| omega` is exact (Simpson
+//! on each side of a sign change integrates the cubic exactly) and the curvature part adds
+//! at most `h^3 / 12 max_cell omega` times that bound. The values are tabulated per sample
+//! up to the first `K` with `rho = max_i (|Phi^K| S_K)_i / (S_K)_i <= tail_ratio`, `S_K =
+//! eps_sampled(K)`; since `omega` has period `T`, the integral over `[m K T, (m + 1) K T]`
+//! is at most `|Phi^K|^m S_K <= rho^m S_K`, so `eps_sampled(k) <= S_K / (1 - rho)` for
+//! every `k`: the value reported beyond the table and as the limit. A relative margin of
+//! `1e-9` (as for the worst-case table) covers floating-point rounding. Construction
+//! costs `O(N K q^2)` with `N` cells per sample and `K` tabulated samples (`K` about
+//! `ln(1/tail_ratio) / (sigma T)`, `sigma` the slowest decay rate) and stores `K q`
+//! numbers; an evaluation is `O(q)` and allocates nothing.
 //!
 //! ```
 //! use drcbf_core::estimate::bound::{BoundMethod, ErrorBound};
@@ -127,6 +152,9 @@ use thiserror::Error;
 
 use crate::estimate::bound::{BoundError, ErrorBound, WORST_CASE_ROUNDING_MARGIN, validate_deltas};
 use crate::estimate::observer::{DiscreteObserver, ObserverError, ObserverGains};
+
+/// Fewest quadrature cells per sample.
+const MIN_CELLS_PER_SAMPLE: usize = 8;
 
 /// Errors of the sampled-data bound.
 #[derive(Clone, Debug, PartialEq, Error)]
@@ -179,10 +207,10 @@ pub enum SampledBoundError {
         /// The admissible range.
         reason: &'static str,
     },
-    /// The series `sum_j |Phi^j| r_bar` needs more samples than allowed to reach its tail.
+    /// The sampled term needs more samples than allowed to reach its tail.
     #[error(
         "the sampled bound needs more than {max_samples} samples to reach the tail of \
-         sum |Phi^j| r_bar (tail ratio still {ratio:.3e}); the observer is slow for this \
+         eps_sampled (tail ratio still {ratio:.3e}); the observer is slow for this \
          sample time: raise max_samples or tail_ratio"
     )]
     TooManySamples {
@@ -191,9 +219,9 @@ pub enum SampledBoundError {
         /// `max_i (|Phi^K| S_K)_i / (S_K)_i` when the budget ran out.
         ratio: f64,
     },
-    /// The quadrature of `r_bar` would need more cells than allowed.
+    /// The quadrature would need more cells per sample than allowed.
     #[error(
-        "the quadrature of r_bar needs {needed} cells (T max|lambda| = {stiffness:.3e}), \
+        "the quadrature of eps_sampled needs {needed} cells per sample (T max|lambda| = {stiffness:.3e}), \
          more than max_cells = {max_cells}"
     )]
     TooManyCells {
@@ -382,13 +410,13 @@ impl Intersample {
 /// Accuracy and size settings of [`SampledBound`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SampledSettings {
-    /// Quadrature cells per sample for `T max|lambda| <= 1`, and per unit of `T
-    /// max|lambda|` above; at least 8. The curvature part of the quadrature is about
-    /// `(T max|lambda| / cells)^2 / 12` relative.
+    /// Quadrature cells per unit of `T max|lambda|`: a sample gets `max(8, ceil(cells T
+    /// max|lambda|))` cells; at least 8. The curvature part of the quadrature is about
+    /// `(1 / cells)^2 / 12` relative.
     pub cells: usize,
-    /// Maximum number of quadrature cells.
+    /// Maximum number of quadrature cells per sample; at least 8.
     pub max_cells: usize,
-    /// The series is tabulated until `max_i (|Phi^K| S_K)_i / (S_K)_i <= tail_ratio`;
+    /// `eps_sampled(k)` is tabulated until `max_i (|Phi^K| S_K)_i / (S_K)_i <= tail_ratio`;
     /// in `(0, 0.5]`.
     pub tail_ratio: f64,
     /// Maximum number of tabulated samples `K` before construction fails.
@@ -493,8 +521,72 @@ fn finite(m: &DMatrix<f64>, step: f64) -> Result<(), SampledBoundError> {
     }
 }
 
+/// Upper quadrature of `int_0^(k T) |e^(A tau) b_c| W(tau mod T) d tau` for every column
+/// `b_c` of a matrix (element-wise), marched one sample of `cells` cells at a time.
+struct Quadrature {
+    /// `e^(A h)`.
+    step: DMatrix<f64>,
+    /// `e^(|A| h) >= sup_(tau <= h) |e^(A tau)|`.
+    sup: DMatrix<f64>,
+    a2: DMatrix<f64>,
+    /// `e^(A tau) B` at the current node.
+    y: DMatrix<f64>,
+    /// The running upper integral.
+    integral: DMatrix<f64>,
+    h: f64,
+    cells: usize,
+    weight: Weight,
+}
+
+impl Quadrature {
+    fn new(
+        a: &DMatrix<f64>,
+        cols: &DMatrix<f64>,
+        sample_time: f64,
+        weight: Weight,
+        cells: usize,
+    ) -> Result<Self, SampledBoundError> {
+        let h = sample_time / cells as f64;
+        let step = (a * h).exp();
+        let sup = (a.abs() * h).exp();
+        finite(&step, h)?;
+        finite(&sup, h)?;
+        Ok(Self {
+            step,
+            sup,
+            a2: a * a,
+            y: cols.clone(),
+            integral: DMatrix::zeros(cols.nrows(), cols.ncols()),
+            h,
+            cells,
+            weight,
+        })
+    }
+
+    /// Adds the next sample `[k T, (k + 1) T]` to the integral.
+    fn advance_sample(&mut self) {
+        let (q, n) = self.y.shape();
+        let h = self.h;
+        for cell in 0..self.cells {
+            let u0 = cell as f64 * h;
+            let y1 = &self.step * &self.y;
+            let curvature = &self.sup * (&self.a2 * &self.y).abs();
+            let w_max = self.weight.max_on(u0, u0 + h);
+            for c in 0..n {
+                for i in 0..q {
+                    self.integral[(i, c)] +=
+                        abs_linear_weighted(self.y[(i, c)], y1[(i, c)], u0, h, self.weight)
+                            + h * h * h / 12.0 * w_max * curvature[(i, c)];
+                }
+            }
+            self.y = y1;
+        }
+    }
+}
+
 /// Upper bounds of `int_0^T |e^(A u) b_c| W(u) du` for every column `b_c` of `cols`
 /// (element-wise), on `cells` cells.
+#[cfg(test)]
 fn weighted_abs_integrals(
     a: &DMatrix<f64>,
     cols: &DMatrix<f64>,
@@ -502,33 +594,13 @@ fn weighted_abs_integrals(
     w: Weight,
     cells: usize,
 ) -> Result<DMatrix<f64>, SampledBoundError> {
-    let (q, n) = cols.shape();
-    let h = t / cells as f64;
-    let phi = (a * h).exp();
-    let sup = (a.abs() * h).exp();
-    finite(&phi, h)?;
-    finite(&sup, h)?;
-    let a2 = a * a;
-    let mut y = cols.clone();
-    let mut out = DMatrix::zeros(q, n);
-    for k in 0..cells {
-        let u0 = k as f64 * h;
-        let y1 = &phi * &y;
-        let curvature = &sup * (&a2 * &y).abs();
-        let w_max = w.max_on(u0, u0 + h);
-        for c in 0..n {
-            for i in 0..q {
-                out[(i, c)] += abs_linear_weighted(y[(i, c)], y1[(i, c)], u0, h, w)
-                    + h * h * h / 12.0 * w_max * curvature[(i, c)];
-            }
-        }
-        y = y1;
-    }
-    Ok(out)
+    let mut quadrature = Quadrature::new(a, cols, t, w, cells)?;
+    quadrature.advance_sample();
+    Ok(quadrature.integral)
 }
 
-/// The certified sampled-data term `eps_sampled(k) = sum_(j<k) |Phi^j| r_bar` of a
-/// digital observer (see the module docs for the derivation and what is assumed).
+/// The certified sampled-data term `eps_sampled(k) >= |w_hat_digital(k) - w_hat(t_k)|`
+/// of a digital observer, `eps_sampled(k) <= sum_(j<k) |Phi^j| r_bar` (see the module docs for the derivation and what is assumed).
 ///
 /// `k` counts the observer updates since the reset `w_hat(0) = 0`, i.e. the estimate at
 /// `t_k = t_0 + k T`. For a single-pole observer everything has a closed form, which the
@@ -542,7 +614,7 @@ pub struct SampledBound {
     intersample: Intersample,
     /// `(c_x, c_nu)`.
     envelope: (f64, f64),
-    /// `r_bar`.
+    /// `r_bar = eps_sampled(1)`.
     residual: Vec<f64>,
     /// `S_k` for `k = 0..=K`, sample-major.
     table: Vec<f64>,
@@ -590,10 +662,12 @@ impl SampledBound {
         validate_deltas(q, delta)?;
         let envelope = intersample.envelope(hold, delta)?;
 
-        // r_bar by the upper quadrature.
+        // Cells per sample.
         let rho = gains.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
         let stiffness = sample_time * rho;
-        let needed = (settings.cells as f64 * stiffness.max(1.0)).ceil();
+        let needed = (settings.cells as f64 * stiffness)
+            .ceil()
+            .max(MIN_CELLS_PER_SAMPLE as f64);
         if needed > settings.max_cells as f64 {
             return Err(SampledBoundError::TooManyCells {
                 needed,
@@ -610,12 +684,15 @@ impl SampledBound {
             Hold::ZeroOrder => Weight::Ramp(sample_time),
             Hold::FirstOrder => Weight::Bump(sample_time),
         };
-        let integrals = weighted_abs_integrals(&a, &cols, sample_time, weight, needed as usize)?;
-        let r_bar = DVector::from_fn(q, |i, _| {
-            envelope.0 * integrals[(i, 0)] + envelope.1 * integrals[(i, 1)]
-        });
+        let mut quadrature = Quadrature::new(&a, &cols, sample_time, weight, needed as usize)?;
+        let combine = |integral: &DMatrix<f64>| {
+            DVector::from_fn(q, |i, _| {
+                envelope.0 * integral[(i, 0)] + envelope.1 * integral[(i, 1)]
+            })
+        };
 
-        // S_k = sum_(j<k) |Phi^j| r_bar with the Phi of the digital observer.
+        // S_k = c_x int_0^(k T) |e^(A tau) A L| w + c_nu int_0^(k T) |e^(A tau) L| w, sample
+        // by sample, until |Phi^K| S_K <= rho S_K with rho <= tail_ratio.
         let observer = DiscreteObserver::new(gains.clone(), sample_time)?;
         let phi = DMatrix::from_row_slice(q, q, observer.phi());
         let mut power = DMatrix::<f64>::identity(q, q);
@@ -623,9 +700,8 @@ impl SampledBound {
         let mut table: Vec<f64> = s.iter().copied().collect();
         let mut k = 0usize;
         let tail_decay = loop {
-            let abs_power = power.abs();
             if k >= 1 {
-                let image = &abs_power * &s;
+                let image = power.abs() * &s;
                 let ratio = image
                     .iter()
                     .zip(s.iter())
@@ -649,11 +725,13 @@ impl SampledBound {
                     });
                 }
             }
-            s += &abs_power * &r_bar;
+            quadrature.advance_sample();
+            s = combine(&quadrature.integral);
             power = &phi * &power;
             table.extend(s.iter());
             k += 1;
         };
+        let residual: Vec<f64> = table[q..2 * q].to_vec();
         let limit: Vec<f64> = s.iter().map(|v| v / (1.0 - tail_decay)).collect();
         Ok(Self {
             q,
@@ -662,7 +740,7 @@ impl SampledBound {
             settings,
             intersample: *intersample,
             envelope,
-            residual: r_bar.iter().copied().collect(),
+            residual,
             table,
             tail_decay,
             limit,
@@ -900,30 +978,53 @@ mod tests {
     }
 
     #[test]
-    fn series_matches_direct_powers() {
+    fn convolution_lies_between_brute_force_and_the_series() {
+        // eps_sampled(k) >= int_0^(k T) |e^(A tau) B| c omega (brute force, per sample) and
+        // <= sum_(j<k) |Phi^j| r_bar, the series form of DESIGN §2.10 (equal where no entry
+        // of the kernel changes sign; both are quadratures, about 1e-6 above the exact value).
         let g =
             ObserverGains::from_poles(&[c(-30.0, 0.0), c(-20.0, 25.0), c(-20.0, -25.0)]).unwrap();
         let t = 2e-3;
-        let b =
-            SampledBound::new(&g, &[1.0, 2.0, 3.0, 4.0], Hold::FirstOrder, t, &declared()).unwrap();
         let a = g.error_matrix();
-        let r = b.residual();
-        let mut sum = DVector::zeros(3);
-        let mut out = [0.0; 3];
-        for k in 0..400u64 {
-            b.at_sample(k, &mut out).unwrap();
-            for i in 0..3 {
-                assert!(
-                    out[i] >= sum[i] * (1.0 - 1e-9) && out[i] <= sum[i] * (1.0 + 1e-6),
-                    "k = {k}: {out:?} vs {sum}"
-                );
+        let l = DVector::from_column_slice(g.gains());
+        let delta = [1.0, 2.0, 3.0, 4.0];
+        for (hold, w) in [
+            (Hold::ZeroOrder, Weight::Ramp(t)),
+            (Hold::FirstOrder, Weight::Bump(t)),
+        ] {
+            let b = SampledBound::new(&g, &delta, hold, t, &declared()).unwrap();
+            let (cx, cnu) = b.envelope();
+            let kernel = |tau: f64| {
+                let e = (&a * tau).exp();
+                (&e * &a * &l).abs() * cx + (&e * &l).abs() * cnu
+            };
+            let r = b.residual();
+            let (mut brute, mut series) = (DVector::zeros(3), DVector::zeros(3));
+            let mut out = [0.0; 3];
+            let n = 200;
+            for k in 0..120u64 {
+                b.at_sample(k, &mut out).unwrap();
+                for i in 0..3 {
+                    assert!(
+                        out[i] >= brute[i] * (1.0 - 1e-6) && out[i] <= series[i] * (1.0 + 1e-5),
+                        "{hold:?} k = {k}: {out:?} vs brute {brute} and series {series}"
+                    );
+                }
+                let t0 = k as f64 * t;
+                let h = t / n as f64;
+                for m in 0..n {
+                    let (u0, u1) = (m as f64 * h, (m + 1) as f64 * h);
+                    brute += (kernel(t0 + u0) * w.at(u0) + kernel(t0 + u1) * w.at(u1)) * (0.5 * h);
+                }
+                series += (&a * (k as f64 * t)).exp().abs() * &r;
             }
-            sum += (&a * (k as f64 * t)).exp().abs() * &r;
+            // The series form is markedly looser.
+            assert!(out[1] < 0.9 * series[1], "{hold:?}: {out:?} vs {series}");
+            let mut lim = [0.0; 3];
+            b.limit(&mut lim).unwrap();
+            assert!((0..3).all(|i| lim[i] >= out[i]));
+            assert!(b.tail_decay() <= 1e-9 && b.samples_tabulated() > 120);
         }
-        let mut lim = [0.0; 3];
-        b.limit(&mut lim).unwrap();
-        assert!((0..3).all(|i| lim[i] >= out[i]));
-        assert!(b.tail_decay() <= 1e-9 && b.samples_tabulated() > 400);
     }
 
     #[test]
@@ -1021,7 +1122,7 @@ mod tests {
             (SampledSettings { cells: 2, ..base }, "cells"),
             (
                 SampledSettings {
-                    max_cells: 10,
+                    max_cells: 4,
                     ..base
                 },
                 "max_cells",
