@@ -66,16 +66,19 @@
 //! ```
 //!
 //! (the last step is `|Phi^j e^(A_bar u) B| <= |Phi^j| |e^(A_bar u) B|`). `eps_sampled(k)`
-//! is the exact supremum of `|delta_k|` over all hold errors inside the envelope; it keeps
+//! is the exact supremum of `|delta_k|` (row by row) over all signals `E` inside the
+//! envelope; it keeps
 //! the signs of `e^(A_bar tau) B` along the whole kernel, which the series form loses at
 //! every sample. It is bounded in `k` because `A_bar` is Hurwitz (`Phi` Schur), and
 //! `eps_sampled(1) = r_bar`. Because `x_i` enters `w_hat = xi + L x_i` at the same sample
 //! in both observers, `w_hat_digital(k) - w_hat(t_k) = delta_k`; the triangle inequality
 //! with `|w(t_k) - w_hat(t_k)| <= eps(t_k)` ((10)-(11)) gives the bound above.
 //!
-//! Orders: for the zero-order hold `omega = O(T)`, so `eps_sampled = O(T)` (for the UAV
-//! observer it is close to `|L| c_x T / 2`, the size of the actual bias `L x_i' T / 2`);
-//! for the first-order hold `omega = O(T^2)` and `eps_sampled = O(T^2)`.
+//! Orders: for the zero-order hold `omega = O(T)`, so `eps_sampled = O(T)`, of the size
+//! of the actual bias `L x_i' T / 2` (UAV observer, `T = 1 ms`, `nu = 12 + 3 sin 2t`, a
+//! wind inside its bounds: 29.3 against an observed 22.3 on `d'`, 1.01 against 0.92 on
+//! `d`; the series form gives 165 and 2.0); for the first-order hold `omega = O(T^2)` and
+//! `eps_sampled = O(T^2)`.
 //!
 //! # What the user certifies ([`Intersample`])
 //!
@@ -600,7 +603,8 @@ fn weighted_abs_integrals(
 }
 
 /// The certified sampled-data term `eps_sampled(k) >= |w_hat_digital(k) - w_hat(t_k)|`
-/// of a digital observer, `eps_sampled(k) <= sum_(j<k) |Phi^j| r_bar` (see the module docs for the derivation and what is assumed).
+/// of a digital observer (`<= sum_(j<k) |Phi^j| r_bar`); see the module docs for the
+/// derivation and for what the declared [`Intersample`] must cover.
 ///
 /// `k` counts the observer updates since the reset `w_hat(0) = 0`, i.e. the estimate at
 /// `t_k = t_0 + k T`. For a single-pole observer everything has a closed form, which the
@@ -815,7 +819,8 @@ impl SampledBound {
         Ok(())
     }
 
-    /// `sup_k eps_sampled(k)`, the steady state, into `out` (`out.len() == q`).
+    /// An upper bound of `sup_k eps_sampled(k) = lim_(k -> inf) eps_sampled(k)` (the
+    /// sequence is non-decreasing), the steady state, into `out` (`out.len() == q`).
     pub fn limit(&self, out: &mut [f64]) -> Result<(), SampledBoundError> {
         self.check_out(out)?;
         let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
