@@ -355,6 +355,13 @@ fn continuous_bound_alone_fails_under_the_zero_order_hold() {
              sampled term: d {:.4e}, d' {:.4e}",
             seen[0], seen[1], limit[0], limit[1]
         );
+        if hold == Hold::ZeroOrder {
+            // The sampling error dominates: the sampled term is within 1.5x of it.
+            assert!(
+                seen[0] > limit[0] / 1.5 && seen[1] > limit[1] / 1.5,
+                "{seen:?} vs {limit:?}"
+            );
+        }
     }
 }
 

@@ -578,6 +578,10 @@ impl Observer for DisturbanceObserver {
 /// first-order hold is exact for inputs linear over the sample, which removes that
 /// sampling error to first order (see the tests for the size of both).
 ///
+/// The continuous bounds of [`crate::estimate::bound`] do not cover this sampling error;
+/// [`crate::estimate::sampled::SampledBound`] adds the term that does, given declared
+/// intersample bounds of the channel.
+///
 /// ```
 /// use drcbf_core::estimate::observer::{DiscreteObserver, Observer, ObserverGains};
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;

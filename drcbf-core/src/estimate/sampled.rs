@@ -119,8 +119,9 @@
 //! up to the first `K` with `rho = max_i (|Phi^K| S_K)_i / (S_K)_i <= tail_ratio`, `S_K =
 //! eps_sampled(K)`; since `omega` has period `T`, the integral over `[m K T, (m + 1) K T]`
 //! is at most `|Phi^K|^m S_K <= rho^m S_K`, so `eps_sampled(k) <= S_K / (1 - rho)` for
-//! every `k`: the value reported beyond the table and as the limit. A relative margin of
-//! `1e-9` (as for the worst-case table) covers floating-point rounding. Construction
+//! every `k`: the value reported beyond the table and as the limit. As for the worst-case
+//! table, floating-point rounding (in the exponentials and the march) is covered by a
+//! relative margin of `1e-9`, not by interval arithmetic. Construction
 //! costs `O(N K q^2)` with `N` cells per sample and `K` tabulated samples (`K` about
 //! `ln(1/tail_ratio) / (sigma T)`, `sigma` the slowest decay rate) and stores `K q`
 //! numbers; an evaluation is `O(q)` and allocates nothing.
