@@ -412,15 +412,14 @@ fn uav_sampled_terms() {
         for t in [1e-4, 1e-3, 5e-3] {
             let mut row = [[0.0; 2]; 2];
             for (h, hold) in [Hold::ZeroOrder, Hold::FirstOrder].into_iter().enumerate() {
-                SampledBound::new(&gains, &delta, hold, t, &s)
-                    .unwrap()
-                    .limit(&mut row[h])
-                    .unwrap();
+                let bound = SampledBound::new(&gains, &delta, hold, t, &s).unwrap();
+                bound.limit(&mut row[h]).unwrap();
                 println!(
-                    "{name}: T = {:>4} ms {hold:?}: d {:.4e}, d' {:.4e}",
+                    "{name}: T = {:>4} ms {hold:?}: d {:.4e}, d' {:.4e} ({} samples tabulated)",
                     t * 1e3,
                     row[h][0],
-                    row[h][1]
+                    row[h][1],
+                    bound.samples_tabulated()
                 );
             }
             for j in 0..2 {
