@@ -85,8 +85,10 @@ fn sampled_observers_match_the_continuous_one() {
             .map(|(s, c)| (s.estimate[1] - c.estimate[1]).abs())
             .fold(0.0, f64::max)
     };
-    let zoh = run("zoh");
-    let foh = run("foh");
+    // The observers' discretisation alone: the uncertified modes use the same bounds as
+    // the continuous observer, so only the estimates differ.
+    let zoh = run("zoh~");
+    let foh = run("foh~");
     assert!(
         (last(&cont) - last(&zoh)).abs() < 2e-2,
         "{} vs {}",
@@ -197,4 +199,55 @@ fn safety_filter_passes_safe_inputs_and_corrects_unsafe_ones() {
     assert!(r.u[0] < 3.0);
     assert!(r.barriers[0].residual >= -1e-6);
     assert!(r.barriers[0].active);
+}
+
+/// Theorem 1 for the digital observer: with the certified sampled-data bound the
+/// saturated estimates stay within their bounds at every sample, for both holds, while
+/// the declared intersample bounds hold along the run; the continuous bound alone does
+/// not cover the zero-order hold.
+#[test]
+fn certified_digital_observers_keep_theorem_1_at_every_sample() {
+    let (rate, slope, _) = common::INTERSAMPLE_BOUNDS;
+    for kind in ["zoh", "foh"] {
+        let rec = run(kind);
+        if kind == "foh" {
+            // The first-order hold's certified bound is informative (the check below is
+            // not the trivial |d - sat(w)| <= 2 delta): at the end 0.0052 on d, 0.10 on d'.
+            let last = rec.samples.last().unwrap();
+            assert!(
+                last.bound[0] < 0.02 && last.bound[1] < 0.2,
+                "{:?}",
+                last.bound
+            );
+        }
+        assert_eq!(rec.qp_failures(), 0, "{kind}");
+        assert!(rec.min_barrier() >= -1e-6, "{kind}: {}", rec.min_barrier());
+        // The declared motion of the channel: |nu| = |v| <= rate, |nu'| = |u| <= slope.
+        for s in &rec.samples {
+            assert!(s.x[1].abs() <= rate, "{kind}: t = {}, v = {}", s.t, s.x[1]);
+            assert!(s.u[0].abs() <= slope, "{kind}: t = {}, u = {}", s.t, s.u[0]);
+        }
+        for s in &rec.samples {
+            for j in 0..2 {
+                let err = (s.disturbance[j] - s.estimate[j]).abs();
+                assert!(
+                    err <= s.bound[j],
+                    "{kind}, t = {}, order {j}: {err} > {}",
+                    s.t,
+                    s.bound[j]
+                );
+            }
+        }
+    }
+    // The uncertified zero-order hold breaks the continuous bound on d' somewhere.
+    let rec = run("zoh~");
+    let worst = rec
+        .samples
+        .iter()
+        .map(|s| (s.disturbance[1] - s.estimate[1]).abs() - s.bound[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        worst > 0.0,
+        "the uncertified ZOH stayed within the continuous bound: {worst}"
+    );
 }

@@ -1058,16 +1058,32 @@ impl<O: Observer> ChannelEstimator<O> {
         w_sat: &mut [f64],
         eps_sat: &mut [f64],
     ) -> Result<(), BoundError> {
+        self.fill_with(x_i, |bound, eps| bound.bound_at(t, eps), w_sat, eps_sat)
+    }
+
+    /// As [`Self::fill`] with the raw bound `eps` (before saturation) computed by
+    /// `bound(continuous_bound, eps)`: e.g. the continuous bound plus the sampled-data term
+    /// of [`crate::estimate::sampled::SampledBound`] for a digital observer.
+    pub fn fill_with<E: From<BoundError>>(
+        &mut self,
+        x_i: f64,
+        bound: impl FnOnce(&ErrorBound, &mut [f64]) -> Result<(), E>,
+        w_sat: &mut [f64],
+        eps_sat: &mut [f64],
+    ) -> Result<(), E> {
         let needed = w_sat.len();
         check_len("eps_sat", needed, eps_sat.len())?;
         if needed > self.delta.len() {
             return Err(BoundError::MissingBound {
                 channel: self.channel.clone(),
                 order: self.delta.len(),
-            });
+            }
+            .into());
         }
-        self.observer.estimate(x_i, &mut self.w_hat)?;
-        self.bound.bound_at(t, &mut self.eps)?;
+        self.observer
+            .estimate(x_i, &mut self.w_hat)
+            .map_err(BoundError::from)?;
+        bound(&self.bound, &mut self.eps)?;
         let q = self.w_hat.len();
         for (j, ((w, e), &d)) in w_sat
             .iter_mut()

@@ -16,8 +16,10 @@
 //!
 //! With [`ObserverUpdate::Continuous`] the observer states are integrated with the plant
 //! by whoever integrates the plant, through the [`ContinuousState`] trait (the simulator
-//! does). The sampled modes advance the observers at the control samples: [`Estimator::catch_up`]
-//! before a step (first-order hold), [`Estimator::advance`] after it (zero-order hold).
+//! does). The digital modes advance the observers at the control samples:
+//! [`Estimator::catch_up`] before a step (first-order hold), [`Estimator::advance`] after
+//! it (zero-order hold); their certified forms add the sampled-data term of
+//! [`crate::estimate::sampled`] to the bound, so Theorem 1 holds at every sample.
 
 use nalgebra::Complex;
 
@@ -26,23 +28,65 @@ use super::estimates::{Estimates, SourceKind};
 use super::observer::{
     DiscreteObserver, DisturbanceObserver, Observer, ObserverError, ObserverGains,
 };
+use super::sampled::{Hold, Intersample, SampledBound, SampledBoundError};
 
-/// How sampled observers advance between control samples.
+/// How the observers advance between control samples, and which bound certifies them.
+///
+/// | mode | runs | bound used | Theorem 1 |
+/// |---|---|---|---|
+/// | `Continuous` | (9) integrated with the plant | (11) or the exact worst case | certified |
+/// | `ZeroOrderHold` | digital, ZOH of `[x_i, nu_i]` | continuous + sampled-data term `O(T)` | certified under the declared [`Intersample`] |
+/// | `FirstOrderHold` | digital, FOH of `[x_i, nu_i]` | continuous + sampled-data term `O(T^2)` | certified under the declared [`Intersample`] |
+/// | `ZeroOrderHoldUncertified` | digital, ZOH | continuous only | not certified: biased by about `L x_i' T / 2` |
+/// | `FirstOrderHoldUncertified` | digital, FOH | continuous only | not certified (residual `O(T^2)`) |
+///
+/// The certified sampled modes need every observed channel's [`ChannelSpec::intersample`]
+/// (the bounds on the channel's nominal rate and its time derivatives over a sample, a
+/// property of the plant the user certifies, like the `delta` of Assumption 1); see
+/// [`crate::estimate::sampled`] for the proof.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ObserverUpdate {
     /// Continuous time (9): the observer states are integrated with the plant through
-    /// [`ContinuousState`] (the simulator does this). Theorem 1 holds with the bound (11).
+    /// [`ContinuousState`] (the simulator does this).
     #[default]
     Continuous,
-    /// Exact zero-order-hold discretisation at the sample time: the channel state and
-    /// nominal rate of a sample are held over it. The held channel state biases the
-    /// estimate by about `L d T / 2` (UAV observer at `T = 1 ms`: 0.1 on `d`, 2.4 on `d'`)
-    /// and the continuous bound does not cover that bias.
+    /// Exact zero-order-hold discretisation at the sample time, certified by the
+    /// sampled-data bound.
     ZeroOrderHold,
-    /// Exact discretisation with the channel state and nominal rate linear between two
-    /// samples (first-order hold), advanced once the new state is measured. Its residual
-    /// is `O(T^2)` but not covered by the continuous bound.
+    /// Exact first-order-hold discretisation, advanced once the new state is measured,
+    /// certified by the sampled-data bound.
     FirstOrderHold,
+    /// Zero-order hold with the continuous bound only: an approximation, whose estimate
+    /// is biased by about `L x_i' T / 2` (UAV observer at `T = 1 ms`: 0.1 on `d`, 2.4 on
+    /// `d'`) beyond the bound.
+    ZeroOrderHoldUncertified,
+    /// First-order hold with the continuous bound only: an approximation.
+    FirstOrderHoldUncertified,
+}
+
+impl ObserverUpdate {
+    /// The hold of a digital mode (`None`: continuous).
+    pub fn hold(self) -> Option<Hold> {
+        match self {
+            ObserverUpdate::Continuous => None,
+            ObserverUpdate::ZeroOrderHold | ObserverUpdate::ZeroOrderHoldUncertified => {
+                Some(Hold::ZeroOrder)
+            }
+            ObserverUpdate::FirstOrderHold | ObserverUpdate::FirstOrderHoldUncertified => {
+                Some(Hold::FirstOrder)
+            }
+        }
+    }
+
+    /// Whether the mode's bound is certified (Theorem 1 at every sample).
+    pub fn is_certified(self) -> bool {
+        matches!(
+            self,
+            ObserverUpdate::Continuous
+                | ObserverUpdate::ZeroOrderHold
+                | ObserverUpdate::FirstOrderHold
+        )
+    }
 }
 
 /// How the observer gains of a channel are chosen.
@@ -88,6 +132,9 @@ pub struct ChannelSpec {
     pub observer: ObserverDesign,
     /// The estimation-error bound (observer source only).
     pub method: BoundMethod,
+    /// Bounds on the channel's motion over a sample, for the certified digital modes
+    /// ([`ObserverUpdate::ZeroOrderHold`], [`ObserverUpdate::FirstOrderHold`]).
+    pub intersample: Option<Intersample>,
 }
 
 impl ChannelSpec {
@@ -98,6 +145,7 @@ impl ChannelSpec {
             delta: delta.to_vec(),
             observer: ObserverDesign::default(),
             method: BoundMethod::default(),
+            intersample: None,
         }
     }
     /// With observer gains `l_1..l_q`.
@@ -115,6 +163,13 @@ impl ChannelSpec {
     /// With an estimation-error bound method.
     pub fn method(self, method: BoundMethod) -> Self {
         ChannelSpec { method, ..self }
+    }
+    /// With the channel's declared motion over a sample (for the certified digital modes).
+    pub fn intersample(self, intersample: Intersample) -> Self {
+        ChannelSpec {
+            intersample: Some(intersample),
+            ..self
+        }
     }
 }
 
@@ -196,6 +251,25 @@ pub enum EstimateError {
         /// Entries given.
         found: usize,
     },
+    /// A certified digital mode needs the channel's intersample bounds.
+    #[error(
+        "disturbance `{channel}`: the certified {update:?} mode needs its intersample bounds \
+         (ChannelSpec::intersample), or choose the uncertified mode"
+    )]
+    MissingIntersample {
+        /// The channel.
+        channel: &'static str,
+        /// The mode.
+        update: ObserverUpdate,
+    },
+    /// The sampled-data bound could not be built or evaluated.
+    #[error("disturbance `{channel}`: {source}")]
+    Sampled {
+        /// The channel.
+        channel: &'static str,
+        /// Its error.
+        source: SampledBoundError,
+    },
     /// The estimator was used before [`Estimator::start`].
     #[error("the estimator was not started")]
     NotStarted,
@@ -231,6 +305,8 @@ struct ChannelObserver {
     discrete: Option<DiscreteObserver>,
     /// First-order hold: the channel state and nominal rate at the previous sample.
     held: Option<(f64, f64)>,
+    /// The certified digital modes: the sampled-data term of the bound.
+    sampled: Option<SampledBound>,
     w_sat: Vec<f64>,
     eps_sat: Vec<f64>,
 }
@@ -254,6 +330,7 @@ pub struct Estimator {
     channels: Vec<Channel>,
     estimates: Estimates,
     clf_estimates: Estimates,
+    sample_time: f64,
     t0: Option<f64>,
 }
 
@@ -361,14 +438,41 @@ impl Estimator {
                     let q = gains.order();
                     check_deltas(name, &spec.delta, q + 1)?;
                     clf_orders = clf_orders.max(q);
-                    let discrete = match update {
-                        ObserverUpdate::Continuous => None,
-                        _ => Some(DiscreteObserver::new(gains.clone(), sample_time).map_err(
-                            |source| EstimateError::Observer {
-                                channel: name,
-                                source,
-                            },
-                        )?),
+                    let discrete = match update.hold() {
+                        None => None,
+                        Some(_) => {
+                            Some(DiscreteObserver::new(gains.clone(), sample_time).map_err(
+                                |source| EstimateError::Observer {
+                                    channel: name,
+                                    source,
+                                },
+                            )?)
+                        }
+                    };
+                    let sampled = match (update.hold(), update.is_certified()) {
+                        (Some(hold), true) => {
+                            let intersample = spec.intersample.as_ref().ok_or(
+                                EstimateError::MissingIntersample {
+                                    channel: name,
+                                    update,
+                                },
+                            )?;
+                            let bound = SampledBound::new(
+                                &gains,
+                                &spec.delta,
+                                hold,
+                                sample_time,
+                                intersample,
+                            )
+                            .map_err(|source| {
+                                EstimateError::Sampled {
+                                    channel: name,
+                                    source,
+                                }
+                            })?;
+                            Some(bound)
+                        }
+                        _ => None,
                     };
                     let estimator = ChannelEstimator::new(
                         name,
@@ -381,6 +485,7 @@ impl Estimator {
                         estimator,
                         discrete,
                         held: None,
+                        sampled,
                         w_sat: vec![0.0; needed],
                         eps_sat: vec![0.0; needed],
                     };
@@ -401,6 +506,7 @@ impl Estimator {
             channels: built,
             estimates: Estimates::new(n, orders),
             clf_estimates: Estimates::new(n, clf_orders),
+            sample_time,
             t0: None,
         })
     }
@@ -418,7 +524,7 @@ impl Estimator {
     /// Whether the sampled modes need the nominal rate at the samples
     /// ([`Self::catch_up`], [`Self::advance`]).
     pub fn is_sampled(&self) -> bool {
-        self.kind == SourceKind::Observer && self.update != ObserverUpdate::Continuous
+        self.kind == SourceKind::Observer && self.update.hold().is_some()
     }
 
     /// The observer order of each channel (0 for a channel without observer).
@@ -487,7 +593,25 @@ impl Estimator {
                         continue;
                     };
                     let xi = x.get(ch.state).copied().unwrap_or(f64::NAN);
-                    o.estimator.fill(xi, t - t0, &mut o.w_sat, &mut o.eps_sat)?;
+                    match &o.sampled {
+                        // Sample k of the digital observer: the certified bound
+                        // eps(k T) + eps_sampled(k), k from the time since the start.
+                        Some(sampled) => {
+                            let k = ((t - t0) / self.sample_time).round().max(0.0) as u64;
+                            o.estimator
+                                .fill_with(
+                                    xi,
+                                    |bound, eps| sampled.certified_bound_at_sample(bound, k, eps),
+                                    &mut o.w_sat,
+                                    &mut o.eps_sat,
+                                )
+                                .map_err(|source| EstimateError::Sampled {
+                                    channel: ch.name,
+                                    source,
+                                })?;
+                        }
+                        None => o.estimator.fill(xi, t - t0, &mut o.w_sat, &mut o.eps_sat)?,
+                    }
                     for j in 0..est.orders() {
                         let (w, e) = match (o.w_sat.get(j), o.eps_sat.get(j)) {
                             (Some(&w), Some(&e)) => (w, e),
@@ -511,7 +635,7 @@ impl Estimator {
     /// stored start point to the state `x` measured now, whose nominal rate with the
     /// input held over that sample is `rate`. Does nothing in the other modes.
     pub fn catch_up(&mut self, x: &[f64], rate: &[f64]) {
-        if self.update != ObserverUpdate::FirstOrderHold {
+        if self.update.hold() != Some(Hold::FirstOrder) {
             return;
         }
         for ch in &mut self.channels {
@@ -544,14 +668,14 @@ impl Estimator {
             };
             let xs = x.get(ch.state).copied().unwrap_or(f64::NAN);
             let nu = rate.get(ch.state).copied().unwrap_or(f64::NAN);
-            match self.update {
-                ObserverUpdate::FirstOrderHold => o.held = Some((xs, nu)),
-                ObserverUpdate::ZeroOrderHold => {
+            match self.update.hold() {
+                Some(Hold::FirstOrder) => o.held = Some((xs, nu)),
+                Some(Hold::ZeroOrder) => {
                     d.xi_mut().copy_from_slice(o.estimator.observer().xi());
                     d.step(xs, nu);
                     o.estimator.observer_mut().xi_mut().copy_from_slice(d.xi());
                 }
-                ObserverUpdate::Continuous => {}
+                None => {}
             }
         }
     }

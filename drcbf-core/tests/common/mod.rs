@@ -3,6 +3,7 @@
 
 use drcbf_core::decide::clf::IssClf;
 use drcbf_core::decide::controller::{Controller, ControllerBuilder};
+use drcbf_core::estimate::sampled::{Intersample, SampledBoundError};
 use drcbf_core::estimate::{BoundMethod, ChannelSpec, ObserverUpdate};
 use drcbf_core::model::Channel;
 use drcbf_core::simulate::DisturbanceSignal;
@@ -69,8 +70,21 @@ impl DisturbanceSignal for Push {
 
 pub const DELTA: [f64; 3] = [0.5, 0.3, 0.45];
 
-/// The controller builder of source `kind` (`nominal`, `worst`, `zoh`, `foh`, else
-/// continuous observers): cascade poles (2, 2), the ISS-CLF with slack weight 0.1, T = 10 ms.
+/// The motion of the disturbed channel `p` over a sample, as the digital observers'
+/// certified bound needs it: its nominal rate is `nu = v` with `|v| <= 2`, `nu' = u` with
+/// `|u| <= 10`, and `nu'' = 0` inside a sample (the input is held). The closed-loop
+/// tests check these sups along their runs.
+pub const INTERSAMPLE_BOUNDS: (f64, f64, f64) = (2.0, 10.0, 0.0);
+
+pub static INTERSAMPLE: std::sync::LazyLock<Result<Intersample, SampledBoundError>> =
+    std::sync::LazyLock::new(|| {
+        let (rate, slope, curvature) = INTERSAMPLE_BOUNDS;
+        Intersample::new(rate, slope, curvature)
+    });
+
+/// The controller builder of source `kind` (`nominal`, `worst`, the certified digital
+/// observers `zoh`, `foh`, their uncertified forms `zoh~`, `foh~`, else continuous
+/// observers): cascade poles (2, 2), the ISS-CLF with slack weight 0.1, T = 10 ms.
 pub fn builder(kind: &str) -> ControllerBuilder<Cart> {
     let clf = IssClf::new(&Cart, 1.0, 1.0).unwrap();
     let builder = Controller::builder(Cart)
@@ -82,11 +96,14 @@ pub fn builder(kind: &str) -> ControllerBuilder<Cart> {
         "worst" => builder.worst_case(),
         "zoh" => builder.observers(ObserverUpdate::ZeroOrderHold),
         "foh" => builder.observers(ObserverUpdate::FirstOrderHold),
+        "zoh~" => builder.observers(ObserverUpdate::ZeroOrderHoldUncertified),
+        "foh~" => builder.observers(ObserverUpdate::FirstOrderHoldUncertified),
         _ => builder.observers(ObserverUpdate::Continuous),
     };
     let spec = ChannelSpec::bounds(&DELTA)
         .poles(&[-20.0, -30.0])
-        .method(BoundMethod::WorstCase);
+        .method(BoundMethod::WorstCase)
+        .intersample(INTERSAMPLE.clone().unwrap());
     builder.disturbance(Channel::<Cart>::named("w").unwrap(), spec)
 }
 
