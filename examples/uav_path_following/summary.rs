@@ -39,6 +39,12 @@ pub struct RunJson {
     /// When the wind stopped (`p_x >= 0`), for the windy runs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wind_off_time_s: Option<f64>,
+    /// First sample at which an observer proved the wind outside its bounds (`drcbf`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_alarm_s: Option<f64>,
+    /// Samples with such an alarm (`drcbf`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alarm_samples: Option<usize>,
 }
 
 impl RunJson {
@@ -59,6 +65,8 @@ impl RunJson {
             theorem1_margin_full: s.theorem1_margin_full.filter(|_| drcbf),
             step_time_median_us: drcbf.then_some(s.step_time_median_us),
             wind_off_time_s: s.wind_off_time,
+            first_alarm_s: s.first_alarm.filter(|_| drcbf),
+            alarm_samples: drcbf.then_some(s.alarm_samples),
         }
     }
 }

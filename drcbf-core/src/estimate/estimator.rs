@@ -320,6 +320,9 @@ struct Channel {
     /// Assumption-1 bounds (empty when no barrier needs the channel and none were given).
     delta: Vec<f64>,
     observer: Option<ChannelObserver>,
+    /// The first derivative order whose raw estimate proved Assumption 1 violated at the
+    /// last fill.
+    alarm: Option<usize>,
 }
 
 /// The estimation stage of a controller.
@@ -497,6 +500,7 @@ impl Estimator {
                 state: ch.state,
                 delta,
                 observer,
+                alarm: None,
             });
         }
         let n = built.len();
@@ -567,6 +571,23 @@ impl Estimator {
         Ok(())
     }
 
+    /// The channels whose disturbance left its declared bounds at the last
+    /// [`Self::fill`], with the first derivative order at fault: the raw observer estimate
+    /// of `d^(j)` exceeded `delta_j + eps_j`, which Assumption 1 and Theorem 1 together
+    /// exclude (a disturbance that jumps, or bounds declared too small). Observer source
+    /// only; while it fires, the saturated estimates and bounds are not certified.
+    pub fn alarms(&self) -> impl Iterator<Item = (&'static str, usize)> + '_ {
+        self.channels
+            .iter()
+            .filter_map(|c| c.alarm.map(|j| (c.name, j)))
+    }
+
+    /// Whether any channel's disturbance left its declared bounds at the last fill
+    /// ([`Self::alarms`]).
+    pub fn assumption_violated(&self) -> bool {
+        self.channels.iter().any(|c| c.alarm.is_some())
+    }
+
     /// Fills [`Self::estimates`] and [`Self::clf_estimates`] at time `t`, plant state `x`.
     /// Allocates nothing.
     pub fn fill(&mut self, t: f64, x: &[f64]) -> Result<(), EstimateError> {
@@ -625,6 +646,13 @@ impl Estimator {
                         let e = raw_eps.get(j).copied().unwrap_or(0.0);
                         clf.set(c, j, w, e);
                     }
+                    // Assumption 1 with Theorem 1 gives |w_hat_j| <= delta_j + eps_j: an
+                    // estimate beyond that proves the disturbance left its declared bounds.
+                    ch.alarm = raw
+                        .iter()
+                        .zip(raw_eps)
+                        .zip(&ch.delta)
+                        .position(|((w, e), d)| w.abs() > d + e);
                 }
             }
         }

@@ -275,6 +275,7 @@ fn run<Sys: System>(
         let (slack, barriers) = (result.slack, result.barriers.iter().map(|b| b.b).collect());
         let clf_value = result.clf.as_ref().map(|c| c.value);
         signal.evaluate(t, &mut dist);
+        let assumption_violated = controller.estimator().assumption_violated();
         let est = controller.estimator().estimates();
         let mut estimate = vec![0.0; channels * orders];
         let mut bound = vec![0.0; channels * orders];
@@ -296,6 +297,7 @@ fn run<Sys: System>(
             clf_value,
             solved,
             fallback,
+            assumption_violated,
             step_time,
         });
         if k == samples {

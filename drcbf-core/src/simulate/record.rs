@@ -30,6 +30,9 @@ pub struct Sample {
     pub solved: bool,
     /// The fallback rule whose input was applied when the QP was not solved.
     pub fallback: Option<Fallback>,
+    /// Whether an observer proved the disturbance outside its declared bounds
+    /// ([`crate::estimate::Estimator::alarms`]).
+    pub assumption_violated: bool,
     /// Wall time of the control step in seconds.
     pub step_time: f64,
 }
@@ -54,7 +57,8 @@ pub struct Record {
 impl Record {
     /// The CSV column names: `t`, states, inputs, `slack`, barriers, then per channel and
     /// order `d_<c>[_<j>]`, `est_<c>[_<j>]`, `eps_<c>[_<j>]`, then `clf`, `solved`, `fallback` (the
-    /// rule applied when the QP was not solved: `error`, `hold_last`, `safest`).
+    /// rule applied when the QP was not solved: `error`, `hold_last`, `safest`),
+    /// `assumption_violated`.
     pub fn columns(&self) -> Vec<String> {
         let mut cols = vec!["t".to_string()];
         cols.extend(self.states.iter().map(|s| s.to_string()));
@@ -74,6 +78,7 @@ impl Record {
         cols.push("clf".into());
         cols.push("solved".into());
         cols.push("fallback".into());
+        cols.push("assumption_violated".into());
         cols
     }
 
@@ -103,6 +108,7 @@ impl Record {
                 }
                 .to_string(),
             );
+            row.push(u8::from(s.assumption_violated).to_string());
             w.write_record(&row)?;
         }
         w.flush()?;

@@ -338,6 +338,11 @@ pub struct RunSummary {
     pub step_time_median_us: f64,
     /// Time at which the wind stopped (`p_x >= 0`), if it blew and stopped.
     pub wind_off_time: Option<f64>,
+    /// The first sample at which an observer proved the wind outside its declared bounds
+    /// ([`crate::estimate::Estimator::alarms`]), if any.
+    pub first_alarm: Option<f64>,
+    /// Samples with such an alarm.
+    pub alarm_samples: usize,
 }
 
 /// A completed run.
@@ -433,6 +438,16 @@ pub fn summarize(
         theorem1_margin_full,
         step_time_median_us,
         wind_off_time,
+        first_alarm: record
+            .samples
+            .iter()
+            .find(|s| s.assumption_violated)
+            .map(|s| s.t),
+        alarm_samples: record
+            .samples
+            .iter()
+            .filter(|s| s.assumption_violated)
+            .count(),
     }
 }
 
@@ -587,6 +602,7 @@ mod tests {
                 clf_value: None,
                 solved: true,
                 fallback: None,
+                assumption_violated: false,
                 step_time: 0.0,
             });
         }
