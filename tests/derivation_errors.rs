@@ -1,7 +1,8 @@
-//! Run-time errors of the derivative split on declared systems: each names the barrier,
-//! the order and the term (or the state) at fault, and nothing panics.
+//! Errors of the derivative split on declared systems: each names the barrier, the order
+//! and the term (or the state, the input, the channel) at fault, construction-time errors
+//! are told from evaluation-time ones, and nothing panics.
 
-use drcbf::derive::{Derivation, DeriveError};
+use drcbf::derive::{Derivation, DeriveError, EvaluationError};
 use drcbf::estimate::Estimates;
 
 drcbf::system! {
@@ -44,16 +45,13 @@ fn estimates(channels: usize, orders: usize) -> Estimates {
 
 #[test]
 fn a_disturbance_that_changes_the_relative_degree_is_refused() {
-    let sys = Rotor;
-    let mut d = Derivation::new(&sys).unwrap();
-    assert_eq!(d.structure(0).relative_degree, 2);
-    let err = d
-        .require_input_authority(&sys, 0, &[0.5, -0.2, 1.0], &estimates(2, 2), 1e-9)
-        .unwrap_err();
+    let err = Derivation::new(&Rotor).unwrap_err();
+    assert!(err.at_construction());
     assert_eq!(
         err.to_string(),
-        "barrier `level`: beta_u vanishes at order 2; input `u` first appears at order 3 \
-         multiplied by derivative 0 of disturbance `d1`: the disturbance changes the relative degree"
+        "barrier `level`: input `u` first appears at order 3 (structural relative degree 2) \
+         multiplied by derivative 0 of disturbance `d1`; the split (7) needs a \
+         disturbance-free beta_u"
     );
 }
 
@@ -67,23 +65,24 @@ fn terms_outside_the_domain_name_barrier_and_order() {
     assert!(
         matches!(
             err,
-            DeriveError::NonFiniteTerm {
+            DeriveError::Evaluation(EvaluationError::NonFiniteTerm {
                 barrier: "room",
                 ..
-            }
+            })
         ),
         "{err}"
     );
+    assert!(!err.at_construction());
     // p > 2: ln of a negative number, b itself.
     let err = d.evaluate(&sys, 0, &[3.0, 1.0], &est).unwrap_err();
     assert!(
         matches!(
             err,
-            DeriveError::NonFiniteTerm {
+            DeriveError::Evaluation(EvaluationError::NonFiniteTerm {
                 barrier: "room",
                 order: 0,
                 ..
-            }
+            })
         ),
         "{err}"
     );

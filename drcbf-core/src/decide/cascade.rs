@@ -232,6 +232,7 @@ mod tests {
             beta: beta.to_vec(),
             beta_u: beta_u.to_vec(),
             gamma: gamma.to_vec(),
+            input_authority: 1.0,
         }
     }
 

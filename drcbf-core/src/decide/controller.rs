@@ -25,7 +25,7 @@ use crate::decide::cascade::{BarrierError, Cascade, DrcbfRow};
 use crate::decide::clf::{Clf, ClfError, ClfRow};
 use crate::decide::qp::clarabel::ClarabelQp;
 use crate::decide::qp::{QpData, QpError, QpReport, QpSettings, QpSolver, RowSet};
-use crate::derive::{Derivation, DeriveError};
+use crate::derive::{Derivation, DeriveError, EvaluationError};
 use crate::estimate::bound::{BoundError, BoundMethod, ChannelEstimator};
 use crate::estimate::observer::{
     DiscreteObserver, DisturbanceObserver, Observer, ObserverError, ObserverGains,
@@ -229,6 +229,10 @@ pub struct BarrierReport {
     pub residual: f64,
     /// Whether the row is active at the solution.
     pub active: bool,
+    /// How strongly the input acts on the barrier at this state
+    /// ([`crate::derive::Split::input_authority`]): near 0 at a singular configuration,
+    /// where the row no longer constrains `u`.
+    pub input_authority: f64,
 }
 
 /// The outcome of one control step.
@@ -503,6 +507,7 @@ impl<Sys: System> Controller<Sys> {
                     row: DrcbfRow::new(m),
                     residual: 0.0,
                     active: false,
+                    input_authority: 0.0,
                 })
                 .collect(),
             clf: use_clf.then(|| ClfRow::new(m)),
@@ -691,6 +696,7 @@ impl<Sys: System> Controller<Sys> {
         for (k, (cascade, split)) in self.cascades.iter().zip(splits).enumerate() {
             let report = &mut self.result.barriers[k];
             report.b = split.b;
+            report.input_authority = split.input_authority;
             cascade.row(split, &mut report.row)?;
         }
         // QP data: barrier rows -phi_1 u <= phi_0 - mu.
@@ -973,18 +979,18 @@ impl<Sys: System> Controller<Sys> {
 fn check_state<Sys: System>(x: &[f64]) -> Result<(), ControlError> {
     let model = Sys::MODEL;
     if x.len() != model.state_dim() {
-        return Err(DeriveError::StateDimension {
+        return Err(DeriveError::from(EvaluationError::StateDimension {
             model: model.name,
             got: x.len(),
             want: model.state_dim(),
-        }
+        })
         .into());
     }
     if let Some((s, &v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(DeriveError::NonFiniteState {
+        return Err(DeriveError::from(EvaluationError::NonFiniteState {
             state: model.states[s],
             value: v,
-        }
+        })
         .into());
     }
     Ok(())

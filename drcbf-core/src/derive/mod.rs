@@ -4,10 +4,20 @@
 //!
 //! - [`taylor`]: truncated Taylor series in time whose coefficients are polynomials in the
 //!   estimation errors and the inputs (DESIGN §2.2);
-//! - [`split`]: the structure of every barrier and the split `alpha_i`, `beta_i`,
-//!   `beta_u`, `Gamma_i` at a state.
+//! - [`structure`]: each barrier's relative degree (from the dependency graph, raised
+//!   where the input terms cancel in the expansion), the disturbance derivatives it needs
+//!   and the degrees of its `beta_i`;
+//! - [`split`]: the split `alpha_i`, `beta_i`, `beta_u`, `Gamma_i` of (7) and (19) at a
+//!   state, from one expansion shared by all barriers;
+//! - [`error`]: construction-time ([`ModelError`], [`StructureError`]) and
+//!   evaluation-time ([`EvaluationError`]) errors under the umbrella [`DeriveError`].
 
+mod engine;
+pub mod error;
 pub mod split;
+pub mod structure;
 pub mod taylor;
 
-pub use split::{BarrierStructure, Derivation, DeriveError, Split};
+pub use error::{DeriveError, EvaluationError, ModelError, StructureError};
+pub use split::{Derivation, Split};
+pub use structure::{AUTHORITY_THRESHOLD, BarrierStructure};

@@ -1,4 +1,4 @@
-//! The high-order derivative split (7), relative degrees and the Gamma bounds of (19).
+//! The split (7) of every barrier and the Gamma bounds of (19) at a state.
 //!
 //! For a barrier `b` of input relative degree `r` along (4),
 //!
@@ -21,236 +21,17 @@
 //! `b^(i)` is `alpha_i + beta_i(y_hat)`, its `u`-linear terms give `beta_u`, its pure `e`
 //! terms give the `c_a`; `alpha_i` itself is the polynomial evaluated at `e = -y_hat`.
 //!
-//! ## Structure
-//!
-//! Relative degrees are structural, from the dependency graph of the declaration
-//! ([`Model`]): with `dist(s)` the number of differentiations after which state `s` enters
-//! `b^(i)`, an input whose gain sits on state `s` first appears at order `dist(s) + 1`, and
-//! the derivative `d_c^(j)` of a disturbance on state `s` first appears at order
-//! `dist(s) + 1 + j`. So `r = 1 + min dist` over input-driven states, the disturbance
-//! relative degree `r_D = 1 + min dist` over disturbed states, and the barrier needs
-//! `d_c^(j)` exactly for `j <= r - 1 - dist(s_c)`: the other estimation-error variables are
-//! pruned from the ring. A numerically vanishing `beta_u` at a state is reported, not
-//! hidden ([`Derivation::require_input_authority`]).
+//! The orders `r` come from [`crate::derive::structure`]: the first order at which the
+//! input appears in the expansion. Where `beta_u` vanishes only at some states, each
+//! evaluation reports it in [`Split::input_authority`].
 
-use crate::derive::taylor::{Basis, Jet, MAX_ORDER, Tape, TapeError, Variable};
+use crate::System;
+use crate::derive::engine::{Engine, Kind};
+use crate::derive::error::{DeriveError, EvaluationError};
+use crate::derive::structure::{AUTHORITY_THRESHOLD, BarrierStructure, max_abs, resolve};
 use crate::estimate::Estimates;
-use crate::{Model, System};
 use core::fmt;
 use core::marker::PhantomData;
-
-/// Errors of the derivative split.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum DeriveError {
-    /// The declaration's structural data is inconsistent.
-    #[error("model `{model}`: {what}")]
-    InvalidModel {
-        /// Name of the model.
-        model: &'static str,
-        /// What is inconsistent.
-        what: String,
-    },
-    /// No input reaches the barrier at any order.
-    #[error(
-        "barrier `{barrier}`: no input reaches it at any order (it reads only states the inputs never drive)"
-    )]
-    Unreachable {
-        /// The barrier.
-        barrier: &'static str,
-    },
-    /// The relative degree exceeds what the jet ring supports.
-    #[error("barrier `{barrier}`: relative degree {order} exceeds the supported maximum {max}")]
-    OrderTooHigh {
-        /// The barrier.
-        barrier: &'static str,
-        /// Its relative degree.
-        order: usize,
-        /// The supported maximum.
-        max: usize,
-    },
-    /// A state is not finite.
-    #[error("state `{state}` is not finite ({value})")]
-    NonFiniteState {
-        /// The state.
-        state: &'static str,
-        /// Its value.
-        value: f64,
-    },
-    /// The state vector has the wrong length.
-    #[error("state vector has {got} entries, model `{model}` has {want} states")]
-    StateDimension {
-        /// Name of the model.
-        model: &'static str,
-        /// Entries given.
-        got: usize,
-        /// States declared.
-        want: usize,
-    },
-    /// The estimates do not hold a derivative order a barrier needs.
-    #[error(
-        "barrier `{barrier}` needs derivative order {order} of disturbance `{channel}`, the estimates hold orders below {available}"
-    )]
-    MissingOrder {
-        /// The barrier.
-        barrier: &'static str,
-        /// The disturbance channel.
-        channel: &'static str,
-        /// The order needed.
-        order: usize,
-        /// Orders available.
-        available: usize,
-    },
-    /// An estimate or bound is not finite (or a bound is negative).
-    #[error("disturbance `{channel}`, derivative order {order}: {what} is {value}")]
-    BadEstimate {
-        /// The disturbance channel.
-        channel: &'static str,
-        /// The derivative order.
-        order: usize,
-        /// `"estimate"` or `"bound"`.
-        what: &'static str,
-        /// The offending value.
-        value: f64,
-    },
-    /// A derived term is not finite (the state is outside the domain of a function).
-    #[error("barrier `{barrier}`, order {order}: {term} is not finite")]
-    NonFiniteTerm {
-        /// The barrier.
-        barrier: &'static str,
-        /// The derivative order.
-        order: usize,
-        /// `"b"`, `"alpha"`, `"beta"`, `"beta_u"` or `"Gamma"`.
-        term: &'static str,
-    },
-    /// The input appears below the relative degree (inconsistent structural data).
-    #[error(
-        "barrier `{barrier}`, order {order}: input `{input}` appears below the relative degree {relative_degree} (the declared reads are incomplete)"
-    )]
-    InputBelowRelativeDegree {
-        /// The barrier.
-        barrier: &'static str,
-        /// The order at which it appears.
-        order: usize,
-        /// The input.
-        input: &'static str,
-        /// The structural relative degree.
-        relative_degree: usize,
-    },
-    /// The input's coefficient depends on a disturbance: the split (7) is ill-posed.
-    #[error(
-        "barrier `{barrier}`, order {order}: input `{input}` is multiplied by derivative {derivative} of disturbance `{channel}`; the split (7) needs a disturbance-free beta_u"
-    )]
-    InputGainDependsOnDisturbance {
-        /// The barrier.
-        barrier: &'static str,
-        /// The order.
-        order: usize,
-        /// The input.
-        input: &'static str,
-        /// The disturbance.
-        channel: &'static str,
-        /// The derivative order of the disturbance.
-        derivative: usize,
-    },
-    /// `beta_u` vanishes at this state: no input can act on the barrier here.
-    #[error(
-        "barrier `{barrier}`, order {order}: beta_u vanishes at this state (|beta_u| = {norm:e}); no input acts on the barrier here"
-    )]
-    VanishingInputGain {
-        /// The barrier.
-        barrier: &'static str,
-        /// The relative degree.
-        order: usize,
-        /// Euclidean norm of `beta_u`.
-        norm: f64,
-    },
-    /// `beta_u` vanishes and the input first appears one order higher multiplied by a
-    /// disturbance: the disturbance changes the relative degree.
-    #[error(
-        "barrier `{barrier}`: beta_u vanishes at order {order}; input `{input}` first appears at order {next} multiplied by derivative {derivative} of disturbance `{channel}`: the disturbance changes the relative degree"
-    )]
-    DisturbanceChangesRelativeDegree {
-        /// The barrier.
-        barrier: &'static str,
-        /// The structural relative degree.
-        order: usize,
-        /// The order at which the input appears.
-        next: usize,
-        /// The input.
-        input: &'static str,
-        /// The disturbance.
-        channel: &'static str,
-        /// The derivative order of the disturbance.
-        derivative: usize,
-    },
-    /// The barrier index is out of range.
-    #[error("model `{model}` has {count} barriers, index {index} is out of range")]
-    NoSuchBarrier {
-        /// Name of the model.
-        model: &'static str,
-        /// The index asked for.
-        index: usize,
-        /// Number of barriers.
-        count: usize,
-    },
-    /// Evaluation was nested inside another on the same thread.
-    #[error(transparent)]
-    Tape(#[from] TapeError),
-}
-
-/// The structural facts of one barrier.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BarrierStructure {
-    /// Name of the barrier.
-    pub name: &'static str,
-    /// Index among the declared barriers.
-    pub index: usize,
-    /// Input relative degree `r`.
-    pub relative_degree: usize,
-    /// Disturbance relative degree `r_D`, if a disturbance reaches the barrier.
-    pub disturbance_relative_degree: Option<usize>,
-    /// For each disturbance channel, the number of derivative orders the barrier needs
-    /// (`d_c^(0..n)`, `0` if the channel does not reach the barrier by order `r`).
-    pub disturbance_orders: Vec<usize>,
-    /// The inputs that appear at order `r`.
-    pub inputs: Vec<usize>,
-    /// Degree of `beta_i` as a polynomial in `y`, for `i = 1..=r` (index `i - 1`), at a
-    /// generic point; `None` where the generic point was outside the domain.
-    pub beta_degrees: Vec<Option<usize>>,
-    channel_names: Vec<&'static str>,
-    input_names: Vec<&'static str>,
-}
-
-impl fmt::Display for BarrierStructure {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "barrier `{}`: r = {}", self.name, self.relative_degree)?;
-        match self.disturbance_relative_degree {
-            Some(rd) => write!(f, ", r_D = {rd}")?,
-            None => write!(f, ", r_D = none")?,
-        }
-        let inputs: Vec<_> = self.inputs.iter().map(|&j| self.input_names[j]).collect();
-        write!(f, "; inputs at order r: {}", inputs.join(", "))?;
-        let mut used = Vec::new();
-        for (c, &n) in self.disturbance_orders.iter().enumerate() {
-            for j in 0..n {
-                used.push(format!("{}{}", self.channel_names[c], "'".repeat(j)));
-            }
-        }
-        if used.is_empty() {
-            write!(f, "; no disturbance derivative needed")?;
-        } else {
-            write!(f, "; needs {}", used.join(", "))?;
-        }
-        write!(f, "; deg beta_i in y:")?;
-        for (i, d) in self.beta_degrees.iter().enumerate() {
-            match d {
-                Some(d) => write!(f, " beta_{}:{}", i + 1, d)?,
-                None => write!(f, " beta_{}:?", i + 1)?,
-            }
-        }
-        Ok(())
-    }
-}
 
 /// The split of one barrier at one state: `b`, `alpha_i`, `beta_i(y_hat)`, `beta_u`,
 /// `Gamma_i`. Vectors are indexed by the derivative order `i = 0..=r` (`alpha[0] = b`,
@@ -267,6 +48,20 @@ pub struct Split {
     pub beta_u: Vec<f64>,
     /// `Gamma_i(x, y_hat, eps)`, `i = 0..=r`.
     pub gamma: Vec<f64>,
+    /// How strongly the input acts on `b^(r)` at this state, in `[0, 1]`:
+    ///
+    /// ```text
+    /// max_j |beta_u,j(x)| / max(s_r(x), s_g)
+    /// ```
+    ///
+    /// with `s_r(x)` the largest coefficient of `b^(r)` at `x` as a polynomial in `(e, u)`
+    /// and `s_g` the largest `|beta_u,j|` at the generic points of construction
+    /// ([`BarrierStructure::generic_input_gain`]); `0` when `beta_u = 0`. It falls to `0` at a
+    /// singular configuration, where the relative degree `r` is lost and the row
+    /// `beta_u u >= ...` of (20) no longer constrains `u`; below
+    /// [`AUTHORITY_THRESHOLD`] ([`Split::has_input_authority`] is `false`) `beta_u` is zero to
+    /// rounding.
+    pub input_authority: f64,
 }
 
 impl Split {
@@ -277,6 +72,7 @@ impl Split {
             beta: vec![0.0; r + 1],
             beta_u: vec![0.0; m],
             gamma: vec![0.0; r + 1],
+            input_authority: 0.0,
         }
     }
     /// The relative degree `r`.
@@ -291,434 +87,88 @@ impl Split {
     pub fn input_gain_norm(&self) -> f64 {
         self.beta_u.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Var {
-    Error { channel: usize, order: usize },
-    Input(usize),
-}
-
-/// What a monomial of the ring is made of.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Kind {
-    Constant,
-    /// Pure estimation-error monomial: `(start, end)` into the factor list.
-    Error(usize, usize),
-    /// A single input (its index in `u`).
-    Input(usize),
-    /// An input times estimation errors: the input and one error factor.
-    Mixed {
-        input: usize,
-        channel: usize,
-        order: usize,
-    },
-}
-
-/// One Taylor expansion of `x(t)` shared by a set of barriers: the jet ring over the
-/// union of their variables, up to the highest order any of them needs.
-#[derive(Debug)]
-struct Engine {
-    model: Model,
-    order: usize,
-    /// The barriers expanded and the order each needs.
-    barriers: Vec<(usize, usize)>,
-    /// `error_monomial[c * order + j]`: the monomial of `e_{c,j}`, if in the ring.
-    error_monomial: Vec<Option<usize>>,
-    input_var: Vec<Option<usize>>,
-    vars: Vec<Var>,
-    kinds: Vec<Kind>,
-    /// `(variable, exponent)` factors of the pure error monomials.
-    factors: Vec<(usize, i32)>,
-    tape: Tape,
-    x: Vec<Jet>,
-    f: Vec<Jet>,
-    g: Vec<Jet>,
-    /// `block_len(order)`: width of one row of a derivative table.
-    width: usize,
-    /// Per barrier, `(order + 1) x width`: row `i` holds the coefficients of `b^(i)`.
-    tables: Vec<f64>,
-    /// Per variable: `eps`, then `-y_hat`.
-    var_values: Vec<f64>,
-    /// Per barrier, per channel: the number of derivative orders it needs.
-    needs: Vec<Vec<usize>>,
-    /// The monomial of each input in the ring, if the input is a variable.
-    input_monomial: Vec<Option<usize>>,
-    /// `f(x)` and the entries of `g(x)` on plain numbers (the order-0 step).
-    f0: Vec<f64>,
-    g0: Vec<f64>,
-}
-
-impl Engine {
-    /// `barriers`: `(index, order)` pairs; the ring keeps the inputs and error variables
-    /// that reach one of them by its order.
-    fn new(model: Model, barriers: Vec<(usize, usize)>) -> Result<Self, DeriveError> {
-        let order = barriers.iter().map(|b| b.1).max().unwrap_or(0);
-        if order > MAX_ORDER {
-            let name = barriers
-                .iter()
-                .find(|b| b.1 == order)
-                .map_or("?", |b| model.barriers[b.0].name);
-            return Err(DeriveError::OrderTooHigh {
-                barrier: name,
-                order,
-                max: MAX_ORDER,
-            });
-        }
-        let dists: Vec<Vec<Option<usize>>> = barriers
-            .iter()
-            .map(|&(k, _)| distances(&model, k))
-            .collect();
-        let reaches = |state: usize, extra: usize| {
-            barriers
-                .iter()
-                .zip(&dists)
-                .any(|(&(_, r), d)| d[state].is_some_and(|ds| ds + extra < r))
-        };
-        let needs: Vec<Vec<usize>> = barriers
-            .iter()
-            .zip(&dists)
-            .map(|(&(_, r), d)| {
-                model
-                    .disturbances
-                    .iter()
-                    .map(|dc| d[dc.state].map_or(0, |ds| r.saturating_sub(ds)))
-                    .collect()
-            })
-            .collect();
-        let mut vars = Vec::new();
-        let mut input_var = vec![None; model.input_dim()];
-        for (j, slot) in input_var.iter_mut().enumerate() {
-            if model
-                .input_entries
-                .iter()
-                .any(|e| e.input == j && reaches(e.state, 0))
-            {
-                *slot = Some(vars.len());
-                vars.push(Var::Input(j));
-            }
-        }
-        for (c, d) in model.disturbances.iter().enumerate() {
-            for j in 0..order {
-                if reaches(d.state, j) {
-                    vars.push(Var::Error {
-                        channel: c,
-                        order: j,
-                    });
-                }
-            }
-        }
-        let variables: Vec<Variable> = vars
-            .iter()
-            .map(|v| match *v {
-                Var::Input(_) => Variable {
-                    weight: 1,
-                    linear: true,
-                },
-                Var::Error { order, .. } => Variable {
-                    weight: order + 1,
-                    linear: false,
-                },
-            })
-            .collect();
-        let basis = Basis::new(order, &variables);
-        let mut error_monomial = vec![None; model.disturbances.len() * order];
-        for (v, var) in vars.iter().enumerate() {
-            if let Var::Error { channel, order: j } = *var {
-                error_monomial[channel * order + j] = basis.variable_monomial(v);
-            }
-        }
-        let mut kinds = Vec::with_capacity(basis.monomial_count());
-        let mut factors = Vec::new();
-        for a in 0..basis.monomial_count() {
-            let exps = basis.exponents(a);
-            let mut input = None;
-            let mut error = None;
-            for (v, &p) in exps.iter().enumerate() {
-                if p == 0 {
-                    continue;
-                }
-                match vars[v] {
-                    Var::Input(j) => input = Some(j),
-                    Var::Error { channel, order } => {
-                        error.get_or_insert((channel, order));
-                    }
-                }
-            }
-            kinds.push(match (input, error) {
-                (None, None) => Kind::Constant,
-                (Some(j), None) => Kind::Input(j),
-                (Some(j), Some((channel, order))) => Kind::Mixed {
-                    input: j,
-                    channel,
-                    order,
-                },
-                (None, Some(_)) => {
-                    let start = factors.len();
-                    for (v, &p) in exps.iter().enumerate() {
-                        if p > 0 {
-                            factors.push((v, i32::from(p)));
-                        }
-                    }
-                    Kind::Error(start, factors.len())
-                }
-            });
-        }
-        let input_monomial = input_var
-            .iter()
-            .map(|v| v.and_then(|v| basis.variable_monomial(v)))
-            .collect();
-        let n = model.state_dim();
-        let width = basis.block_len(order);
-        let nvars = vars.len();
-        let tables = vec![0.0; barriers.len() * (order + 1) * width];
-        Ok(Engine {
-            model,
-            order,
-            barriers,
-            error_monomial,
-            input_var,
-            vars,
-            kinds,
-            factors,
-            tape: Tape::new(basis),
-            x: vec![Jet::default(); n],
-            f: vec![Jet::default(); n],
-            g: vec![Jet::default(); model.input_entries.len()],
-            width,
-            tables,
-            var_values: vec![0.0; 2 * nvars],
-            needs,
-            input_monomial,
-            f0: vec![0.0; n],
-            g0: vec![0.0; model.input_entries.len()],
-        })
+    /// Whether some input acts on the barrier at this state:
+    /// [`Split::input_authority`] `>` [`AUTHORITY_THRESHOLD`].
+    pub fn has_input_authority(&self) -> bool {
+        self.input_authority > AUTHORITY_THRESHOLD
     }
 
-    /// Checks the state and the estimates the ring needs.
-    fn check_inputs(&self, x: &[f64], est: &Estimates) -> Result<(), DeriveError> {
-        let model = self.model;
-        if x.len() != model.state_dim() {
-            return Err(DeriveError::StateDimension {
-                model: model.name,
-                got: x.len(),
-                want: model.state_dim(),
-            });
-        }
-        if let Some((s, &v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(DeriveError::NonFiniteState {
-                state: model.states[s],
-                value: v,
-            });
-        }
-        for (c, d) in model.disturbances.iter().enumerate() {
-            let needed = (0..self.order)
-                .filter(|&j| self.error_monomial[c * self.order + j].is_some())
-                .count();
-            if needed == 0 {
-                continue;
-            }
-            if c >= est.channels() || needed > est.orders() {
-                let available = if c < est.channels() { est.orders() } else { 0 };
-                let slot = (0..self.barriers.len())
-                    .find(|&b| self.needs[b][c] > available)
-                    .unwrap_or(0);
-                return Err(DeriveError::MissingOrder {
-                    barrier: model.barriers[self.barriers[slot].0].name,
-                    channel: d.name,
-                    order: self.needs[slot][c].max(1) - 1,
-                    available,
-                });
-            }
-            for j in 0..needed {
-                let (y, e) = (est.estimate(c, j), est.bound(c, j));
-                if !y.is_finite() {
-                    return Err(DeriveError::BadEstimate {
-                        channel: d.name,
-                        order: j,
-                        what: "estimate",
-                        value: y,
-                    });
-                }
-                if !e.is_finite() || e < 0.0 {
-                    return Err(DeriveError::BadEstimate {
-                        channel: d.name,
-                        order: j,
-                        what: "bound",
-                        value: e,
-                    });
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Expands `x(t)` once and fills the derivative table of every barrier.
-    fn expand<Sys: System>(
+    /// Reads the split (7) and the bounds (19) of the barrier in `slot` off the engine's
+    /// last expansion; `generic_gain` is the barrier's
+    /// [`BarrierStructure::generic_input_gain`].
+    fn fill(
         &mut self,
-        sys: &Sys,
-        x: &[f64],
-        est: &Estimates,
-    ) -> Result<(), DeriveError> {
-        self.check_inputs(x, est)?;
-        let model = self.model;
-        let order = self.order;
-        let (xs, fs, gs) = (&mut self.x, &mut self.f, &mut self.g);
-        let (error_monomial, input_var) = (&self.error_monomial, &self.input_var);
-        let (barriers, tables) = (&self.barriers, &mut self.tables);
-        let table_len = (order + 1) * self.width;
-        // Order 0 on plain numbers: x_1 = f(x) + g(x) u + d(0).
-        sys.drift(x, &mut self.f0);
-        sys.input_gain(x, &mut self.g0);
-        let (f0, g0, input_monomial) = (&self.f0, &self.g0, &self.input_monomial);
-        let poisoned = self.tape.record(|rec| {
-            for (s, &v) in x.iter().enumerate() {
-                xs[s] = rec.constant(v);
-                if order >= 1 {
-                    rec.add_coefficient(xs[s], 1, 0, f0[s]);
-                }
-            }
-            if order >= 1 {
-                for (e, &gv) in model.input_entries.iter().zip(g0.iter()) {
-                    if let Some(mono) = input_monomial[e.input] {
-                        rec.add_coefficient(xs[e.state], 1, mono, gv);
-                    }
-                }
-                for (c, d) in model.disturbances.iter().enumerate() {
-                    if let Some(m) = error_monomial[c * order] {
-                        rec.add_coefficient(xs[d.state], 1, 0, est.estimate(c, 0));
-                        rec.add_coefficient(xs[d.state], 1, m, 1.0);
-                    }
-                }
-            }
-            let mut factorial = 1.0;
-            for k in 1..order {
-                factorial *= k as f64;
-                rec.set_active_order(k);
-                let mark = rec.len();
-                sys.drift(xs, fs);
-                sys.input_gain(xs, gs);
-                let inv = 1.0 / (k as f64 + 1.0);
-                for s in 0..xs.len() {
-                    rec.accumulate_shifted(xs[s], fs[s], k, 1, None, inv);
-                }
-                for (e, &gj) in model.input_entries.iter().zip(gs.iter()) {
-                    if let Some(v) = input_var[e.input] {
-                        rec.accumulate_shifted(xs[e.state], gj, k, 1, Some(v), inv);
-                    }
-                }
-                for (c, d) in model.disturbances.iter().enumerate() {
-                    if let Some(m) = error_monomial[c * order + k] {
-                        let scale = inv / factorial;
-                        rec.add_coefficient(xs[d.state], k + 1, 0, est.estimate(c, k) * scale);
-                        rec.add_coefficient(xs[d.state], k + 1, m, scale);
-                    }
-                }
-                rec.truncate(mark);
-            }
-            rec.set_active_order(order);
-            for (slot, &(k, _)) in barriers.iter().enumerate() {
-                let b = sys.barrier(k, xs);
-                rec.derivative_table(b, &mut tables[slot * table_len..(slot + 1) * table_len]);
-            }
-            rec.poisoned()
-        })?;
-        if poisoned {
-            return Err(DeriveError::NonFiniteTerm {
-                barrier: model.barriers[self.barriers[0].0].name,
-                order: 0,
-                term: "b",
-            });
-        }
-        let nv = self.vars.len();
-        for (v, var) in self.vars.iter().enumerate() {
-            if let Var::Error { channel, order } = *var {
-                self.var_values[v] = est.bound(channel, order);
-                self.var_values[nv + v] = -est.estimate(channel, order);
-            }
-        }
-        Ok(())
-    }
-
-    /// Row `i` of the derivative table of the barrier in `slot`.
-    fn row(&self, slot: usize, i: usize) -> &[f64] {
-        let table_len = (self.order + 1) * self.width;
-        let start = slot * table_len + i * self.width;
-        &self.tables[start..start + self.width]
-    }
-
-    /// The split (7) and the bounds (19) of the barrier in `slot` from its table.
-    fn split(&self, slot: usize, split: &mut Split) -> Result<(), DeriveError> {
-        let (k, r) = self.barriers[slot];
-        let name = self.model.barriers[k].name;
-        let nv = self.vars.len();
-        let scale_r = self
-            .row(slot, r)
-            .iter()
-            .fold(0.0_f64, |m, v| m.max(v.abs()));
-        split.b = self.row(slot, 0)[0];
-        if !split.b.is_finite() {
-            return Err(DeriveError::NonFiniteTerm {
+        engine: &Engine,
+        slot: usize,
+        generic_gain: f64,
+    ) -> Result<(), EvaluationError> {
+        let (k, r) = engine.barriers[slot];
+        let model = engine.model;
+        let name = model.barriers[k].name;
+        self.b = engine.row(slot, 0)[0];
+        if !self.b.is_finite() {
+            return Err(EvaluationError::NonFiniteTerm {
                 barrier: name,
                 order: 0,
                 term: "b",
             });
         }
-        split.alpha[0] = split.b;
-        split.beta_u.iter_mut().for_each(|v| *v = 0.0);
+        self.alpha[0] = self.b;
+        self.beta_u.iter_mut().for_each(|v| *v = 0.0);
+        let scale_r = max_abs(engine.row(slot, r));
         for i in 1..=r {
             let (mut constant, mut alpha, mut gamma) = (0.0, 0.0, 0.0);
-            let len = self.tape.basis().block_len(i);
-            for (a, &c) in self.row(slot, i).iter().enumerate().take(len) {
-                match self.kinds[a] {
+            let row = engine.row(slot, i);
+            for (a, &c) in row.iter().enumerate() {
+                match engine.kinds[a] {
                     Kind::Constant => {
                         constant += c;
                         alpha += c;
                     }
                     Kind::Error(s, e) => {
-                        let (mut eps_pow, mut y_pow) = (1.0, 1.0);
-                        for &(v, p) in &self.factors[s..e] {
-                            eps_pow *= self.var_values[v].powi(p);
-                            y_pow *= self.var_values[nv + v].powi(p);
-                        }
+                        let (eps_pow, y_pow) = engine.error_powers(s, e);
                         gamma += c.abs() * eps_pow;
                         alpha += c * y_pow;
                     }
-                    Kind::Input(j) | Kind::Mixed { input: j, .. } if i < r && c != 0.0 => {
-                        return Err(DeriveError::InputBelowRelativeDegree {
+                    // Below r the input terms cancel (exactly, or to rounding where r was
+                    // raised above the structural order).
+                    Kind::Input(j) | Kind::Mixed { input: j, .. }
+                        if i < r && c != 0.0 && c.abs() > AUTHORITY_THRESHOLD * max_abs(row) =>
+                    {
+                        return Err(EvaluationError::InputBelowRelativeDegree {
                             barrier: name,
                             order: i,
-                            input: self.model.inputs[j],
+                            input: model.inputs[j],
                             relative_degree: r,
                         });
                     }
-                    Kind::Input(j) if i == r => split.beta_u[j] = c,
+                    Kind::Input(j) if i == r => self.beta_u[j] = c,
                     Kind::Mixed {
                         input,
                         channel,
                         order,
-                    } if i == r && c.abs() > 1e-10 * scale_r.max(1e-300) => {
-                        return Err(DeriveError::InputGainDependsOnDisturbance {
+                    } if i == r && c.abs() > AUTHORITY_THRESHOLD * scale_r => {
+                        return Err(EvaluationError::InputGainDependsOnDisturbance {
                             barrier: name,
                             order: i,
-                            input: self.model.inputs[input],
-                            channel: self.model.disturbances[channel].name,
+                            input: model.inputs[input],
+                            channel: model.disturbances[channel].name,
                             derivative: order,
                         });
                     }
                     Kind::Input(_) | Kind::Mixed { .. } => {}
                 }
             }
-            split.alpha[i] = alpha;
-            split.beta[i] = constant - alpha;
-            split.gamma[i] = gamma;
+            self.alpha[i] = alpha;
+            self.beta[i] = constant - alpha;
+            self.gamma[i] = gamma;
             for (term, v) in [
                 ("alpha", alpha),
                 ("beta", constant - alpha),
                 ("Gamma", gamma),
             ] {
                 if !v.is_finite() {
-                    return Err(DeriveError::NonFiniteTerm {
+                    return Err(EvaluationError::NonFiniteTerm {
                         barrier: name,
                         order: i,
                         term,
@@ -726,172 +176,21 @@ impl Engine {
                 }
             }
         }
-        if split.beta_u.iter().any(|v| !v.is_finite()) {
-            return Err(DeriveError::NonFiniteTerm {
+        if self.beta_u.iter().any(|v| !v.is_finite()) {
+            return Err(EvaluationError::NonFiniteTerm {
                 barrier: name,
                 order: r,
                 term: "beta_u",
             });
         }
+        let gain = max_abs(&self.beta_u);
+        self.input_authority = if gain == 0.0 {
+            0.0
+        } else {
+            gain / scale_r.max(generic_gain)
+        };
         Ok(())
     }
-
-    /// Degree in `y` of `beta_i`, `i = 1..=r`, for the barrier in `slot` (coefficients
-    /// below `1e-12` of the row's largest are taken as zero); `None` if not finite.
-    fn beta_degrees(&self, slot: usize) -> Option<Vec<usize>> {
-        let r = self.barriers[slot].1;
-        let mut degrees = Vec::with_capacity(r);
-        for i in 1..=r {
-            let row = self.row(slot, i);
-            if row.iter().any(|v| !v.is_finite()) {
-                return None;
-            }
-            let scale = row.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-            let mut deg = 0;
-            for (a, &c) in row.iter().enumerate() {
-                if let Kind::Error(s, e) = self.kinds[a] {
-                    if c.abs() > 1e-12 * scale {
-                        let d: i32 = self.factors[s..e].iter().map(|&(_, p)| p).sum();
-                        deg = deg.max(d as usize);
-                    }
-                }
-            }
-            degrees.push(deg);
-        }
-        Some(degrees)
-    }
-}
-
-/// BFS distances from the barrier's reads through the dependency graph.
-fn distances(model: &Model, index: usize) -> Vec<Option<usize>> {
-    let n = model.state_dim();
-    let mut dist = vec![None; n];
-    let mut frontier: Vec<usize> = Vec::new();
-    for &s in model.barriers[index].reads {
-        if s < n && dist[s].is_none() {
-            dist[s] = Some(0);
-            frontier.push(s);
-        }
-    }
-    let mut level = 0;
-    while !frontier.is_empty() {
-        level += 1;
-        let mut next = Vec::new();
-        for &s in &frontier {
-            let drift = model.drift_reads.get(s).copied().unwrap_or(&[]);
-            let gains = model
-                .input_entries
-                .iter()
-                .filter(|e| e.state == s)
-                .flat_map(|e| e.reads.iter());
-            for &t in drift.iter().chain(gains) {
-                if t < n && dist[t].is_none() {
-                    dist[t] = Some(level);
-                    next.push(t);
-                }
-            }
-        }
-        frontier = next;
-    }
-    dist
-}
-
-fn validate(model: &Model) -> Result<(), DeriveError> {
-    let n = model.state_dim();
-    let bad = |what: String| DeriveError::InvalidModel {
-        model: model.name,
-        what,
-    };
-    if n == 0 {
-        return Err(bad("no states".into()));
-    }
-    if model.drift_reads.len() != n {
-        return Err(bad(format!(
-            "drift_reads has {} entries for {n} states",
-            model.drift_reads.len()
-        )));
-    }
-    let in_range = |list: &[usize]| list.iter().all(|&s| s < n);
-    if !model.drift_reads.iter().all(|r| in_range(r)) {
-        return Err(bad("a drift reads a state index out of range".into()));
-    }
-    for e in model.input_entries {
-        if e.state >= n || e.input >= model.input_dim() || !in_range(e.reads) {
-            return Err(bad(format!(
-                "input entry ({}, {}) is out of range",
-                e.state, e.input
-            )));
-        }
-    }
-    for d in model.disturbances {
-        if d.state >= n {
-            return Err(bad(format!(
-                "disturbance `{}` enters state {} out of range",
-                d.name, d.state
-            )));
-        }
-    }
-    for b in model.barriers {
-        if !in_range(b.reads) {
-            return Err(bad(format!(
-                "barrier `{}` reads a state out of range",
-                b.name
-            )));
-        }
-    }
-    Ok(())
-}
-
-fn analyse(model: &Model, index: usize) -> Result<BarrierStructure, DeriveError> {
-    validate(model)?;
-    let decl = model
-        .barriers
-        .get(index)
-        .ok_or(DeriveError::NoSuchBarrier {
-            model: model.name,
-            index,
-            count: model.barriers.len(),
-        })?;
-    let dist = distances(model, index);
-    let r = model
-        .input_entries
-        .iter()
-        .filter_map(|e| dist[e.state])
-        .min()
-        .map(|d| d + 1)
-        .ok_or(DeriveError::Unreachable { barrier: decl.name })?;
-    if r > MAX_ORDER {
-        return Err(DeriveError::OrderTooHigh {
-            barrier: decl.name,
-            order: r,
-            max: MAX_ORDER,
-        });
-    }
-    let mut inputs: Vec<usize> = model
-        .input_entries
-        .iter()
-        .filter(|e| dist[e.state] == Some(r - 1))
-        .map(|e| e.input)
-        .collect();
-    inputs.sort_unstable();
-    inputs.dedup();
-    let rd = model
-        .disturbances
-        .iter()
-        .filter_map(|d| dist[d.state])
-        .min()
-        .map(|d| d + 1);
-    Ok(BarrierStructure {
-        name: decl.name,
-        index,
-        relative_degree: r,
-        disturbance_relative_degree: rd,
-        disturbance_orders: vec![0; model.disturbances.len()],
-        inputs,
-        beta_degrees: vec![None; r],
-        channel_names: model.disturbances.iter().map(|d| d.name).collect(),
-        input_names: model.inputs.to_vec(),
-    })
 }
 
 /// The derivation engines of every barrier of a system.
@@ -956,37 +255,19 @@ impl<Sys> fmt::Debug for Derivation<Sys> {
 impl<Sys: System> Derivation<Sys> {
     /// Analyses every barrier of the system and builds the shared expansion.
     ///
-    /// Fails if a barrier is unreachable by the inputs or the model data is inconsistent.
-    /// Evaluates once at a generic point to size the tape and to find the degree of each
-    /// `beta_i`, so later evaluations allocate nothing.
+    /// Finds each relative degree from the expansion at generic points (see
+    /// [`crate::derive::structure`]); fails with a [`crate::derive::ModelError`] if the
+    /// model data is inconsistent, with a [`crate::derive::StructureError`] if a barrier
+    /// is unreachable by the inputs, its input terms cancel up to the ring's limit, or its
+    /// input first appears multiplied by a disturbance. The generic expansions size the
+    /// tape, so later evaluations allocate nothing.
     pub fn new(sys: &Sys) -> Result<Self, DeriveError> {
-        let model = Sys::MODEL;
-        validate(&model)?;
-        let mut structures = Vec::with_capacity(model.barriers.len());
-        for k in 0..model.barriers.len() {
-            structures.push(analyse(&model, k)?);
-        }
+        let (structures, engine) = resolve(sys)?;
+        let m = Sys::MODEL.input_dim();
         let splits = structures
             .iter()
-            .map(|st| Split::new(st.relative_degree, model.input_dim()))
+            .map(|st| Split::new(st.relative_degree, m))
             .collect();
-        let engine = if structures.is_empty() {
-            None
-        } else {
-            let list = structures
-                .iter()
-                .map(|st| (st.index, st.relative_degree))
-                .collect();
-            let mut engine = Engine::new(model, list)?;
-            for (st, needs) in structures.iter_mut().zip(&engine.needs) {
-                st.disturbance_orders = needs.clone();
-            }
-            let degrees = generic_degrees(&mut engine, sys);
-            for (st, d) in structures.iter_mut().zip(degrees) {
-                st.beta_degrees = d;
-            }
-            Some(engine)
-        };
         Ok(Derivation {
             structures,
             engine,
@@ -1019,7 +300,8 @@ impl<Sys: System> Derivation<Sys> {
     }
 
     /// The number of derivative orders of each disturbance channel that some barrier
-    /// needs (what a source of disturbance information must provide).
+    /// needs at its relative degree (what a source of disturbance information must
+    /// provide).
     pub fn required_orders(&self) -> Vec<usize> {
         (0..Sys::MODEL.disturbances.len())
             .map(|c| {
@@ -1042,7 +324,7 @@ impl<Sys: System> Derivation<Sys> {
     }
 
     /// The splits of every barrier at state `x` with disturbance information `est`,
-    /// from one shared Taylor expansion.
+    /// from one shared Taylor expansion. Allocates nothing.
     pub fn evaluate_all(
         &mut self,
         sys: &Sys,
@@ -1051,8 +333,8 @@ impl<Sys: System> Derivation<Sys> {
     ) -> Result<&[Split], DeriveError> {
         if let Some(engine) = self.engine.as_mut() {
             engine.expand(sys, x, est)?;
-            for (slot, split) in self.splits.iter_mut().enumerate() {
-                engine.split(slot, split)?;
+            for (slot, (split, st)) in self.splits.iter_mut().zip(&self.structures).enumerate() {
+                split.fill(engine, slot, st.generic_input_gain)?;
             }
         }
         Ok(&self.splits)
@@ -1067,11 +349,12 @@ impl<Sys: System> Derivation<Sys> {
         est: &Estimates,
     ) -> Result<&Split, DeriveError> {
         if k >= self.structures.len() {
-            return Err(DeriveError::NoSuchBarrier {
+            return Err(EvaluationError::NoSuchBarrier {
                 model: Sys::MODEL.name,
                 index: k,
                 count: self.structures.len(),
-            });
+            }
+            .into());
         }
         Ok(&self.evaluate_all(sys, x, est)?[k])
     }
@@ -1080,111 +363,14 @@ impl<Sys: System> Derivation<Sys> {
     pub fn split(&self, k: usize) -> Option<&Split> {
         self.splits.get(k)
     }
-
-    /// Checks that some input acts on barrier `k` at state `x`: `|beta_u| > tol`.
-    ///
-    /// If `beta_u` vanishes, looks one order higher: if the input appears there multiplied
-    /// by a disturbance, reports [`DeriveError::DisturbanceChangesRelativeDegree`],
-    /// otherwise [`DeriveError::VanishingInputGain`]. This diagnosis builds a second
-    /// expansion and allocates; it is meant for set-up checks, not for the control loop.
-    pub fn require_input_authority(
-        &mut self,
-        sys: &Sys,
-        k: usize,
-        x: &[f64],
-        est: &Estimates,
-        tol: f64,
-    ) -> Result<(), DeriveError> {
-        let norm = self.evaluate(sys, k, x, est)?.input_gain_norm();
-        if norm > tol {
-            return Ok(());
-        }
-        let r = self.structures[k].relative_degree;
-        let name = self.structures[k].name;
-        let n = r + 1;
-        let mut probe = Engine::new(Sys::MODEL, vec![(k, n)])?;
-        let mut wide = Estimates::new(Sys::MODEL.disturbances.len(), n);
-        for c in 0..wide.channels() {
-            for j in 0..n {
-                wide.set(c, j, est.estimate(c, j), est.bound(c, j));
-            }
-        }
-        probe.expand(sys, x, &wide)?;
-        let row = probe.row(0, n);
-        let scale = row.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        for (a, &c) in row.iter().enumerate() {
-            if let Kind::Mixed {
-                input,
-                channel,
-                order,
-            } = probe.kinds[a]
-            {
-                if c.abs() > 1e-10 * scale.max(1e-300) {
-                    return Err(DeriveError::DisturbanceChangesRelativeDegree {
-                        barrier: name,
-                        order: r,
-                        next: n,
-                        input: Sys::MODEL.inputs[input],
-                        channel: Sys::MODEL.disturbances[channel].name,
-                        derivative: order,
-                    });
-                }
-            }
-        }
-        Err(DeriveError::VanishingInputGain {
-            barrier: name,
-            order: r,
-            norm,
-        })
-    }
-}
-
-/// Degrees of every `beta_i` at a deterministic generic point (the first of a few that
-/// lies inside the domain of the declared functions).
-fn generic_degrees<Sys: System>(engine: &mut Engine, sys: &Sys) -> Vec<Vec<Option<usize>>> {
-    let model = Sys::MODEL;
-    let n = model.state_dim();
-    let mut est = Estimates::new(model.disturbances.len(), engine.order.max(1));
-    for c in 0..est.channels() {
-        for j in 0..est.orders() {
-            est.set(c, j, 0.31 + 0.17 * (c + 2 * j) as f64, 1.0);
-        }
-    }
-    let slots = engine.barriers.len();
-    let mut found: Vec<Option<Vec<usize>>> = vec![None; slots];
-    for attempt in 0..4 {
-        let x: Vec<f64> = (0..n)
-            .map(|s| {
-                let u = ((s * 7 + attempt * 3) % 11) as f64 / 11.0;
-                (0.45 + 0.8 * u) * if attempt % 2 == 1 { 0.1 } else { 1.0 }
-            })
-            .collect();
-        if engine.expand(sys, &x, &est).is_ok() {
-            for (slot, f) in found.iter_mut().enumerate() {
-                if f.is_none() {
-                    *f = engine.beta_degrees(slot);
-                }
-            }
-        }
-        if found.iter().all(Option::is_some) {
-            break;
-        }
-    }
-    found
-        .into_iter()
-        .zip(&engine.barriers)
-        .map(|(f, &(_, r))| match f {
-            Some(d) => d.into_iter().map(Some).collect(),
-            None => vec![None; r],
-        })
-        .collect()
 }
 
 #[cfg(test)]
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
-    use crate::{BarrierDecl, Disturbance, InputEntry, Scalar};
+    use crate::derive::StructureError;
+    use crate::{BarrierDecl, Disturbance, InputEntry, Model, Scalar};
     use approx::assert_relative_eq;
     use proptest::prelude::*;
 
@@ -1609,62 +795,54 @@ mod tests {
 
     #[test]
     fn disturbance_that_changes_the_relative_degree_is_refused() {
-        let mut d = Derivation::new(&Rotor).unwrap();
-        assert_eq!(d.structure(0).relative_degree, 2);
-        let mut est = Estimates::new(2, 2);
-        est.set(0, 0, 0.4, 0.1);
-        est.set(1, 0, -0.2, 0.1);
-        let x = [0.7, -0.3, 1.0];
-        let split = d.evaluate(&Rotor, 0, &x, &est).unwrap();
-        assert!(split.input_gain_norm() < 1e-12);
-        let err = d
-            .require_input_authority(&Rotor, 0, &x, &est, 1e-9)
-            .unwrap_err();
+        // The input terms cancel at the structural order 2; at order 3 the input appears
+        // multiplied by d1 and d2.
+        let err = Derivation::new(&Rotor).unwrap_err();
+        assert!(err.at_construction());
         assert!(
             matches!(
                 err,
-                DeriveError::DisturbanceChangesRelativeDegree {
+                DeriveError::Structure(StructureError::InputTimesDisturbance {
                     barrier: "level",
-                    order: 2,
-                    next: 3,
+                    order: 3,
+                    structural: 2,
                     input: "u",
                     derivative: 0,
                     ..
-                }
+                })
             ),
             "{err}"
         );
-        // The UAV x barrier at psi = 0 has a vanishing beta_u but no disturbance coupling.
-        let mut du = Derivation::new(&UAV).unwrap();
-        let err = du
-            .require_input_authority(
-                &UAV,
-                0,
-                &[0.0, 0.0, 0.0, 0.0, 0.0],
-                &uav_estimates([0.0; 4], [0.0; 4]),
-                1e-9,
-            )
-            .unwrap_err();
-        assert!(
-            matches!(
-                err,
-                DeriveError::VanishingInputGain {
-                    barrier: "x_low",
-                    order: 2,
-                    ..
-                }
-            ),
-            "{err}"
-        );
-        assert!(
-            du.require_input_authority(
-                &UAV,
-                0,
-                &[0.0, 0.0, 0.5, 0.0, 0.0],
-                &uav_estimates([0.0; 4], [0.0; 4]),
-                1e-9
-            )
-            .is_ok()
+    }
+
+    #[test]
+    fn input_authority_flags_a_singular_heading() {
+        // beta_u of the UAV x barrier is -va sin(psi): zero at psi = 0.
+        let mut d = Derivation::new(&UAV).unwrap();
+        let est = uav_estimates([0.0; 4], [0.0; 4]);
+        let gain = d.structure(0).generic_input_gain;
+        assert!(gain > 1.0, "{gain}");
+        let split = d.evaluate(&UAV, 0, &[0.0; 5], &est).unwrap();
+        assert_eq!(split.input_authority, 0.0);
+        assert!(!split.has_input_authority());
+        let split = d
+            .evaluate(&UAV, 0, &[0.0, 0.0, 0.5, 0.0, 0.0], &est)
+            .unwrap();
+        // b'' = -va sin(psi) u_psi + wx': the row's coefficients are va sin(psi) and 1.
+        let g = UAV.va * 0.5_f64.sin();
+        assert_relative_eq!(split.input_authority, g / g.max(gain), max_relative = 1e-12);
+        assert!(split.input_authority > 0.4);
+        assert!(split.has_input_authority());
+        // Near the singularity the indicator falls continuously, relative to the gain at
+        // the generic points.
+        let psi: f64 = 1e-6;
+        let split = d
+            .evaluate(&UAV, 0, &[0.0, 0.0, psi, 0.0, 0.0], &est)
+            .unwrap();
+        assert_relative_eq!(
+            split.input_authority,
+            UAV.va * psi.sin() / gain,
+            max_relative = 1e-12
         );
     }
 
@@ -1679,14 +857,18 @@ mod tests {
         let err = d.evaluate(&UAV, 0, &[0.0; 4], &est).unwrap_err();
         assert!(matches!(
             err,
-            DeriveError::StateDimension {
+            DeriveError::Evaluation(EvaluationError::StateDimension {
                 got: 4,
                 want: 5,
                 ..
-            }
+            })
         ));
+        assert!(!err.at_construction());
         let err = d.evaluate(&UAV, 9, &[0.0; 5], &est).unwrap_err();
-        assert!(matches!(err, DeriveError::NoSuchBarrier { index: 9, .. }));
+        assert!(matches!(
+            err,
+            DeriveError::Evaluation(EvaluationError::NoSuchBarrier { index: 9, .. })
+        ));
         let short = Estimates::new(2, 1);
         let err = d.evaluate(&UAV, 0, &[0.0; 5], &short).unwrap_err();
         assert_eq!(
@@ -1736,6 +918,9 @@ mod tests {
             }
         }
         let err = Derivation::new(&Stuck).unwrap_err();
-        assert_eq!(err, DeriveError::Unreachable { barrier: "a_pos" });
+        assert_eq!(
+            err,
+            DeriveError::Structure(StructureError::Unreachable { barrier: "a_pos" })
+        );
     }
 }
