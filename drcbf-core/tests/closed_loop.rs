@@ -187,4 +187,7 @@ fn safety_filter_passes_safe_inputs_and_corrects_unsafe_ones() {
     assert!(r.u[0] < 3.0);
     assert!(r.barriers[0].residual >= -1e-6);
     assert!(r.barriers[0].active);
+    // b'' = -(u + w): beta_u = -1 is the largest coefficient of b'' and its size at the
+    // generic points, so the input acts fully.
+    assert_eq!(r.barriers[0].input_authority, 1.0);
 }
