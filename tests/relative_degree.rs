@@ -232,3 +232,34 @@ fn an_input_that_never_appears_is_refused() {
         )
     );
 }
+
+drcbf::system! {
+    /// Defined only for x1 < 0, where no generic point lies: b = ln(-x1),
+    /// b' = x2 / x1, b'' = u / x1 - x2^2 / x1^2.
+    pub struct NegativeDomain {
+        states { x1, x2 }
+        inputs { u }
+        dynamics {
+            dot(x1) = x2;
+            dot(x2) = u;
+        }
+        barriers { room = (-x1).ln(); }
+    }
+}
+
+#[test]
+fn without_a_generic_point_in_the_domain_the_structural_order_stands() {
+    let mut d = Derivation::new(&NegativeDomain).unwrap();
+    let st = d.structure(0).clone();
+    assert_eq!((st.structural_relative_degree, st.relative_degree), (2, 2));
+    assert_eq!(st.beta_degrees, vec![None, None]);
+    assert_eq!(st.generic_input_gain, 0.0);
+    let (x1, x2) = (-0.5, 0.25);
+    let split = d
+        .evaluate(&NegativeDomain, 0, &[x1, x2], &Estimates::new(0, 2))
+        .unwrap();
+    assert!((split.beta_u[0] - 1.0 / x1).abs() < 1e-15);
+    assert!((split.alpha[2] + x2 * x2 / (x1 * x1)).abs() < 1e-15);
+    // The reference scale is the row of b'' alone: |1/x1| is its largest coefficient.
+    assert_eq!(split.input_authority, 1.0);
+}
