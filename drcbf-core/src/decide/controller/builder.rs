@@ -271,6 +271,8 @@ impl<Sys: System> ControllerBuilder<Sys> {
                     row: DrcbfRow::new(m),
                     residual: 0.0,
                     active: false,
+                    input_authority: 0.0,
+                    authority_lost: false,
                 })
                 .collect(),
             clf: clf.as_ref().map(|_| ClfRow::new(m)),

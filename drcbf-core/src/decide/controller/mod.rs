@@ -256,6 +256,8 @@ impl<Sys: System> Controller<Sys> {
             .zip(self.result.barriers.iter_mut())
         {
             report.b = split.b;
+            report.input_authority = split.input_authority;
+            report.authority_lost = !split.has_input_authority();
             cascade.row(split, &mut report.row)?;
         }
         if let (Some(clf), Some(row)) = (self.clf.as_mut(), self.result.clf.as_mut()) {

@@ -40,6 +40,14 @@ pub struct BarrierReport {
     pub residual: f64,
     /// Whether the row is active at the solution.
     pub active: bool,
+    /// How strongly the input acts on the barrier at this state
+    /// ([`crate::derive::Split::input_authority`], in `[0, 1]`): near 0 at a singular
+    /// configuration (a gain that vanishes there), where the row no longer constrains `u`.
+    pub input_authority: f64,
+    /// Whether the input has lost its authority over the barrier here
+    /// (`input_authority` at or below [`crate::derive::AUTHORITY_THRESHOLD`]): the row
+    /// then holds or fails whatever the input, and the step reports it.
+    pub authority_lost: bool,
 }
 
 /// Counts of the steps taken since the start.
@@ -49,6 +57,17 @@ pub struct StepCounts {
     pub steps: u64,
     /// Steps whose QP failed and whose input came from the fallback rule.
     pub fallbacks: u64,
+}
+
+impl StepResult {
+    /// The barriers over which the input has lost its authority at this step
+    /// ([`BarrierReport::authority_lost`]).
+    pub fn lost_authority(&self) -> impl Iterator<Item = &'static str> + '_ {
+        self.barriers
+            .iter()
+            .filter(|b| b.authority_lost)
+            .map(|b| b.name)
+    }
 }
 
 /// The outcome of one control step.
