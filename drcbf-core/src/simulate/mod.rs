@@ -134,15 +134,22 @@ fn setting(field: SimField, reason: String) -> SimError {
 /// (observers reset, Theorem 2 and the QP checked).
 ///
 /// ```
-/// use drcbf::prelude::*;
+/// use drcbf_core::decide::controller::Controller;
+/// use drcbf_core::simulate::{NoDisturbance, SimSettings, simulate_filter};
+/// use drcbf_core::{BarrierDecl, InputEntry, Model, Scalar, System};
 ///
-/// drcbf::system! {
-///     pub struct Cart {
-///         states { p, v }
-///         inputs { a }
-///         dynamics { dot(p) = v; dot(v) = a; }
-///         barriers { wall = 1.0 - p; }
-///     }
+/// /// `p' = v`, `v' = a`, a wall at 1 (what `drcbf::system!` writes, by hand).
+/// struct Cart;
+/// impl System for Cart {
+///     const MODEL: Model = Model {
+///         name: "Cart", states: &["p", "v"], inputs: &["a"], parameters: &[], disturbances: &[],
+///         drift_reads: &[&[1], &[]],
+///         input_entries: &[InputEntry { state: 1, input: 0, reads: &[] }],
+///         barriers: &[BarrierDecl { name: "wall", reads: &[0] }], lyapunov_reads: None,
+///     };
+///     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) { f[0] = x[1]; f[1] = x[0].constant(0.0); }
+///     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) { g[0] = x[0].constant(1.0); }
+///     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S { x[0].constant(1.0) - x[0] }
 /// }
 /// let mut ctl = Controller::builder(Cart).sample_time(0.01).build()?;
 /// // Drive towards the wall at 1 with u_ref = 2; the filter stops the cart before it.

@@ -76,11 +76,18 @@ impl DisturbanceSignal for Sinusoids {
     }
     fn evaluate(&self, t: f64, out: &mut [f64]) {
         for (c, &(a, w, phase)) in self.waves.iter().enumerate() {
+            let (sin, cos) = (w * t + phase).sin_cos();
             let mut scale = a;
             for j in 0..self.orders {
-                let angle = w * t + phase + j as f64 * core::f64::consts::FRAC_PI_2;
+                // cos(phi + j pi/2) = cos, -sin, -cos, sin.
+                let value = match j % 4 {
+                    0 => cos,
+                    1 => -sin,
+                    2 => -cos,
+                    _ => sin,
+                };
                 if let Some(o) = out.get_mut(c * self.orders + j) {
-                    *o = scale * angle.cos();
+                    *o = scale * value;
                 }
                 scale *= w;
             }

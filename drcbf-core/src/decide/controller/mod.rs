@@ -19,31 +19,43 @@
 //! with `u_ref = 0` in [`Controller::step`] and the caller's reference in
 //! [`Controller::step_with_reference`]; 5. advances sampled observers.
 //!
-//! Build it by name with [`Controller::builder`]:
+//! Build it by name with [`Controller::builder`] (a declaration made with `drcbf::system!`
+//! emits the names as constants, `Cart::WALL`, `Cart::W`, `Cart::A`; see the guide of the
+//! `drcbf` crate):
 //!
 //! ```
-//! use drcbf::prelude::*;
+//! use drcbf_core::decide::controller::Controller;
+//! use drcbf_core::estimate::{ChannelSpec, ObserverUpdate};
+//! use drcbf_core::model::{Barrier, Channel, Input};
+//! use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
 //!
-//! drcbf::system! {
-//!     /// A point on a line pushed by wind, kept below a wall at 1.
-//!     pub struct Cart {
-//!         states { p, v }
-//!         inputs { a }
-//!         disturbances { w -> v }
-//!         dynamics { dot(p) = v; dot(v) = a + w; }
-//!         barriers { wall = 1.0 - p; }
-//!     }
+//! /// `p' = v`, `v' = a + w`: a cart pushed by wind, kept below a wall at 1 (what
+//! /// `drcbf::system!` writes for such a declaration, by hand).
+//! struct Cart;
+//! impl System for Cart {
+//!     const MODEL: Model = Model {
+//!         name: "Cart", states: &["p", "v"], inputs: &["a"], parameters: &[],
+//!         disturbances: &[Disturbance { name: "w", state: 1 }],
+//!         drift_reads: &[&[1], &[]],
+//!         input_entries: &[InputEntry { state: 1, input: 0, reads: &[] }],
+//!         barriers: &[BarrierDecl { name: "wall", reads: &[0] }], lyapunov_reads: None,
+//!     };
+//!     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) { f[0] = x[1]; f[1] = x[0].constant(0.0); }
+//!     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) { g[0] = x[0].constant(1.0); }
+//!     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S { x[0].constant(1.0) - x[0] }
 //! }
+//! let (wall, w, a) = (Barrier::<Cart>::named("wall")?, Channel::<Cart>::named("w")?, Input::<Cart>::named("a")?);
 //!
 //! let mut ctl = Controller::builder(Cart)
-//!     .barrier(Cart::WALL, &[2.0, 2.0])
+//!     .barrier(wall, &[2.0, 2.0])
 //!     .observers(ObserverUpdate::Continuous)
-//!     .disturbance(Cart::W, ChannelSpec::bounds(&[0.5, 1.0]).poles(&[-30.0]))
-//!     .input_bounds(Cart::A, -5.0, 5.0)
+//!     .disturbance(w, ChannelSpec::bounds(&[0.5, 1.0]).poles(&[-30.0]))
+//!     .input_bounds(a, -5.0, 5.0)
 //!     .build()?;
 //! ctl.start(0.0, &[0.0, 0.0])?;
-//! let step = ctl.step_with_reference(0.0, &[0.0, 0.0], &[3.0])?;
-//! assert!(step.status.is_solved() && step.u[0] < 3.0); // the filter holds the cart back
+//! // The row b'' + 4 b' + 4 b - mu >= 0 allows a <= 4 - mu, with mu = eps_0 = 0.5 at the start.
+//! let step = ctl.step_with_reference(0.0, &[0.0, 0.0], &[5.0])?;
+//! assert!(step.status.is_solved() && (step.u[0] - 3.5).abs() < 1e-6); // held back
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
