@@ -47,6 +47,8 @@
 //! * [`clarabel::ClarabelQp`]: the interior-point solver Clarabel, built once with a fixed
 //!   dense sparsity pattern and updated in place each step, with its own equilibration,
 //!   verified polishing and retries.
+//! * [`dense::DenseQp`]: an exact dual active-set method (Goldfarb–Idnani) for small
+//!   problems with positive definite `H`, warm-started from the previous working set.
 //! * [`closed_form`]: the Appendix's explicit solution (34)-(37) for one barrier plus one
 //!   CLF row with slack, a cross-check of the general solver.
 
@@ -55,6 +57,7 @@
 
 pub mod clarabel;
 pub mod closed_form;
+pub mod dense;
 
 use core::fmt;
 
@@ -257,6 +260,13 @@ pub enum QpError {
         status: &'static str,
         /// How many attempts were made.
         attempts: u32,
+    },
+    /// `H` is not positive definite (a back-end that requires it found a non-positive
+    /// Cholesky pivot).
+    #[error("the Hessian H is not positive definite: Cholesky pivot {column} is not positive")]
+    HessianNotPositiveDefinite {
+        /// The column whose pivot failed.
+        column: usize,
     },
     /// A NaN or infinity in the data (`+inf` is allowed in `b` only, where it switches a row off).
     #[error("non-finite value in {field} at row {row}, column {col}")]
@@ -771,12 +781,85 @@ pub trait QpSolver {
     fn multipliers(&self) -> &[f64];
 }
 
+/// Which back-end [`make_solver`] builds.
+///
+/// `Auto` (the default) picks [`QpBackend::Dense`] for problems of at most
+/// [`QpBackend::DENSE_MAX_VARS`] variables and [`QpBackend::DENSE_MAX_ROWS`] rows, which
+/// covers every DRCBF controller with up to 7 inputs, and [`QpBackend::Clarabel`] beyond.
+/// The dense back-end requires a positive definite `H` (the DRCBF cost is); choose
+/// `Clarabel` explicitly for a semidefinite one.
+///
+/// ```
+/// use drcbf_core::decide::qp::QpBackend;
+/// assert_eq!(QpBackend::default().resolve(3, 5), QpBackend::Dense);
+/// assert_eq!(QpBackend::Auto.resolve(9, 5), QpBackend::Clarabel);
+/// assert_eq!(QpBackend::Clarabel.resolve(3, 5), QpBackend::Clarabel);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum QpBackend {
+    /// Dense for small problems, Clarabel otherwise (see [`QpBackend::resolve`]).
+    #[default]
+    Auto,
+    /// [`dense::DenseQp`].
+    Dense,
+    /// [`clarabel::ClarabelQp`].
+    Clarabel,
+}
+
+impl QpBackend {
+    /// The most variables for which `Auto` picks the dense back-end.
+    pub const DENSE_MAX_VARS: usize = 8;
+    /// The most rows for which `Auto` picks the dense back-end.
+    pub const DENSE_MAX_ROWS: usize = MAX_ROWS;
+
+    /// The concrete back-end for a problem of `n_vars` variables and `n_rows` rows: `Auto`
+    /// becomes `Dense` when `n_vars <= DENSE_MAX_VARS` and `n_rows <= DENSE_MAX_ROWS`, else
+    /// `Clarabel`; the others are returned as they are.
+    pub fn resolve(self, n_vars: usize, n_rows: usize) -> Self {
+        match self {
+            Self::Auto if n_vars <= Self::DENSE_MAX_VARS && n_rows <= Self::DENSE_MAX_ROWS => {
+                Self::Dense
+            }
+            Self::Auto => Self::Clarabel,
+            other => other,
+        }
+    }
+}
+
+/// Builds the back-end `backend` (resolved by [`QpBackend::resolve`]) for `n_vars`
+/// variables and `n_rows` rows.
+///
+/// ```
+/// use drcbf_core::decide::qp::{QpBackend, QpSettings, make_solver};
+/// let solver = make_solver(QpBackend::Auto, 3, 5, QpSettings::default())?;
+/// assert_eq!(solver.dimensions(), (3, 5));
+/// assert!(make_solver(QpBackend::Dense, 0, 5, QpSettings::default()).is_err());
+/// # Ok::<(), drcbf_core::decide::qp::QpError>(())
+/// ```
+///
+/// # Errors
+/// The back-end's construction errors: [`QpError::UnsupportedSize`],
+/// [`QpError::InvalidParameter`], [`QpError::Backend`].
+pub fn make_solver(
+    backend: QpBackend,
+    n_vars: usize,
+    n_rows: usize,
+    settings: QpSettings,
+) -> Result<Box<dyn QpSolver>, QpError> {
+    Ok(match backend.resolve(n_vars, n_rows) {
+        QpBackend::Clarabel => Box::new(clarabel::ClarabelQp::new(n_vars, n_rows, settings)?),
+        QpBackend::Dense | QpBackend::Auto => {
+            Box::new(dense::DenseQp::new(n_vars, n_rows, settings)?)
+        }
+    })
+}
+
 /// Settings shared by the QP back-ends. Build with [`QpSettings::default`] and the
 /// validating `with_*` setters.
 ///
 /// | field | default | meaning |
 /// |---|---|---|
-/// | `max_iterations` | 100 | interior-point iterations per attempt |
+/// | `max_iterations` | 100 | interior-point iterations per attempt (Clarabel); active-set iterations per solve (dense) |
 /// | `tol_gap` | 1e-10 | relative (and absolute, on the scaled problem) duality-gap tolerance |
 /// | `tol_feasibility` | 1e-10 | relative primal/dual residual tolerance of the solver |
 /// | `tol_infeasibility` | 1e-10 | tolerance of the solver's infeasibility test |
@@ -796,7 +879,8 @@ pub trait QpSolver {
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSettings {
-    /// Interior-point iterations per attempt (>= 1).
+    /// Interior-point iterations per attempt of Clarabel, active-set iterations (rows added
+    /// plus rows dropped) per solve of the dense back-end (>= 1).
     pub max_iterations: u32,
     /// Duality-gap tolerance of the solver (in (0, 1)).
     pub tol_gap: f64,

@@ -1,0 +1,870 @@
+//! An exact dense dual active-set back-end of [`QpSolver`] (Goldfarb–Idnani), for small
+//! strictly convex problems.
+//!
+//! # Problem
+//!
+//! ```text
+//! min over z in R^n   1/2 z^T H z + c^T z      s.t.   A z <= b,      A in R^{m x n},
+//! ```
+//!
+//! with `H` symmetric positive definite (anything else is refused with
+//! [`QpError::HessianNotPositiveDefinite`]), rows with `b_i = +inf` switched off, and a few
+//! variables and tens of rows (the DRCBF QP has `n = inputs + 1` and one row per barrier,
+//! CLF and input bound).
+//!
+//! # Method
+//!
+//! With the Cholesky factor `H = L L^T`, the change of variables `x = L^T z` turns the
+//! problem into the projection of `x_0 = -L^{-1} c` onto the polyhedron `M x <= b`, where
+//! row `i` of `M` is `m_i = L^{-1} a_i`:
+//!
+//! ```text
+//! min 1/2 |x - x_0|^2   s.t.   m_i^T x <= b_i,     and    H z + c + A^T lambda = L (x - x_0 + M^T lambda).
+//! ```
+//!
+//! The dual active-set method of Goldfarb and Idnani (Math. Programming 27, 1983) keeps a
+//! working set `W` of rows with linearly independent normals, the point `x` that minimises
+//! the cost on `{m_i^T x = b_i, i in W}` and multipliers `lambda_W >= 0` with
+//! `x - x_0 + M_W^T lambda_W = 0`: a dual feasible pair. Each iteration takes the most
+//! violated row `p` (largest distance `(m_p^T x - b_p) / |m_p|`, the lowest index among
+//! equals) and raises its multiplier `t`, moving
+//!
+//! ```text
+//! x <- x - t s,    lambda_W <- lambda_W - t r,    s = (I - P_W) m_p,    r = (M_W M_W^T)^{-1} M_W m_p,
+//! ```
+//!
+//! (`P_W` the orthogonal projector onto the span of the working normals) until either row
+//! `p` holds (a *full step*, `t = (m_p^T x - b_p) / |s|^2`; `p` joins `W`) or a working
+//! multiplier reaches zero first (a *partial step*, `t = min lambda_j / r_j` over `r_j > 0`,
+//! the lowest index among equals; that row leaves `W` and the step is resumed). The
+//! orthonormal basis `Q` and triangle `R` of `M_W^T = Q R` are recomputed by Gram–Schmidt
+//! with reorthogonalisation whenever `W` changes (at most `n` columns of length `n`).
+//!
+//! # Termination
+//!
+//! Every full step raises the dual objective strictly (the row it adds was violated), and
+//! the dual objective is a function of `W`, so no working set is visited twice after a full
+//! step; between two full steps there are at most `n` partial steps, each removing a row.
+//! Hence the method ends after finitely many iterations in exact arithmetic. In floating
+//! point a row counts as violated only beyond `1e-3` of the acceptance tolerance (relative,
+//! as in [`KktResiduals::primal`]), a normal counts as dependent on the working ones when
+//! the part of it outside their span is below `1e-10` of its length, and the number of
+//! iterations (rows added plus rows dropped) is bounded by
+//! [`QpSettings::max_iterations`]; past the bound the solve ends with
+//! [`QpError::NumericalFailure`], never with an unchecked point.
+//!
+//! # Warm start
+//!
+//! Each successful solve remembers its working set. The next solve starts from it: the
+//! point and multipliers of that set are one equality-constrained solve; rows whose
+//! multiplier comes out negative are dropped (the most negative first) and the solve is
+//! repeated, which leaves a dual feasible pair the method continues from. When the old set
+//! is still optimal the solve costs one such KKT solve, one pass over the rows, and the
+//! final check.
+//!
+//! # Exactness
+//!
+//! On exit the point and multipliers are recomputed from the final working set, mapped back
+//! (`z = L^{-T} x`), and checked with [`QpData::kkt_residuals`] against the caller's data;
+//! only a pair that [`QpSettings::accepts`] is returned. If the first pair fails, one step
+//! of iterative refinement on the working set's KKT system (residuals in the caller's
+//! units) and a least-norm correction of `z` onto the working rows are tried; the result is
+//! returned only if it passes (reported with `polished = true`), else
+//! [`QpError::NumericalFailure`].
+//!
+//! # Infeasibility
+//!
+//! When the violated row `p` lies in the span of the working normals (`s = 0`) and no
+//! working multiplier can decrease (`r <= 0`), then `m_p = M_W^T r`, and `y_p = 1`,
+//! `y_W = -r` satisfy `y >= 0`, `A^T y = L (m_p - M_W^T r) = 0` and
+//! `b^T y = b_p - r^T b_W = b_p - m_p^T x < 0`: a Farkas certificate, so `A z <= b` has no
+//! solution. Its support `S = {p} u {j in W: r_j < 0}` is recomputed in the caller's
+//! units (the multipliers of the normalised rows of `S \ {p}` that cancel row `p`, by least
+//! squares) and verified: `y > 0`, `|A_S^T y|_inf <= 1e-10 sum_i y_i` and
+//! `-b_S^T y > 1e-10 sum_i |b_i y_i|` (rows normalised). Because the rows of `S \ {p}` are
+//! linearly independent, the null space of `A_S^T` is one-dimensional and `y` is positive on
+//! all of `S`; every proper subset of `S` has linearly independent rows and is therefore
+//! feasible. `S` is thus an irreducible infeasible subsystem, reported as
+//! [`QpError::PrimalInfeasible`]. An enabled all-zero row with `b_i < 0` is reported on
+//! its own. A certificate that fails verification ends the solve with
+//! [`QpError::NumericalFailure`].
+//!
+//! # Allocation
+//!
+//! All workspace is allocated in [`DenseQp::new`]; [`QpSolver::solve`] allocates nothing.
+//!
+//! ```
+//! use drcbf_core::decide::qp::{QpData, QpError, QpSettings, QpSolver, RowSet, dense::DenseQp};
+//! // min 1/2 (u^2 + 0.01 delta^2)  s.t.  -u <= -1 (a barrier),  u - delta <= -3 (a CLF row)
+//! let mut data = QpData::new(2, 3)?;
+//! data.set_hessian_diagonal(&[1.0, 0.01])?;
+//! data.set_row(0, &[-1.0, 0.0], -1.0)?;
+//! data.set_row(1, &[1.0, -1.0], -3.0)?;
+//! let mut solver = DenseQp::new(2, 3, QpSettings::default())?;
+//! let mut z = [0.0; 2];
+//! let report = solver.solve(&data, &mut z)?;
+//! // both rows bind: u = 1, delta = 4, multipliers (1.04, 0.04)
+//! assert!((z[0] - 1.0).abs() < 1e-12 && (z[1] - 4.0).abs() < 1e-12);
+//! assert_eq!(report.active, RowSet::from_bits(0b011));
+//! assert!((solver.multipliers()[0] - 1.04).abs() < 1e-12);
+//! // the next solve starts from rows {0, 1}: still optimal, no active-set change
+//! data.bounds_mut()[0] = -1.1;
+//! assert_eq!(solver.solve(&data, &mut z)?.iterations, 0);
+//! // an input bound u <= 0.5 contradicts the barrier u >= 1.1
+//! data.set_row(2, &[1.0, 0.0], 0.5)?;
+//! assert_eq!(
+//!     solver.solve(&data, &mut z),
+//!     Err(QpError::PrimalInfeasible { rows: RowSet::from_bits(0b101) })
+//! );
+//! # Ok::<(), QpError>(())
+//! ```
+
+use super::{KktResiduals, MAX_ROWS, QpData, QpError, QpReport, QpSettings, QpSolver, RowSet};
+
+/// A normal is dependent on the working normals when the part of it outside their span is
+/// below this fraction of its length.
+const DEPENDENCE_TOL: f64 = 1e-10;
+/// A row counts as violated when its relative violation exceeds this fraction of the
+/// settings' `feasibility_tolerance`.
+const ADD_FRACTION: f64 = 1e-3;
+/// A verified certificate has `-b^T y > CERTIFICATE_TOL sum |b_i y_i|` and
+/// `|A^T y|_inf <= CERTIFICATE_TOL sum y_i` (rows normalised).
+const CERTIFICATE_TOL: f64 = 1e-10;
+/// A Cholesky pivot at or below this fraction of the largest diagonal entry of `H` means
+/// `H` is not (numerically) positive definite.
+const PIVOT_TOL: f64 = 1e-14;
+
+/// A dense strictly convex QP solved by the Goldfarb–Idnani dual active-set method, built
+/// once for `n_vars` variables and `n_rows` rows (see the [module documentation](self)).
+#[derive(Clone, Debug)]
+pub struct DenseQp {
+    n: usize,
+    m: usize,
+    settings: QpSettings,
+    enabled: RowSet,
+    /// Working set of the last successful solve (the next solve's start).
+    warm: RowSet,
+    /// Cholesky factor `L` of `H`, row-major lower triangle.
+    chol: Vec<f64>,
+    /// Transformed rows `m_i = L^{-1} a_i`, row-major `m x n`.
+    rows: Vec<f64>,
+    /// `|m_i|_2`.
+    row_norm: Vec<f64>,
+    /// Unconstrained minimiser `x_0 = -L^{-1} c`.
+    x0: Vec<f64>,
+    /// Current point in transformed and in original coordinates.
+    x: Vec<f64>,
+    z: Vec<f64>,
+    /// Multipliers by row (zero off the working set).
+    lambda: Vec<f64>,
+    /// Working rows in order, `work[..k]`, and `M_W^T = Q R`: `q[t*n..]` is column `t` of
+    /// `Q`, `r_tri[s*n + t]` is `R[s][t]` (`s <= t`).
+    work: Vec<usize>,
+    k: usize,
+    q: Vec<f64>,
+    r_tri: Vec<f64>,
+    /// Scratch vectors of length `n`.
+    step: Vec<f64>,
+    coef: Vec<f64>,
+    dual_step: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Scratch vectors of length `n`, for the refinement.
+    rhs: Vec<f64>,
+    dz: Vec<f64>,
+    /// Multipliers of the last successful solve.
+    multipliers: Vec<f64>,
+}
+
+impl DenseQp {
+    /// Builds the solver (and all workspace) for `n_vars` variables and `n_rows` rows.
+    ///
+    /// # Errors
+    /// [`QpError::UnsupportedSize`] if `n_vars == 0` or `n_rows > MAX_ROWS`;
+    /// [`QpError::InvalidParameter`] for bad settings.
+    pub fn new(n_vars: usize, n_rows: usize, settings: QpSettings) -> Result<Self, QpError> {
+        if n_vars == 0 || n_rows > MAX_ROWS {
+            return Err(QpError::UnsupportedSize { n_vars, n_rows });
+        }
+        settings.validate()?;
+        let (n, m) = (n_vars, n_rows);
+        Ok(Self {
+            n,
+            m,
+            settings,
+            enabled: RowSet::empty(),
+            warm: RowSet::empty(),
+            chol: vec![0.0; n * n],
+            rows: vec![0.0; m * n],
+            row_norm: vec![0.0; m],
+            x0: vec![0.0; n],
+            x: vec![0.0; n],
+            z: vec![0.0; n],
+            lambda: vec![0.0; m],
+            work: vec![0; n],
+            k: 0,
+            q: vec![0.0; n * n],
+            r_tri: vec![0.0; n * n],
+            step: vec![0.0; n],
+            coef: vec![0.0; n],
+            dual_step: vec![0.0; n],
+            scratch: vec![0.0; n],
+            rhs: vec![0.0; n],
+            dz: vec![0.0; n],
+            multipliers: vec![0.0; m],
+        })
+    }
+
+    /// The settings this solver was built with.
+    pub fn settings(&self) -> &QpSettings {
+        &self.settings
+    }
+
+    /// The working set the next solve starts from (the final working set of the last
+    /// successful solve, or the one given to [`DenseQp::set_warm_start`]).
+    pub fn warm_start(&self) -> RowSet {
+        self.warm
+    }
+
+    /// Sets the working set the next solve starts from. Any set is valid: rows that are
+    /// switched off, dependent on earlier rows of the set, or beyond the problem are skipped
+    /// and rows with negative multipliers are dropped, so a guess costs at most a few extra
+    /// iterations.
+    pub fn set_warm_start(&mut self, rows: RowSet) {
+        self.warm = rows.intersection(RowSet::first(self.m));
+    }
+
+    /// Forgets the warm start: the next solve starts from the unconstrained minimiser.
+    pub fn reset_warm_start(&mut self) {
+        self.warm = RowSet::empty();
+    }
+
+    /// Marks the enabled rows; an all-zero row with a negative bound is infeasible alone.
+    fn classify_rows(&mut self, data: &QpData) -> Result<(), QpError> {
+        let n = self.n;
+        self.enabled = RowSet::empty();
+        for i in 0..self.m {
+            let bi = data.bounds()[i];
+            if !bi.is_finite() {
+                continue;
+            }
+            if data.constraints()[i * n..(i + 1) * n]
+                .iter()
+                .all(|v| *v == 0.0)
+            {
+                if bi < 0.0 {
+                    return Err(QpError::PrimalInfeasible {
+                        rows: RowSet::from_bits(1 << i),
+                    });
+                }
+                continue;
+            }
+            self.enabled.insert(i);
+        }
+        Ok(())
+    }
+
+    /// `H = L L^T`, `x_0 = -L^{-1} c`, `m_i = L^{-1} a_i` for the enabled rows.
+    fn factor(&mut self, data: &QpData) -> Result<(), QpError> {
+        let n = self.n;
+        let h = data.hessian();
+        let scale = (0..n).fold(0.0f64, |acc, j| acc.max(h[j * n + j].abs()));
+        let l = &mut self.chol;
+        l.fill(0.0);
+        for j in 0..n {
+            let mut d = h[j * n + j];
+            for p in 0..j {
+                d -= l[j * n + p] * l[j * n + p];
+            }
+            if d.is_nan() || d <= PIVOT_TOL * scale {
+                return Err(QpError::HessianNotPositiveDefinite { column: j });
+            }
+            let d = d.sqrt();
+            l[j * n + j] = d;
+            for i in (j + 1)..n {
+                let mut v = h[i * n + j];
+                for p in 0..j {
+                    v -= l[i * n + p] * l[j * n + p];
+                }
+                l[i * n + j] = v / d;
+            }
+        }
+        self.x0.copy_from_slice(data.linear());
+        forward(&self.chol, n, &mut self.x0);
+        self.x0.iter_mut().for_each(|v| *v = -*v);
+        let a = data.constraints();
+        for i in self.enabled {
+            let row = &mut self.rows[i * n..(i + 1) * n];
+            row.copy_from_slice(&a[i * n..(i + 1) * n]);
+            forward(&self.chol, n, row);
+            self.row_norm[i] = norm2(row);
+        }
+        Ok(())
+    }
+
+    /// Orthogonalises the transformed row `i` against `Q[..k]` (twice): the coefficients go
+    /// to `coef[..k]`, the remainder to `step`. Returns whether row `i` is independent of
+    /// the working rows.
+    fn split_row(&mut self, i: usize) -> bool {
+        let (n, k) = (self.n, self.k);
+        let v = &self.rows[i * n..(i + 1) * n];
+        self.step.copy_from_slice(v);
+        self.coef[..k].fill(0.0);
+        for _ in 0..2 {
+            for t in 0..k {
+                let q = &self.q[t * n..(t + 1) * n];
+                let dot = dot(q, &self.step);
+                self.coef[t] += dot;
+                self.step
+                    .iter_mut()
+                    .zip(q)
+                    .for_each(|(s, qj)| *s -= dot * qj);
+            }
+        }
+        norm2(&self.step) > DEPENDENCE_TOL * self.row_norm[i]
+    }
+
+    /// Appends row `i` to the working set from the split just computed by
+    /// [`DenseQp::split_row`] (which must have returned true).
+    fn push_row(&mut self, i: usize) {
+        let (n, k) = (self.n, self.k);
+        let norm = norm2(&self.step);
+        for s in 0..k {
+            self.r_tri[s * n + k] = self.coef[s];
+        }
+        self.r_tri[k * n + k] = norm;
+        let q = &mut self.q[k * n..(k + 1) * n];
+        q.iter_mut()
+            .zip(&self.step)
+            .for_each(|(qj, s)| *qj = s / norm);
+        self.work[k] = i;
+        self.k += 1;
+    }
+
+    /// Removes working row number `t` and refactors the rest.
+    fn drop_row(&mut self, t: usize) {
+        let k = self.k;
+        self.work.copy_within(t + 1..k, t);
+        self.k = 0;
+        for s in 0..k - 1 {
+            let i = self.work[s];
+            // The remaining rows stay independent; a row that no longer passes the test
+            // (rounding at the threshold) is dropped from the working set as well.
+            if self.split_row(i) {
+                self.push_row(i);
+            } else {
+                self.lambda[i] = 0.0;
+            }
+        }
+    }
+
+    /// The point and multipliers of the working set: `x = argmin |x - x_0|` on
+    /// `{M_W x = b_W}` and `lambda_W` with `x - x_0 + M_W^T lambda_W = 0`, through
+    /// `x = x_0 + Q (R^{-T} b_W - Q^T x_0)`, `lambda_W = R^{-1} (Q^T x_0 - R^{-T} b_W)`.
+    fn solve_working_set(&mut self, data: &QpData) {
+        let b = data.bounds();
+        for t in 0..self.k {
+            self.scratch[t] = b[self.work[t]];
+        }
+        let (x0, x) = (&self.x0, &mut self.x);
+        x.copy_from_slice(x0);
+        project(
+            &self.q,
+            &self.r_tri,
+            self.n,
+            self.k,
+            x,
+            &mut self.scratch,
+            &mut self.coef,
+        );
+        self.lambda.fill(0.0);
+        for t in 0..self.k {
+            self.lambda[self.work[t]] = self.coef[t];
+        }
+    }
+
+    /// `z = L^{-T} x`.
+    fn to_original(&mut self) {
+        self.z.copy_from_slice(&self.x);
+        backward_transposed(&self.chol, self.n, &mut self.z);
+    }
+
+    /// The most violated enabled row outside the working set (largest distance in the
+    /// `H` metric among rows whose relative violation exceeds the addition threshold).
+    fn most_violated(&self, data: &QpData) -> Option<usize> {
+        let n = self.n;
+        let (a, b) = (data.constraints(), data.bounds());
+        let threshold = ADD_FRACTION * self.settings.feasibility_tolerance;
+        let in_work: RowSet = self.work[..self.k].iter().copied().collect();
+        let mut best: Option<(usize, f64)> = None;
+        for i in self.enabled {
+            if in_work.contains(i) {
+                continue;
+            }
+            let row = &a[i * n..(i + 1) * n];
+            let (mut az, mut size) = (0.0, 0.0);
+            for (aj, zj) in row.iter().zip(&self.z) {
+                az += aj * zj;
+                size += (aj * zj).abs();
+            }
+            let violation = az - b[i];
+            let scale = 1.0f64.max(b[i].abs()).max(size);
+            if violation > threshold * scale {
+                let distance = violation / self.row_norm[i];
+                if best.is_none_or(|(_, d)| distance > d) {
+                    best = Some((i, distance));
+                }
+            }
+        }
+        best.map(|(i, _)| i)
+    }
+
+    /// Starts from the warm working set: adds its independent enabled rows, then drops the
+    /// most negative multiplier until all are non-negative. Returns the rows dropped.
+    fn warm_start_from(&mut self, data: &QpData) -> u32 {
+        self.k = 0;
+        for i in self.warm.intersection(self.enabled) {
+            if self.k < self.n && self.split_row(i) {
+                self.push_row(i);
+            }
+        }
+        let mut dropped = 0;
+        loop {
+            self.solve_working_set(data);
+            let mut worst: Option<usize> = None;
+            for t in 0..self.k {
+                let l = self.lambda[self.work[t]];
+                if l < 0.0 && worst.is_none_or(|w| l < self.lambda[self.work[w]]) {
+                    worst = Some(t);
+                }
+            }
+            match worst {
+                Some(t) => {
+                    self.drop_row(t);
+                    dropped += 1;
+                }
+                None => return dropped,
+            }
+        }
+    }
+
+    /// The Goldfarb–Idnani iterations from the current dual feasible pair. Returns the
+    /// iterations made (rows added plus rows dropped), counting on from `iterations`, and
+    /// whether the working set changed.
+    fn iterate(&mut self, data: &QpData, mut iterations: u32) -> Result<(u32, bool), QpError> {
+        let n = self.n;
+        let b = data.bounds();
+        let limit = self.settings.max_iterations;
+        let mut changed = false;
+        loop {
+            self.to_original();
+            let Some(p) = self.most_violated(data) else {
+                return Ok((iterations, changed));
+            };
+            changed = true;
+            // raise the multiplier of row p until it holds
+            loop {
+                if iterations >= limit {
+                    return Err(QpError::NumericalFailure {
+                        status: "active-set iteration limit reached",
+                        attempts: 1,
+                    });
+                }
+                let independent = self.split_row(p);
+                let k = self.k;
+                // r = R^{-1} (Q^T m_p)
+                self.dual_step[..k].copy_from_slice(&self.coef[..k]);
+                backward(&self.r_tri, n, k, &mut self.dual_step);
+                let mp = &self.rows[p * n..(p + 1) * n];
+                let violation = dot(mp, &self.x) - b[p];
+                let full = if independent {
+                    let s2 = dot(&self.step, &self.step);
+                    Some(violation.max(0.0) / s2)
+                } else {
+                    None
+                };
+                let floor = DEPENDENCE_TOL * self.row_norm[p];
+                let mut partial: Option<(usize, f64)> = None;
+                for t in 0..k {
+                    let rt = self.dual_step[t];
+                    let j = self.work[t];
+                    if rt * self.row_norm[j] > floor {
+                        let ratio = self.lambda[j].max(0.0) / rt;
+                        if partial.is_none_or(|(_, best)| ratio < best) {
+                            partial = Some((t, ratio));
+                        }
+                    }
+                }
+                let (t_step, blocking) = match (full, partial) {
+                    (None, None) => {
+                        if violation <= 0.0 {
+                            return Err(QpError::NumericalFailure {
+                                status: "dependent row neither violated nor removable",
+                                attempts: 1,
+                            });
+                        }
+                        return Err(self.certify(data, p));
+                    }
+                    (Some(f), Some((t, ratio))) if ratio < f => (ratio, Some(t)),
+                    (Some(f), _) => (f, None),
+                    (None, Some((t, ratio))) => (ratio, Some(t)),
+                };
+                if !t_step.is_finite() {
+                    return Err(QpError::NumericalFailure {
+                        status: "non-finite active-set step",
+                        attempts: 1,
+                    });
+                }
+                if independent {
+                    for (xj, sj) in self.x.iter_mut().zip(&self.step) {
+                        *xj -= t_step * sj;
+                    }
+                }
+                for t in 0..k {
+                    let j = self.work[t];
+                    self.lambda[j] = (self.lambda[j] - t_step * self.dual_step[t]).max(0.0);
+                }
+                self.lambda[p] += t_step;
+                iterations += 1;
+                match blocking {
+                    None => {
+                        self.push_row(p);
+                        break;
+                    }
+                    Some(t) => {
+                        self.lambda[self.work[t]] = 0.0;
+                        self.drop_row(t);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The verdict when row `p` is violated, dependent on the working rows, and no working
+    /// multiplier can decrease: a verified certificate, or a numerical failure.
+    fn certify(&mut self, data: &QpData, p: usize) -> QpError {
+        let n = self.n;
+        let a = data.constraints();
+        let b = data.bounds();
+        // support: p and the working rows with r_j < 0
+        let floor = DEPENDENCE_TOL * self.row_norm[p];
+        let mut support = RowSet::empty();
+        for t in 0..self.k {
+            let j = self.work[t];
+            if self.dual_step[t] * self.row_norm[j] < -floor {
+                support.insert(j);
+            }
+        }
+        // y on the normalised rows: a_p/|a_p| + sum_j w_j a_j/|a_j| = 0, by least squares
+        // over an orthonormal basis of the normalised rows of S \ {p} (reusing Q, R)
+        self.k = 0;
+        for j in support {
+            let row = &mut self.rows[j * n..(j + 1) * n];
+            row.copy_from_slice(&a[j * n..(j + 1) * n]);
+            let norm = norm2(row);
+            row.iter_mut().for_each(|v| *v /= norm);
+            self.row_norm[j] = 1.0;
+            if !self.split_row(j) {
+                return unverified();
+            }
+            self.push_row(j);
+        }
+        let rp = &mut self.rows[p * n..(p + 1) * n];
+        rp.copy_from_slice(&a[p * n..(p + 1) * n]);
+        let norm_p = norm2(rp);
+        rp.iter_mut().for_each(|v| *v /= norm_p);
+        self.row_norm[p] = 1.0;
+        self.split_row(p);
+        let k = self.k;
+        self.dual_step[..k].copy_from_slice(&self.coef[..k]);
+        backward(&self.r_tri, n, k, &mut self.dual_step);
+        // y_p = 1, y_j = -w_j for the normalised rows
+        let (mut gap, mut size, mut total) = (b[p] / norm_p, (b[p] / norm_p).abs(), 1.0);
+        for t in 0..k {
+            let y = -self.dual_step[t];
+            if y.is_nan() || y <= 0.0 {
+                return unverified();
+            }
+            let j = self.work[t];
+            let term = y * b[j] / norm2(&a[j * n..(j + 1) * n]);
+            gap += term;
+            size += term.abs();
+            total += y;
+        }
+        let mut residual = 0.0f64;
+        for c in 0..n {
+            let mut r = self.rows[p * n + c];
+            for t in 0..k {
+                r -= self.dual_step[t] * self.rows[self.work[t] * n + c];
+            }
+            residual = residual.max(r.abs());
+        }
+        let certified =
+            gap < 0.0 && -gap > CERTIFICATE_TOL * size && residual <= CERTIFICATE_TOL * total;
+        if certified {
+            support.insert(p);
+            QpError::PrimalInfeasible { rows: support }
+        } else {
+            unverified()
+        }
+    }
+
+    /// One step of iterative refinement of `(z, lambda_W)` on the working set's KKT system
+    /// `[H A_W^T; A_W 0] [z; lambda_W] = [-c; b_W]`, residuals in the caller's units, then a
+    /// least-norm correction of `z` onto the working rows.
+    fn refine(&mut self, data: &QpData) {
+        let (n, k) = (self.n, self.k);
+        let (h, c, a, b) = (
+            data.hessian(),
+            data.linear(),
+            data.constraints(),
+            data.bounds(),
+        );
+        // rhs1 = -(H z + c + A_W^T lambda_W), rhs2 = b_W - A_W z
+        for j in 0..n {
+            let mut g = c[j];
+            for p in 0..n {
+                g += h[j * n + p] * self.z[p];
+            }
+            for t in 0..k {
+                let i = self.work[t];
+                g += a[i * n + j] * self.lambda[i];
+            }
+            self.rhs[j] = -g;
+        }
+        for t in 0..k {
+            let i = self.work[t];
+            self.scratch[t] = b[i] - dot(&a[i * n..(i + 1) * n], &self.z);
+        }
+        // H dz + A_W^T dl = rhs1, A_W dz = rhs2: with dx = L^T dz, e = L^{-1} rhs1 this is
+        // dx + M_W^T dl = e, M_W dx = rhs2, the projection of e onto the affine set
+        forward(&self.chol, n, &mut self.rhs);
+        project(
+            &self.q,
+            &self.r_tri,
+            n,
+            k,
+            &mut self.rhs,
+            &mut self.scratch,
+            &mut self.coef,
+        );
+        backward_transposed(&self.chol, n, &mut self.rhs);
+        for j in 0..n {
+            self.z[j] += self.rhs[j];
+        }
+        for t in 0..k {
+            let i = self.work[t];
+            self.lambda[i] = (self.lambda[i] + self.coef[t]).max(0.0);
+        }
+        self.project_onto_working_rows(data);
+    }
+
+    /// `z -= N^T (N N^T)^{-1} (N z - b_W / |a|)` over the normalised working rows `N`, by
+    /// Gram–Schmidt of `N^T` (the working rows are independent).
+    fn project_onto_working_rows(&mut self, data: &QpData) {
+        let (n, k) = (self.n, self.k);
+        let (a, b) = (data.constraints(), data.bounds());
+        // Q, R of N^T into dz-free buffers: reuse `rows` of the working set (normalised)
+        for t in 0..k {
+            let i = self.work[t];
+            let row = &mut self.rows[i * n..(i + 1) * n];
+            row.copy_from_slice(&a[i * n..(i + 1) * n]);
+            let norm = norm2(row);
+            row.iter_mut().for_each(|v| *v /= norm);
+            self.row_norm[i] = 1.0;
+            self.scratch[t] = (dot(row, &self.z) - b[i] / norm) * -1.0;
+        }
+        let work_copy = self.k;
+        self.k = 0;
+        for t in 0..work_copy {
+            let i = self.work[t];
+            if !self.split_row(i) {
+                self.k = work_copy;
+                return;
+            }
+            self.push_row(i);
+        }
+        // dz = N^T w with N N^T w = N z - b: dz = Q R^{-T} (b - N z) with sign folded above
+        self.dz.fill(0.0);
+        let v = &mut self.scratch[..k];
+        for t in 0..k {
+            let mut s = v[t];
+            for p in 0..t {
+                s -= self.r_tri[p * n + t] * v[p];
+            }
+            v[t] = s / self.r_tri[t * n + t];
+        }
+        for t in 0..k {
+            let q = &self.q[t * n..(t + 1) * n];
+            for j in 0..n {
+                self.dz[j] += q[j] * v[t];
+            }
+        }
+        if self.dz.iter().all(|v| v.is_finite()) {
+            for j in 0..n {
+                self.z[j] += self.dz[j];
+            }
+        }
+    }
+
+    /// The residuals of `(z, lambda)` if they pass the settings' check.
+    fn accepted(&self, data: &QpData) -> Option<KktResiduals> {
+        if !self.z.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let r = data.kkt_residuals(&self.z, &self.lambda).ok()?;
+        self.settings.accepts(&r).then_some(r)
+    }
+}
+
+impl QpSolver for DenseQp {
+    fn dimensions(&self) -> (usize, usize) {
+        (self.n, self.m)
+    }
+
+    fn solve(&mut self, data: &QpData, z: &mut [f64]) -> Result<QpReport, QpError> {
+        let dims = |what, expected, found| {
+            if expected == found {
+                Ok(())
+            } else {
+                Err(QpError::DimensionMismatch {
+                    what,
+                    expected,
+                    found,
+                })
+            }
+        };
+        dims("QP variables", self.n, data.n_vars())?;
+        dims("QP rows", self.m, data.n_rows())?;
+        dims("z", self.n, z.len())?;
+        data.validate()?;
+        self.classify_rows(data)?;
+        self.factor(data)?;
+        let dropped = self.warm_start_from(data);
+        let (iterations, changed) = self.iterate(data, dropped)?;
+        if changed {
+            // the final pair straight from the working set, not accumulated steps
+            self.solve_working_set(data);
+            self.to_original();
+        }
+        let (residuals, polished) = match self.accepted(data) {
+            Some(r) => (r, false),
+            None => {
+                self.refine(data);
+                match self.accepted(data) {
+                    Some(r) => (r, true),
+                    None => {
+                        return Err(QpError::NumericalFailure {
+                            status: "solution failed the KKT check",
+                            attempts: 1,
+                        });
+                    }
+                }
+            }
+        };
+        z.copy_from_slice(&self.z);
+        self.multipliers.copy_from_slice(&self.lambda);
+        self.warm = self.work[..self.k].iter().copied().collect();
+        Ok(QpReport {
+            objective: data.objective(z)?,
+            active: data.active_rows(z, self.settings.active_tolerance)?,
+            residuals,
+            iterations,
+            attempts: 1,
+            polished,
+        })
+    }
+
+    fn multipliers(&self) -> &[f64] {
+        &self.multipliers
+    }
+}
+
+fn unverified() -> QpError {
+    QpError::NumericalFailure {
+        status: "unverified infeasibility certificate",
+        attempts: 1,
+    }
+}
+
+/// Projection onto the affine set of the working rows: on entry `x` is the point to
+/// project and `b[..k]` the right-hand sides; on exit `x = x + Q (R^{-T} b - Q^T x)` and
+/// `lambda[..k] = R^{-1} (Q^T x_in - R^{-T} b)`, so that `x_in - x = M_W^T lambda` and
+/// `M_W x = b`.
+fn project(
+    q: &[f64],
+    r: &[f64],
+    n: usize,
+    k: usize,
+    x: &mut [f64],
+    b: &mut [f64],
+    lambda: &mut [f64],
+) {
+    // v = R^{-T} b (R^T is lower triangular)
+    for t in 0..k {
+        let mut s = b[t];
+        for p in 0..t {
+            s -= r[p * n + t] * b[p];
+        }
+        b[t] = s / r[t * n + t];
+    }
+    // g = Q^T x, with a second pass for the part left by rounding
+    for t in 0..k {
+        lambda[t] = 0.0;
+    }
+    for _ in 0..2 {
+        for t in 0..k {
+            let qt = &q[t * n..(t + 1) * n];
+            let g = dot(qt, x);
+            lambda[t] += g;
+            x.iter_mut().zip(qt).for_each(|(xj, qj)| *xj -= g * qj);
+        }
+    }
+    // x = (I - Q Q^T) x_in + Q v, lambda = R^{-1} (g - v)
+    for t in 0..k {
+        let qt = &q[t * n..(t + 1) * n];
+        x.iter_mut().zip(qt).for_each(|(xj, qj)| *xj += b[t] * qj);
+        lambda[t] -= b[t];
+    }
+    backward(r, n, k, lambda);
+}
+
+/// `v <- L^{-1} v` for the lower triangle `L` (row-major, stride `n`).
+fn forward(l: &[f64], n: usize, v: &mut [f64]) {
+    for i in 0..n {
+        let mut s = v[i];
+        for p in 0..i {
+            s -= l[i * n + p] * v[p];
+        }
+        v[i] = s / l[i * n + i];
+    }
+}
+
+/// `v <- L^{-T} v` for the lower triangle `L` (row-major, stride `n`).
+fn backward_transposed(l: &[f64], n: usize, v: &mut [f64]) {
+    for i in (0..n).rev() {
+        let mut s = v[i];
+        for p in (i + 1)..n {
+            s -= l[p * n + i] * v[p];
+        }
+        v[i] = s / l[i * n + i];
+    }
+}
+
+/// `v[..k] <- R^{-1} v[..k]` for the upper triangle `R` (row-major, stride `n`).
+fn backward(r: &[f64], n: usize, k: usize, v: &mut [f64]) {
+    for t in (0..k).rev() {
+        let mut s = v[t];
+        for p in (t + 1)..k {
+            s -= r[t * n + p] * v[p];
+        }
+        v[t] = s / r[t * n + t];
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm2(v: &[f64]) -> f64 {
+    dot(v, v).sqrt()
+}
