@@ -78,14 +78,19 @@
 //! working multiplier can decrease (`r <= 0`), then `m_p = M_W^T r`, and `y_p = 1`,
 //! `y_W = -r` satisfy `y >= 0`, `A^T y = L (m_p - M_W^T r) = 0` and
 //! `b^T y = b_p - r^T b_W = b_p - m_p^T x < 0`: a Farkas certificate, so `A z <= b` has no
-//! solution. Its support `S = {p} u {j in W: r_j < 0}` is recomputed in the caller's
-//! units (the multipliers of the normalised rows of `S \ {p}` that cancel row `p`, by least
-//! squares) and verified: `y > 0`, `|A_S^T y|_inf <= 1e-10 sum_i y_i` and
+//! solution. It is recomputed in the caller's units on `p` and the rows with `r_j < 0` (the
+//! weights of the normalised rows that cancel row `p`, by least squares); entries below
+//! `1e-6`, `1e-9`, `1e-12` of the largest are dropped in turn (the smallest support first)
+//! and the certificate recomputed on the support `S` that remains, until one is
+//! verified: `y > 0`, `|A_S^T y|_inf <= 1e-10 sum_i y_i` and
 //! `-b_S^T y > 1e-10 sum_i |b_i y_i|` (rows normalised). Because the rows of `S \ {p}` are
 //! linearly independent, the null space of `A_S^T` is one-dimensional and `y` is positive on
 //! all of `S`; every proper subset of `S` has linearly independent rows and is therefore
 //! feasible. `S` is thus an irreducible infeasible subsystem, reported as
-//! [`QpError::PrimalInfeasible`]. An enabled all-zero row with `b_i < 0` is reported on
+//! [`QpError::PrimalInfeasible`]. When rounding hides the dependence, the method instead
+//! runs off along the dual ray, its multipliers growing without bound, and the final pair
+//! fails the check; the multipliers, scaled, then approximate a certificate, which is
+//! recomputed and verified the same way on their support. An enabled all-zero row with `b_i < 0` is reported on
 //! its own. A certificate that fails verification ends the solve with
 //! [`QpError::NumericalFailure`].
 //!
@@ -130,6 +135,9 @@ const ADD_FRACTION: f64 = 1e-3;
 /// A verified certificate has `-b^T y > CERTIFICATE_TOL sum |b_i y_i|` and
 /// `|A^T y|_inf <= CERTIFICATE_TOL sum y_i` (rows normalised).
 const CERTIFICATE_TOL: f64 = 1e-10;
+/// Entries of a certificate below these fractions of its largest are dropped, tried in
+/// turn (the smallest support first).
+const SUPPORT_TOLS: [f64; 4] = [1e-6, 1e-9, 1e-12, 0.0];
 /// A Cholesky pivot at or below this fraction of the largest diagonal entry of `H` means
 /// `H` is not (numerically) positive definite.
 const PIVOT_TOL: f64 = 1e-14;
@@ -502,7 +510,7 @@ impl DenseQp {
                                 attempts: 1,
                             });
                         }
-                        return Err(self.certify(data, p));
+                        return Err(self.certify_dependent(data, p));
                     }
                     (Some(f), Some((t, ratio))) if ratio < f => (ratio, Some(t)),
                     (Some(f), _) => (f, None),
@@ -541,54 +549,142 @@ impl DenseQp {
 
     /// The verdict when row `p` is violated, dependent on the working rows, and no working
     /// multiplier can decrease: a verified certificate, or a numerical failure.
-    fn certify(&mut self, data: &QpData, p: usize) -> QpError {
-        let n = self.n;
-        let a = data.constraints();
-        let b = data.bounds();
-        // support: p and the working rows with r_j < 0
-        let floor = DEPENDENCE_TOL * self.row_norm[p];
-        let mut support = RowSet::empty();
+    ///
+    /// The candidates are `p` and the working rows with `r_j < 0`. The certificate is
+    /// recomputed on them in the caller's units (if a candidate depends on the candidates
+    /// before it, it takes the place of `p` and those become the candidates); then its entries below a fraction `t` of
+    /// the largest are dropped, for `t` in [`SUPPORT_TOLS`], and the first support whose
+    /// recomputed certificate verifies is returned (the smallest first).
+    fn certify_dependent(&mut self, data: &QpData, p: usize) -> QpError {
+        let mut candidates = RowSet::empty();
         for t in 0..self.k {
-            let j = self.work[t];
-            if self.dual_step[t] * self.row_norm[j] < -floor {
-                support.insert(j);
+            if self.dual_step[t] < 0.0 {
+                candidates.insert(self.work[t]);
             }
         }
-        // y on the normalised rows: a_p/|a_p| + sum_j w_j a_j/|a_j| = 0, by least squares
-        // over an orthonormal basis of the normalised rows of S \ {p} (reusing Q, R)
-        self.k = 0;
-        for j in support {
+        self.certify(data, p, candidates)
+    }
+
+    /// The verdict when the final pair fails the check: on an infeasible problem whose
+    /// dependence is hidden by rounding the method runs off along the dual ray, and the
+    /// multipliers, scaled down, approach a Farkas certificate. The row with the largest
+    /// normalised multiplier takes the place of `p`, the others with positive multiplier
+    /// are the candidates.
+    fn certify_multipliers(&mut self, data: &QpData) -> Option<QpError> {
+        let n = self.n;
+        let a = data.constraints();
+        let mut candidates = RowSet::empty();
+        let mut top: Option<(usize, f64)> = None;
+        for i in self.enabled {
+            let weight = self.lambda[i] * norm2(&a[i * n..(i + 1) * n]);
+            if weight > 0.0 {
+                candidates.insert(i);
+                if top.is_none_or(|(_, w)| weight > w) {
+                    top = Some((i, weight));
+                }
+            }
+        }
+        let (p, _) = top?;
+        candidates.remove(p);
+        match self.certify(data, p, candidates) {
+            e @ QpError::PrimalInfeasible { .. } => Some(e),
+            _ => None,
+        }
+    }
+
+    /// A verified certificate on `p` and (a subset of) `candidates`, or a numerical failure.
+    fn certify(&mut self, data: &QpData, p: usize, mut candidates: RowSet) -> QpError {
+        let n = self.n;
+        // normalised rows in the caller's units (the transformed rows are not needed again)
+        let a = data.constraints();
+        for j in candidates.union(RowSet::from_bits(1 << p)) {
             let row = &mut self.rows[j * n..(j + 1) * n];
             row.copy_from_slice(&a[j * n..(j + 1) * n]);
             let norm = norm2(row);
             row.iter_mut().for_each(|v| *v /= norm);
             self.row_norm[j] = 1.0;
-            if !self.split_row(j) {
-                return unverified();
+        }
+        // a candidate that is dependent on the ones before it (in the caller's metric)
+        // forms a smaller certificate with them: restart from it
+        let mut p = p;
+        for _ in 0..=n {
+            match self.certificate_on(data, p, candidates) {
+                Err((row, before)) => {
+                    p = row;
+                    candidates = before;
+                }
+                Ok(_) => return self.smallest_support(data, p, candidates),
+            }
+        }
+        unverified()
+    }
+
+    /// The first support that verifies, dropping the entries of the certificate on
+    /// `p` and `candidates` (just computed) below the fractions [`SUPPORT_TOLS`] of the
+    /// largest.
+    fn smallest_support(&mut self, data: &QpData, p: usize, candidates: RowSet) -> QpError {
+        let mut weights = [0.0f64; MAX_ROWS];
+        let mut largest = 1.0f64;
+        for t in 0..self.k {
+            weights[self.work[t]] = -self.dual_step[t];
+            largest = largest.max(-self.dual_step[t]);
+        }
+        let mut tried: Option<RowSet> = None;
+        for threshold in SUPPORT_TOLS {
+            let support: RowSet = candidates
+                .iter()
+                .filter(|&j| weights[j] > threshold * largest)
+                .collect();
+            if tried == Some(support) {
+                continue;
+            }
+            tried = Some(support);
+            if self.certificate_on(data, p, support) == Ok(true) {
+                return QpError::PrimalInfeasible {
+                    rows: support.union(RowSet::from_bits(1 << p)),
+                };
+            }
+        }
+        unverified()
+    }
+
+    /// The certificate on `p` and `support` (normalised rows in `rows`): `y_p = 1` and the
+    /// least-squares weights `y_j` of `sum_j y_j a_j / |a_j| = -a_p / |a_p|`, left as `-y`
+    /// in `dual_step[..k]` over `work[..k] = support`. `Err((j, before))` if row `j` of
+    /// `support` depends on the rows `before` it, else whether the certificate verifies: `y > 0`,
+    /// `|A_S^T y|_inf <= CERTIFICATE_TOL sum y` and `-b_S^T y > CERTIFICATE_TOL sum |b_i y_i|`.
+    fn certificate_on(
+        &mut self,
+        data: &QpData,
+        p: usize,
+        support: RowSet,
+    ) -> Result<bool, (usize, RowSet)> {
+        let n = self.n;
+        let (a, b) = (data.constraints(), data.bounds());
+        self.k = 0;
+        let mut before = RowSet::empty();
+        for j in support {
+            if self.k == n || !self.split_row(j) {
+                return Err((j, before));
             }
             self.push_row(j);
+            before.insert(j);
         }
-        let rp = &mut self.rows[p * n..(p + 1) * n];
-        rp.copy_from_slice(&a[p * n..(p + 1) * n]);
-        let norm_p = norm2(rp);
-        rp.iter_mut().for_each(|v| *v /= norm_p);
-        self.row_norm[p] = 1.0;
         self.split_row(p);
         let k = self.k;
         self.dual_step[..k].copy_from_slice(&self.coef[..k]);
         backward(&self.r_tri, n, k, &mut self.dual_step);
-        // y_p = 1, y_j = -w_j for the normalised rows
+        let norm_p = norm2(&a[p * n..(p + 1) * n]);
         let (mut gap, mut size, mut total) = (b[p] / norm_p, (b[p] / norm_p).abs(), 1.0);
+        let mut positive = true;
         for t in 0..k {
             let y = -self.dual_step[t];
-            if y.is_nan() || y <= 0.0 {
-                return unverified();
-            }
+            positive &= y > 0.0;
             let j = self.work[t];
             let term = y * b[j] / norm2(&a[j * n..(j + 1) * n]);
             gap += term;
             size += term.abs();
-            total += y;
+            total += y.abs();
         }
         let mut residual = 0.0f64;
         for c in 0..n {
@@ -598,14 +694,10 @@ impl DenseQp {
             }
             residual = residual.max(r.abs());
         }
-        let certified =
-            gap < 0.0 && -gap > CERTIFICATE_TOL * size && residual <= CERTIFICATE_TOL * total;
-        if certified {
-            support.insert(p);
-            QpError::PrimalInfeasible { rows: support }
-        } else {
-            unverified()
-        }
+        Ok(positive
+            && gap < 0.0
+            && -gap > CERTIFICATE_TOL * size
+            && residual <= CERTIFICATE_TOL * total)
     }
 
     /// One step of iterative refinement of `(z, lambda_W)` on the working set's KKT system
@@ -753,10 +845,12 @@ impl QpSolver for DenseQp {
                 match self.accepted(data) {
                     Some(r) => (r, true),
                     None => {
-                        return Err(QpError::NumericalFailure {
-                            status: "solution failed the KKT check",
-                            attempts: 1,
-                        });
+                        return Err(self.certify_multipliers(data).unwrap_or(
+                            QpError::NumericalFailure {
+                                status: "solution failed the KKT check",
+                                attempts: 1,
+                            },
+                        ));
                     }
                 }
             }

@@ -1,0 +1,1046 @@
+//! The dense active-set back-end against two independent references: an exact enumeration
+//! of active sets (every subset of at most `n` rows with independent normals, its
+//! equality-constrained KKT system solved with nalgebra, the feasible point with
+//! non-negative multipliers kept) and the Clarabel back-end.
+//!
+//! Problems are generic (1-6 inputs, 1-8 rows, entries over several orders of magnitude),
+//! degenerate (duplicated and positively rescaled rows, more than `n` rows through the
+//! optimal vertex, zero multipliers on binding rows), nearly parallel (rows differing by
+//! `1e-9 .. 1e-4`), infeasible by construction (a planted Farkas certificate), and
+//! controller-shaped (two inputs, a slack of weight 0.01, four barrier rows, the CLF row
+//! and optional input bounds). Feasibility is decided by the enumeration on tightened and
+//! loosened bounds; ambiguous problems are skipped.
+
+// Dense linear algebra on row-major buffers reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
+use drcbf_core::decide::qp::clarabel::ClarabelQp;
+use drcbf_core::decide::qp::dense::DenseQp;
+use drcbf_core::decide::qp::{
+    DataField, QpBackend, QpData, QpError, QpSettings, QpSolver, RowSet, make_solver,
+};
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+
+// ---------------------------------------------------------------------------------------
+// random numbers
+
+/// SplitMix64: small and seeded, so every run sees the same problems.
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+    fn sign(&mut self) -> f64 {
+        if self.next_u64() & 1 == 0 { 1.0 } else { -1.0 }
+    }
+    /// `10^U(lo, hi)`.
+    fn log_uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        10f64.powf(self.uniform(lo, hi))
+    }
+    /// Uniform in `lo..=hi`.
+    fn range(&mut self, lo: usize, hi: usize) -> usize {
+        lo + (self.next_u64() % (hi - lo + 1) as u64) as usize
+    }
+    fn chance(&mut self, p: f64) -> bool {
+        self.unit() < p
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// problems
+
+/// `min 1/2 z'Hz + c'z  s.t.  A z <= b`, row-major.
+#[derive(Clone, Debug)]
+struct Dense {
+    n: usize,
+    m: usize,
+    h: Vec<f64>,
+    c: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Dense {
+    fn to_data(&self) -> QpData {
+        let mut d = QpData::new(self.n, self.m).unwrap();
+        d.hessian_mut().copy_from_slice(&self.h);
+        d.linear_mut().copy_from_slice(&self.c);
+        d.constraints_mut().copy_from_slice(&self.a);
+        d.bounds_mut().copy_from_slice(&self.b);
+        d
+    }
+    fn row(&self, i: usize) -> &[f64] {
+        &self.a[i * self.n..(i + 1) * self.n]
+    }
+    fn objective(&self, z: &[f64]) -> f64 {
+        let n = self.n;
+        (0..n)
+            .map(|i| {
+                z[i] * (0.5 * (0..n).map(|j| self.h[i * n + j] * z[j]).sum::<f64>() + self.c[i])
+            })
+            .sum()
+    }
+    /// The same problem restricted to `rows`.
+    fn restricted(&self, rows: RowSet) -> Dense {
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        for i in rows {
+            a.extend_from_slice(self.row(i));
+            b.push(self.b[i]);
+        }
+        Dense {
+            m: b.len(),
+            a,
+            b,
+            ..self.clone()
+        }
+    }
+    /// The same problem with every bound moved by `shift_i = t max(1, |b_i|, |A_i|_1)`.
+    fn shifted(&self, t: f64) -> Dense {
+        let mut p = self.clone();
+        for i in 0..self.m {
+            let size = self
+                .row(i)
+                .iter()
+                .map(|v| v.abs())
+                .sum::<f64>()
+                .max(self.b[i].abs())
+                .max(1.0);
+            p.b[i] += t * size;
+        }
+        p
+    }
+}
+
+/// The UAV reference QP of DESIGN.md §3 at a random state: `z = (u_psi, u_theta, delta)`,
+/// `H = diag(1, 1, 0.01)`, four barrier rows `-(phi_1 u) <= phi_0 - mu` with
+/// `phi_1 = (+-15 sin psi, 0)` or `(+-15 cos psi, 0)`, and the CLF row
+/// `[phi_1^V, -1] z <= rhs` with gains up to 1e4 and right-hand sides from -1e7 to 1e5.
+fn reference_problem(rng: &mut Rng) -> Dense {
+    reference_problem_with(rng, 0.5)
+}
+
+/// As [`reference_problem`], drawing each `phi_0` from `[-50, 100]` (near the boundary) with
+/// probability `near`, else from `[-50, 3000]`.
+fn reference_problem_with(rng: &mut Rng, near: f64) -> Dense {
+    let psi = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
+    let (s, c) = (15.0 * psi.sin(), 15.0 * psi.cos());
+    let mut a = vec![0.0; 15];
+    let mut b = vec![0.0; 5];
+    for (i, g) in [-s, s, c, -c].into_iter().enumerate() {
+        a[3 * i] = g;
+        let phi0 = if rng.chance(1.0 - near) {
+            rng.uniform(-50.0, 3000.0)
+        } else {
+            rng.uniform(-50.0, 100.0)
+        };
+        b[i] = phi0 - rng.uniform(0.0, 30.0);
+    }
+    a[12] = rng.sign() * rng.log_uniform(-2.0, 4.0);
+    a[13] = rng.sign() * rng.log_uniform(-2.0, 4.0);
+    a[14] = -1.0;
+    b[4] = if rng.chance(0.8) {
+        -rng.log_uniform(0.0, 7.0)
+    } else {
+        rng.log_uniform(0.0, 5.0)
+    };
+    Dense {
+        n: 3,
+        m: 5,
+        h: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.01],
+        c: vec![0.0; 3],
+        a,
+        b,
+    }
+}
+
+/// Exact feasibility margin of the reference problem (the barrier rows involve u_psi only;
+/// the CLF row always holds through delta): length of the admissible u_psi interval.
+fn reference_margin(p: &Dense) -> f64 {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for i in 0..4 {
+        let (g, bi) = (p.a[3 * i], p.b[i]);
+        if g > 0.0 {
+            hi = hi.min(bi / g);
+        } else if g < 0.0 {
+            lo = lo.max(bi / g);
+        } else if bi < 0.0 {
+            return f64::NEG_INFINITY;
+        }
+    }
+    hi - lo
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    /// Built around a strictly feasible point.
+    Feasible,
+    /// Built around a Farkas certificate.
+    Infeasible,
+    /// Random bounds (classify with the reference).
+    Random,
+}
+
+/// A generic random QP with 1-6 inputs (plus a CLF-like slack column half the time) and
+/// 1-8 rows, entries spread over several orders of magnitude.
+fn generic_problem(rng: &mut Rng, kind: Kind) -> Dense {
+    let inputs = rng.range(1, 6);
+    let slack = rng.chance(0.5);
+    let n = inputs + usize::from(slack);
+    let m = rng.range(if kind == Kind::Infeasible { 2 } else { 1 }, 8);
+    // H: diagonal or L L^T + eps I, positive definite
+    let mut h = vec![0.0; n * n];
+    if rng.chance(0.5) {
+        for j in 0..n {
+            h[j * n + j] = rng.log_uniform(-2.0, 2.0);
+        }
+    } else {
+        let scale = rng.log_uniform(-1.0, 1.0);
+        let l: Vec<f64> = (0..n * n).map(|_| rng.uniform(-1.0, 1.0) * scale).collect();
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
+            }
+            h[i * n + i] += 1e-2 * scale * scale;
+        }
+    }
+    if slack {
+        let w = rng.log_uniform(-3.0, 0.0);
+        for j in 0..n {
+            h[j * n + inputs] = 0.0;
+            h[inputs * n + j] = 0.0;
+        }
+        h[inputs * n + inputs] = w;
+    }
+    let c: Vec<f64> = if rng.chance(0.5) {
+        vec![0.0; n]
+    } else {
+        let scale = rng.log_uniform(-2.0, 3.0);
+        (0..n).map(|_| rng.uniform(-1.0, 1.0) * scale).collect()
+    };
+    let mut a = vec![0.0; m * n];
+    for i in 0..m {
+        let scale = rng.log_uniform(-2.0, 4.0);
+        for j in 0..inputs {
+            if !rng.chance(0.2) {
+                a[i * n + j] = rng.uniform(-1.0, 1.0) * scale;
+            }
+        }
+        if inputs == 1 && a[i * n] == 0.0 {
+            a[i * n] = scale;
+        }
+    }
+    if slack {
+        a[inputs] = -1.0; // row 0 is the CLF-like row
+    }
+    let z_scale = rng.log_uniform(-2.0, 3.0);
+    let z0: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0) * z_scale).collect();
+    let mut b = vec![0.0; m];
+    let row_dot = |a: &[f64], i: usize, z: &[f64]| (0..n).map(|j| a[i * n + j] * z[j]).sum::<f64>();
+    match kind {
+        Kind::Feasible => {
+            for i in 0..m {
+                let size: f64 = (0..n)
+                    .map(|j| (a[i * n + j] * z0[j]).abs())
+                    .sum::<f64>()
+                    .max(1e-3);
+                b[i] = row_dot(&a, i, &z0) + size * rng.log_uniform(-4.0, 1.0);
+            }
+        }
+        Kind::Infeasible => {
+            // rows 0..k carry a certificate: y > 0, sum y_i A_i = 0, sum y_i b_i < 0
+            let k = rng.range(2, m.min(n + 1));
+            let y: Vec<f64> = (0..k).map(|_| rng.log_uniform(-1.0, 1.0)).collect();
+            for j in 0..n {
+                let s: f64 = (0..k - 1).map(|i| y[i] * a[i * n + j]).sum();
+                a[(k - 1) * n + j] = -s / y[k - 1];
+            }
+            let mut yb = 0.0;
+            for i in 0..k - 1 {
+                b[i] = row_dot(&a, i, &z0) + rng.sign() * rng.log_uniform(-2.0, 2.0);
+                yb += y[i] * b[i];
+            }
+            let deficit = rng.log_uniform(-3.0, 2.0) * (1.0 + yb.abs());
+            b[k - 1] = -(yb + deficit) / y[k - 1];
+            for i in k..m {
+                b[i] = row_dot(&a, i, &z0) + rng.log_uniform(-2.0, 2.0);
+            }
+        }
+        Kind::Random => {
+            for bi in b.iter_mut() {
+                *bi = rng.sign() * rng.log_uniform(-2.0, 3.0);
+            }
+        }
+    }
+    Dense { n, m, h, c, a, b }
+}
+
+// ---------------------------------------------------------------------------------------
+// the exact reference
+
+#[derive(Clone, Debug)]
+struct Reference {
+    z: Vec<f64>,
+    lambda: Vec<f64>,
+    objective: f64,
+    active: RowSet,
+}
+
+/// Active-set enumeration (see the file header). `tol` is the relative tolerance of the
+/// sign and feasibility tests.
+fn enumerate(p: &Dense, tol: f64) -> Option<Reference> {
+    let (n, m) = (p.n, p.m);
+    let h = DMatrix::from_row_slice(n, n, &p.h);
+    let a = DMatrix::from_row_slice(m, n, &p.a);
+    let mut best: Option<Reference> = None;
+    for mask in 0u64..(1u64 << m) {
+        let k = mask.count_ones() as usize;
+        if k > n {
+            continue;
+        }
+        let rows: Vec<usize> = (0..m).filter(|i| mask >> i & 1 == 1).collect();
+        if k > 0 {
+            let mut normalised = DMatrix::zeros(k, n);
+            for (r, &i) in rows.iter().enumerate() {
+                let norm = a.row(i).norm();
+                if norm == 0.0 {
+                    break;
+                }
+                normalised.set_row(r, &(a.row(i) / norm));
+            }
+            if normalised.svd(false, false).singular_values.min() < 1e-13 {
+                continue;
+            }
+        }
+        let mut kkt = DMatrix::zeros(n + k, n + k);
+        let mut rhs = DVector::zeros(n + k);
+        kkt.view_mut((0, 0), (n, n)).copy_from(&h);
+        for (r, &i) in rows.iter().enumerate() {
+            for j in 0..n {
+                kkt[(n + r, j)] = a[(i, j)];
+                kkt[(j, n + r)] = a[(i, j)];
+            }
+            rhs[n + r] = p.b[i];
+        }
+        for j in 0..n {
+            rhs[j] = -p.c[j];
+        }
+        // LU with full pivoting and two steps of iterative refinement
+        let lu = kkt.clone().full_piv_lu();
+        let Some(mut sol) = lu.solve(&rhs) else {
+            continue;
+        };
+        for _ in 0..2 {
+            let residual = &rhs - &kkt * &sol;
+            let Some(step) = lu.solve(&residual) else {
+                break;
+            };
+            sol += step;
+        }
+        let z: Vec<f64> = (0..n).map(|j| sol[j]).collect();
+        let force = (&h * DVector::from_column_slice(&z))
+            .amax()
+            .max(p.c.iter().fold(1.0, |x, v| v.abs().max(x)));
+        let mut lambda = vec![0.0; m];
+        for (r, &i) in rows.iter().enumerate() {
+            lambda[i] = sol[n + r];
+        }
+        if rows
+            .iter()
+            .any(|&i| lambda[i] * a.row(i).amax() < -tol * force)
+        {
+            continue;
+        }
+        let feasible = (0..m).all(|i| {
+            let az: f64 = (0..n).map(|j| a[(i, j)] * z[j]).sum();
+            let size = (0..n)
+                .map(|j| (a[(i, j)] * z[j]).abs())
+                .sum::<f64>()
+                .max(p.b[i].abs())
+                .max(1.0);
+            az - p.b[i] <= tol * size
+        });
+        if !feasible {
+            continue;
+        }
+        let objective = p.objective(&z);
+        if best.as_ref().is_none_or(|b| objective < b.objective) {
+            best = Some(Reference {
+                z,
+                lambda,
+                objective,
+                active: RowSet::from_bits(mask),
+            });
+        }
+    }
+    best
+}
+
+/// `Some(true)` feasible with margin, `Some(false)` infeasible with margin, `None` ambiguous.
+fn classify(p: &Dense) -> Option<bool> {
+    let tight = enumerate(&p.shifted(-1e-6), 1e-9).is_some();
+    let loose = enumerate(&p.shifted(1e-6), 1e-9).is_some();
+    match (tight, loose) {
+        (true, _) => Some(true),
+        (false, false) => Some(false),
+        (false, true) => None,
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// more problem families
+
+/// A positive definite `n x n` Hessian: diagonal, or `L L^T + 1e-2 s^2 I`.
+fn random_hessian(rng: &mut Rng, n: usize) -> Vec<f64> {
+    let mut h = vec![0.0; n * n];
+    if rng.chance(0.5) {
+        for j in 0..n {
+            h[j * n + j] = rng.log_uniform(-2.0, 2.0);
+        }
+    } else {
+        let scale = rng.log_uniform(-1.0, 1.0);
+        let l: Vec<f64> = (0..n * n).map(|_| rng.uniform(-1.0, 1.0) * scale).collect();
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
+            }
+            h[i * n + i] += 1e-2 * scale * scale;
+        }
+    }
+    h
+}
+
+/// A problem whose minimiser `v` is known and degenerate: `t` rows pass through `v` (more
+/// than `n` of them half the time, some duplicated or positively rescaled, some with a
+/// zero multiplier), the other rows hold at `v` with a margin, and `c` is chosen so that
+/// `H v + c + A^T lambda = 0`. Returns the problem and `v`.
+fn degenerate_problem(rng: &mut Rng) -> (Dense, Vec<f64>) {
+    let n = rng.range(1, 4);
+    let m = rng.range(n + 1, 8);
+    let h = random_hessian(rng, n);
+    let v: Vec<f64> = (0..n).map(|_| rng.uniform(-3.0, 3.0)).collect();
+    let t = rng.range(1, m);
+    let mut a = vec![0.0; m * n];
+    let mut b = vec![0.0; m];
+    let mut lambda = vec![0.0; m];
+    for i in 0..m {
+        if i > 0 && i < t && rng.chance(0.3) {
+            let src = rng.range(0, i - 1);
+            let alpha = rng.log_uniform(-1.0, 1.0);
+            for j in 0..n {
+                a[i * n + j] = alpha * a[src * n + j];
+            }
+        } else {
+            for j in 0..n {
+                a[i * n + j] = rng.uniform(-1.0, 1.0);
+            }
+            if a[i * n..(i + 1) * n].iter().all(|x| x.abs() < 1e-3) {
+                a[i * n] = 1.0;
+            }
+        }
+        let av: f64 = (0..n).map(|j| a[i * n + j] * v[j]).sum();
+        if i < t {
+            b[i] = av;
+            if !rng.chance(0.4) {
+                lambda[i] = rng.log_uniform(-2.0, 1.0);
+            }
+        } else {
+            b[i] = av + rng.log_uniform(-3.0, 0.0);
+        }
+    }
+    let mut c = vec![0.0; n];
+    for j in 0..n {
+        c[j] = -(0..n).map(|k| h[j * n + k] * v[k]).sum::<f64>()
+            - (0..m).map(|i| lambda[i] * a[i * n + j]).sum::<f64>();
+    }
+    (Dense { n, m, h, c, a, b }, v)
+}
+
+/// A generic feasible problem with one more row, nearly parallel to an existing one (the
+/// normal perturbed by `1e-9 .. 1e-4` of its length, the bound by as much of its scale).
+fn nearly_parallel_problem(rng: &mut Rng) -> Dense {
+    let mut p = generic_problem(rng, Kind::Feasible);
+    let n = p.n;
+    let src = rng.range(0, p.m - 1);
+    let eps = rng.log_uniform(-9.0, -4.0);
+    let row: Vec<f64> = p.row(src).to_vec();
+    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    for j in 0..n {
+        p.a.push(row[j] + eps * norm * rng.uniform(-1.0, 1.0));
+    }
+    let scale = p.b[src].abs().max(norm);
+    p.b.push(p.b[src] + eps * scale * rng.uniform(-1.0, 1.0));
+    p.m += 1;
+    p
+}
+
+/// The controller's QP: `z = (u_1, u_2, delta)`, `H = diag(1, 1, 0.01)`, four barrier rows
+/// `-phi_1 u <= phi_0 - mu`, the CLF row `[phi_1^V, -1] z <= rhs`, and input bounds
+/// `|u_j| <= u_max` half the time.
+fn controller_problem(rng: &mut Rng) -> Dense {
+    let boxed = rng.chance(0.5);
+    let m = if boxed { 9 } else { 5 };
+    let mut a = vec![0.0; 3 * m];
+    let mut b = vec![0.0; m];
+    for i in 0..4 {
+        let scale = rng.log_uniform(-1.0, 2.0);
+        a[3 * i] = -scale * rng.uniform(-1.0, 1.0);
+        a[3 * i + 1] = -scale * rng.uniform(-1.0, 1.0);
+        b[i] = if rng.chance(0.5) {
+            rng.uniform(-50.0, 100.0)
+        } else {
+            rng.uniform(-50.0, 3000.0)
+        } - rng.uniform(0.0, 30.0);
+    }
+    a[12] = rng.sign() * rng.log_uniform(-2.0, 4.0);
+    a[13] = rng.sign() * rng.log_uniform(-2.0, 4.0);
+    a[14] = -1.0;
+    b[4] = if rng.chance(0.8) {
+        -rng.log_uniform(0.0, 7.0)
+    } else {
+        rng.log_uniform(0.0, 5.0)
+    };
+    if boxed {
+        let u_max = rng.log_uniform(0.0, 2.0);
+        for (r, (j, s)) in [(0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)]
+            .into_iter()
+            .enumerate()
+        {
+            a[3 * (5 + r) + j] = s;
+            b[5 + r] = u_max;
+        }
+    }
+    Dense {
+        n: 3,
+        m,
+        h: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.01],
+        c: vec![0.0; 3],
+        a,
+        b,
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// checks
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |acc, x| acc.max(x.abs()))
+}
+
+/// Whether `rows` is an irreducible infeasible subsystem of `p` as far as `f64` can tell:
+/// not feasible with bounds tightened by `1e-6` (relative), and feasible without any one
+/// of its rows with bounds loosened by as much. Rows that are parallel to `1e-12` but not
+/// exactly meet only at points of size `1e9` and beyond, where every relative test holds;
+/// such a point does not count as feasible.
+fn is_irreducible_infeasible(p: &Dense, rows: RowSet) -> bool {
+    let tightened = enumerate(&p.restricted(rows).shifted(-1e-6), 1e-9);
+    if rows.is_empty() || tightened.is_some_and(|r| max_abs(&r.z) < 1e8) {
+        return false;
+    }
+    rows.iter().all(|i| {
+        let mut fewer = rows;
+        fewer.remove(i);
+        fewer.is_empty() || enumerate(&p.restricted(fewer).shifted(1e-6), 1e-9).is_some()
+    })
+}
+
+/// Solves `p` with the dense back-end and with Clarabel and checks both against the
+/// reference; `tol` bounds the relative distance of the minimisers.
+fn check(p: &Dense, feasible: bool, tol: f64) {
+    let data = p.to_data();
+    let mut dense = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
+    let mut clarabel = ClarabelQp::new(p.n, p.m, QpSettings::default()).unwrap();
+    let (mut z, mut zc) = (vec![0.0; p.n], vec![0.0; p.n]);
+    let outcome = dense.solve(&data, &mut z);
+    let clarabel_outcome = clarabel.solve(&data, &mut zc);
+    if feasible {
+        // the strict reference where rounding allows it: with nearly parallel rows a point
+        // within 1e-9 of a row can be far from the minimiser
+        let reference = enumerate(p, 1e-12)
+            .or_else(|| enumerate(p, 1e-9))
+            .unwrap_or_else(|| panic!("reference failed on a feasible problem {p:?}"));
+        let report =
+            outcome.unwrap_or_else(|e| panic!("{e} on feasible {p:?}, reference {reference:?}"));
+        let scale = max_abs(&reference.z).max(1.0);
+        let dz: Vec<f64> = z.iter().zip(&reference.z).map(|(x, y)| x - y).collect();
+        assert!(
+            max_abs(&dz) <= tol * scale,
+            "z {z:?} vs reference {:?} on {p:?}",
+            reference.z
+        );
+        let obj_err =
+            (report.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
+        assert!(
+            obj_err < 1e-8,
+            "objective {report:?} vs {reference:?} on {p:?}"
+        );
+        let (violation, row) = data.max_violation(&z).unwrap();
+        assert!(violation <= 1e-9, "row {row} violated by {violation:e}");
+        // the reference's binding rows (clearly positive multiplier) are reported active
+        for i in reference.active {
+            if reference.lambda[i] * max_abs(p.row(i)) > 1e-6 * (1.0 + reference.objective.abs()) {
+                assert!(report.active.contains(i), "row {i} binds: {report:?} {p:?}");
+            }
+        }
+        assert!(
+            QpSettings::default().accepts(&report.residuals),
+            "{report:?}"
+        );
+        assert_eq!(report.attempts, 1);
+        let r = data.kkt_residuals(&z, dense.multipliers()).unwrap();
+        assert_eq!(r, report.residuals);
+        clarabel_outcome
+            .unwrap_or_else(|e| panic!("Clarabel: {e} on feasible {p:?} (dense {z:?})"));
+        let dz: Vec<f64> = z.iter().zip(&zc).map(|(x, y)| x - y).collect();
+        assert!(
+            max_abs(&dz) <= tol * scale,
+            "dense {z:?} vs Clarabel {zc:?}"
+        );
+    } else {
+        match outcome {
+            Err(QpError::PrimalInfeasible { rows }) => {
+                assert!(rows.bits() >> p.m == 0, "rows {rows} beyond {}", p.m);
+                assert!(
+                    is_irreducible_infeasible(p, rows),
+                    "rows {rows} are not an irreducible infeasible subsystem of {p:?}"
+                );
+                assert!(z.iter().all(|v| *v == 0.0), "z written on error");
+            }
+            other => panic!("infeasible problem gave {other:?}: {p:?}"),
+        }
+        assert!(
+            matches!(clarabel_outcome, Err(QpError::PrimalInfeasible { .. })),
+            "Clarabel gave {clarabel_outcome:?} on infeasible {p:?}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// property tests against the references
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(1000))]
+
+    #[test]
+    fn generic_problems_match_both_references(seed in any::<u64>(), kind in 0usize..3) {
+        let mut rng = Rng(seed);
+        let kind = [Kind::Feasible, Kind::Infeasible, Kind::Random][kind];
+        let p = generic_problem(&mut rng, kind);
+        let verdict = match kind {
+            Kind::Feasible => Some(true),
+            Kind::Infeasible => Some(false),
+            Kind::Random => classify(&p),
+        };
+        if let Some(feasible) = verdict {
+            check(&p, feasible, 1e-6);
+        }
+    }
+
+    #[test]
+    fn degenerate_vertices_are_solved_exactly(seed in any::<u64>()) {
+        let (p, v) = degenerate_problem(&mut Rng(seed));
+        check(&p, true, 1e-6);
+        let mut solver = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
+        let mut z = vec![0.0; p.n];
+        solver.solve(&p.to_data(), &mut z).unwrap();
+        let dz: Vec<f64> = z.iter().zip(&v).map(|(x, y)| x - y).collect();
+        prop_assert!(max_abs(&dz) <= 1e-8 * max_abs(&v).max(1.0), "{z:?} vs {v:?}");
+    }
+
+    #[test]
+    fn nearly_parallel_rows_match_both_references(seed in any::<u64>()) {
+        let p = nearly_parallel_problem(&mut Rng(seed));
+        if let Some(feasible) = classify(&p) {
+            check(&p, feasible, 1e-5);
+        }
+    }
+
+    #[test]
+    fn controller_problems_match_both_references(seed in any::<u64>()) {
+        let p = controller_problem(&mut Rng(seed));
+        if let Some(feasible) = classify(&p) {
+            check(&p, feasible, 1e-6);
+        }
+    }
+}
+
+#[test]
+fn reference_uav_problems_match_both_references() {
+    let mut rng = Rng(7);
+    let (mut feasible, mut infeasible) = (0, 0);
+    for _ in 0..1500 {
+        let p = reference_problem(&mut rng);
+        let margin = reference_margin(&p);
+        if margin.abs() < 1e-6 {
+            continue;
+        }
+        check(&p, margin > 0.0, 1e-6);
+        if margin > 0.0 {
+            feasible += 1;
+        } else {
+            infeasible += 1;
+        }
+    }
+    assert!(
+        feasible > 700 && infeasible > 150,
+        "{feasible} {infeasible}"
+    );
+}
+
+#[test]
+fn duplicated_rows_and_planted_certificates_are_irreducible() {
+    // infeasible by construction, with every row of the planted certificate duplicated
+    let mut rng = Rng(31);
+    for _ in 0..300 {
+        let mut p = generic_problem(&mut rng, Kind::Infeasible);
+        if p.m < 8 {
+            let src = rng.range(0, p.m - 1);
+            let row: Vec<f64> = p.row(src).to_vec();
+            let alpha = rng.log_uniform(-1.0, 1.0);
+            p.a.extend(row.iter().map(|x| alpha * x));
+            p.b.push(alpha * p.b[src]);
+            p.m += 1;
+        }
+        check(&p, false, 1e-6);
+    }
+}
+
+#[test]
+fn multipliers_match_the_reference() {
+    let mut rng = Rng(19);
+    for _ in 0..300 {
+        let p = generic_problem(&mut rng, Kind::Feasible);
+        let reference = enumerate(&p, 1e-9).unwrap();
+        let mut solver = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
+        let mut z = vec![0.0; p.n];
+        solver.solve(&p.to_data(), &mut z).unwrap();
+        let force = 1.0
+            + (0..p.m)
+                .map(|k| reference.lambda[k].abs() * max_abs(p.row(k)))
+                .sum::<f64>();
+        for i in 0..p.m {
+            let err = (solver.multipliers()[i] - reference.lambda[i]).abs() * max_abs(p.row(i));
+            assert!(
+                err < 1e-6 * force,
+                "lambda_{i}: {} vs {} on {p:?}",
+                solver.multipliers()[i],
+                reference.lambda[i]
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// warm start
+
+/// The UAV-shaped QP along a slowly varying trajectory (heading, barrier values and CLF
+/// row drift a little each step).
+fn trajectory_problem(k: usize) -> Dense {
+    let t = 0.01 * k as f64;
+    let psi = 0.3 * t;
+    let (s, c) = (15.0 * psi.sin(), 15.0 * psi.cos());
+    let mut a = vec![0.0; 15];
+    let mut b = vec![0.0; 5];
+    let phi0 = [
+        40.0 - 40.0 * (0.5 * t).sin(),
+        60.0 + 10.0 * t,
+        5.0 + 20.0 * (0.7 * t).sin(),
+        80.0,
+    ];
+    for (i, g) in [-s, s, c, -c].into_iter().enumerate() {
+        a[3 * i] = g;
+        b[i] = phi0[i] - 3.0;
+    }
+    a[12] = 2.0 + (0.5 * t).cos();
+    a[13] = -1.5;
+    a[14] = -1.0;
+    b[4] = -20.0 * (1.0 + (0.3 * t).sin());
+    Dense {
+        n: 3,
+        m: 5,
+        h: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.01],
+        c: vec![0.0; 3],
+        a,
+        b,
+    }
+}
+
+#[test]
+fn warm_starts_reproduce_cold_solves() {
+    let mut warm = DenseQp::new(3, 5, QpSettings::default()).unwrap();
+    let mut cold = DenseQp::new(3, 5, QpSettings::default()).unwrap();
+    let (mut zw, mut zc) = ([0.0; 3], [0.0; 3]);
+    let (mut warm_iterations, mut cold_iterations, mut free, mut infeasible) = (0, 0, 0, 0);
+    let steps = 800;
+    for k in 0..steps {
+        let data = trajectory_problem(k).to_data();
+        cold.reset_warm_start();
+        let (w, c) = (warm.solve(&data, &mut zw), cold.solve(&data, &mut zc));
+        match (&w, &c) {
+            (Ok(rw), Ok(rc)) => {
+                let scale = max_abs(&zc).max(1.0);
+                for j in 0..3 {
+                    assert!(
+                        (zw[j] - zc[j]).abs() <= 1e-12 * scale,
+                        "{k}: {zw:?} vs {zc:?}"
+                    );
+                }
+                assert_eq!(rw.active, rc.active);
+                warm_iterations += rw.iterations;
+                cold_iterations += rc.iterations;
+                free += usize::from(rw.iterations == 0);
+            }
+            (
+                Err(QpError::PrimalInfeasible { rows: rw }),
+                Err(QpError::PrimalInfeasible { rows: rc }),
+            ) => {
+                // the two starts may find different irreducible subsystems
+                let p = trajectory_problem(k);
+                assert!(is_irreducible_infeasible(&p, *rw), "step {k}: {rw}");
+                assert!(is_irreducible_infeasible(&p, *rc), "step {k}: {rc}");
+                infeasible += 1;
+            }
+            _ => panic!("step {k}: warm {w:?}, cold {c:?}"),
+        }
+    }
+    // the trajectory crosses an infeasible stretch and recovers from it
+    assert!(infeasible > 0 && infeasible < steps / 2, "{infeasible}");
+    assert!(
+        free > steps / 2,
+        "{free} of {steps} warm solves needed no iteration"
+    );
+    assert!(
+        2 * warm_iterations < cold_iterations,
+        "warm {warm_iterations} vs cold {cold_iterations}"
+    );
+}
+
+#[test]
+fn any_warm_start_guess_gives_the_cold_solution() {
+    let mut rng = Rng(41);
+    for _ in 0..300 {
+        let p = generic_problem(&mut rng, Kind::Feasible);
+        let data = p.to_data();
+        let mut cold = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
+        let mut z_cold = vec![0.0; p.n];
+        cold.solve(&data, &mut z_cold).unwrap();
+        let mut guessed = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
+        let guess = RowSet::from_bits(rng.next_u64());
+        guessed.set_warm_start(guess);
+        assert_eq!(guessed.warm_start(), guess.intersection(RowSet::first(p.m)));
+        let mut z = vec![0.0; p.n];
+        guessed.solve(&data, &mut z).unwrap();
+        let scale = max_abs(&z_cold).max(1.0);
+        for j in 0..p.n {
+            assert!(
+                (z[j] - z_cold[j]).abs() <= 1e-7 * scale,
+                "{z:?} vs {z_cold:?}"
+            );
+        }
+        // the final working set, reused on the same data, is optimal at once
+        assert_eq!(guessed.solve(&data, &mut z).unwrap().iterations, 0);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// interface behaviour
+
+fn clf_problem() -> QpData {
+    // min 1/2 (u^2 + 0.01 delta^2)  s.t.  -u <= -1,  u - delta <= -3
+    let mut d = QpData::new(2, 3).unwrap();
+    d.set_hessian_diagonal(&[1.0, 0.01]).unwrap();
+    d.set_row(0, &[-1.0, 0.0], -1.0).unwrap();
+    d.set_row(1, &[1.0, -1.0], -3.0).unwrap();
+    d
+}
+
+#[test]
+fn disabled_rows_are_ignored_and_zero_rows_checked() {
+    let mut solver = DenseQp::new(2, 3, QpSettings::default()).unwrap();
+    let mut d = clf_problem();
+    let mut z = [0.0; 2];
+    let r = solver.solve(&d, &mut z).unwrap();
+    assert!(
+        (z[0] - 1.0).abs() < 1e-14 && (z[1] - 4.0).abs() < 1e-14,
+        "{z:?}"
+    );
+    assert_eq!(r.active, RowSet::from_bits(0b011));
+    assert_eq!(solver.multipliers()[2], 0.0);
+    d.set_row(2, &[0.0, 0.0], 0.0).unwrap();
+    solver.solve(&d, &mut z).unwrap();
+    assert!((z[0] - 1.0).abs() < 1e-14);
+    d.bounds_mut()[2] = -1e-3;
+    let before = z;
+    let multipliers = solver.multipliers().to_vec();
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::PrimalInfeasible {
+            rows: RowSet::from_bits(0b100)
+        })
+    );
+    assert_eq!(z, before, "z changed on error");
+    assert_eq!(solver.multipliers(), &multipliers[..]);
+    d.set_row(2, &[1.0, 0.0], 0.5).unwrap();
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::PrimalInfeasible {
+            rows: RowSet::from_bits(0b101)
+        })
+    );
+    d.disable_row(2).unwrap();
+    assert!(solver.solve(&d, &mut z).is_ok());
+}
+
+#[test]
+fn data_errors_are_reported_with_their_location() {
+    let mut solver = DenseQp::new(2, 3, QpSettings::default()).unwrap();
+    let mut z = [0.0; 2];
+    let mut d = clf_problem();
+    d.constraints_mut()[3] = f64::NAN;
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::NonFinite {
+            field: DataField::Constraints,
+            row: 1,
+            col: 1
+        })
+    );
+    let mut d = clf_problem();
+    d.hessian_mut()[1] = 0.5;
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::AsymmetricHessian { row: 0, col: 1 })
+    );
+    let mut d = clf_problem();
+    d.bounds_mut()[0] = f64::NEG_INFINITY;
+    assert!(matches!(
+        solver.solve(&d, &mut z),
+        Err(QpError::NonFinite {
+            field: DataField::Bounds,
+            ..
+        })
+    ));
+    let d = QpData::new(3, 3).unwrap();
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::DimensionMismatch {
+            what: "QP variables",
+            expected: 2,
+            found: 3
+        })
+    );
+    let mut short = [0.0; 1];
+    assert_eq!(
+        solver.solve(&clf_problem(), &mut short),
+        Err(QpError::DimensionMismatch {
+            what: "z",
+            expected: 2,
+            found: 1
+        })
+    );
+    assert!(DenseQp::new(0, 1, QpSettings::default()).is_err());
+    assert!(DenseQp::new(1, 65, QpSettings::default()).is_err());
+    let bad = QpSettings {
+        feasibility_tolerance: 2.0,
+        ..QpSettings::default()
+    };
+    assert!(matches!(
+        DenseQp::new(1, 1, bad),
+        Err(QpError::InvalidParameter {
+            name: "feasibility_tolerance",
+            ..
+        })
+    ));
+    assert_eq!(solver.dimensions(), (2, 3));
+}
+
+#[test]
+fn semidefinite_and_indefinite_hessians_are_refused() {
+    let mut solver = DenseQp::new(2, 1, QpSettings::default()).unwrap();
+    let mut z = [0.0; 2];
+    let mut d = QpData::new(2, 1).unwrap();
+    d.set_hessian_diagonal(&[1.0, 0.0]).unwrap();
+    d.set_row(0, &[0.0, 1.0], 1.0).unwrap();
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::HessianNotPositiveDefinite { column: 1 })
+    );
+    d.set_hessian_diagonal(&[1.0, 1.0]).unwrap();
+    d.set_hessian(0, 1, 2.0).unwrap();
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::HessianNotPositiveDefinite { column: 1 })
+    );
+    d.set_hessian_diagonal(&[-1.0, 1.0]).unwrap();
+    let e = solver.solve(&d, &mut z).unwrap_err();
+    assert_eq!(e, QpError::HessianNotPositiveDefinite { column: 0 });
+    assert!(e.to_string().contains("not positive definite"));
+    // a dense positive definite H is fine
+    d.set_hessian_diagonal(&[2.0, 1.0]).unwrap();
+    d.set_hessian(0, 1, 0.5).unwrap();
+    d.linear_mut().copy_from_slice(&[-1.0, -4.0]);
+    let r = solver.solve(&d, &mut z).unwrap();
+    assert!(r.residuals.within(1e-14), "{r:?}");
+    // H z + c + A^T lambda = 0 at z = (0.5 * (1 - 0.5), 1)... check it directly
+    assert!((z[1] - 1.0).abs() < 1e-14, "{z:?}");
+    assert!((2.0 * z[0] + 0.5 * z[1] - 1.0).abs() < 1e-14, "{z:?}");
+}
+
+#[test]
+fn the_iteration_limit_is_a_numerical_failure() {
+    // two rows must be added one after the other
+    let mut d = QpData::new(2, 2).unwrap();
+    d.set_hessian_diagonal(&[1.0, 1.0]).unwrap();
+    d.set_row(0, &[-1.0, 0.0], -1.0).unwrap();
+    d.set_row(1, &[0.0, -1.0], -1.0).unwrap();
+    let settings = QpSettings::default().with_max_iterations(1).unwrap();
+    let mut solver = DenseQp::new(2, 2, settings).unwrap();
+    let mut z = [0.0; 2];
+    assert_eq!(
+        solver.solve(&d, &mut z),
+        Err(QpError::NumericalFailure {
+            status: "active-set iteration limit reached",
+            attempts: 1
+        })
+    );
+    let mut solver = DenseQp::new(2, 2, QpSettings::default()).unwrap();
+    let r = solver.solve(&d, &mut z).unwrap();
+    assert_eq!((r.iterations, r.attempts, r.polished), (2, 1, false));
+    assert_eq!(z, [1.0, 1.0]);
+}
+
+#[test]
+fn make_solver_builds_the_chosen_back_end() {
+    let d = clf_problem();
+    for backend in [QpBackend::Auto, QpBackend::Dense, QpBackend::Clarabel] {
+        let mut solver = make_solver(backend, 2, 3, QpSettings::default()).unwrap();
+        assert_eq!(solver.dimensions(), (2, 3));
+        let mut z = [0.0; 2];
+        let r = solver.solve(&d, &mut z).unwrap();
+        assert!((z[0] - 1.0).abs() < 1e-9 && (z[1] - 4.0).abs() < 1e-9);
+        // only the active-set back-end reports exactly zero KKT residuals here
+        if backend.resolve(2, 3) == QpBackend::Dense {
+            assert!(r.residuals.within(1e-15), "{r:?}");
+            assert!(!r.polished);
+        }
+    }
+    assert_eq!(QpBackend::Auto.resolve(8, 64), QpBackend::Dense);
+    assert_eq!(QpBackend::Auto.resolve(9, 1), QpBackend::Clarabel);
+    assert_eq!(QpBackend::Dense.resolve(20, 1), QpBackend::Dense);
+    assert!(matches!(
+        make_solver(QpBackend::Clarabel, 1, 65, QpSettings::default()),
+        Err(QpError::UnsupportedSize { .. })
+    ));
+}
