@@ -5,7 +5,8 @@
 //! nested `HashMap` of sub-timers on every call (`Timers::reset_timer` clears the map and
 //! the first `start_subtimer` of the new child allocates). Everything of this crate on
 //! the step path (observers, bounds, derivative split, rows, QP data) allocates nothing;
-//! the test pins both facts.
+//! the test pins both facts. The dense active-set back-end allocates nothing at all per
+//! solve, feasible or infeasible, warm or cold.
 
 mod common;
 
@@ -80,4 +81,59 @@ fn control_step_allocates_only_inside_the_qp_solver() {
         // Exactly the one allocation of Clarabel's timers per solve, nothing else.
         assert_eq!(n, 199, "{kind}: {n} allocations in 199 steps");
     }
+}
+
+#[test]
+fn dense_qp_solves_allocate_nothing() {
+    use drcbf_core::decide::qp::dense::DenseQp;
+    use drcbf_core::decide::qp::{QpData, QpError, QpSettings, QpSolver};
+    // the UAV-shaped QP: z = (u_1, u_2, delta), four barrier rows, the CLF row, and an
+    // input bound that is switched on to make some steps infeasible
+    let mut data = QpData::new(3, 6).unwrap();
+    data.set_hessian_diagonal(&[1.0, 1.0, 0.01]).unwrap();
+    let mut solver = DenseQp::new(3, 6, QpSettings::default()).unwrap();
+    let mut z = [0.0; 3];
+    let (mut solved, mut infeasible, mut iterations) = (0, 0, 0);
+    let fill = |data: &mut QpData, k: usize| {
+        let psi = 0.3 + 0.05 * k as f64;
+        let (s, c) = (15.0 * psi.sin(), 15.0 * psi.cos());
+        for (i, g) in [-s, s, c, -c].into_iter().enumerate() {
+            let a = data.constraints_mut();
+            a[3 * i] = g;
+            a[3 * i + 1] = 0.3 * g;
+            data.bounds_mut()[i] = 10.0 - 12.0 * (0.1 * k as f64 + i as f64).sin();
+        }
+        data.set_row(4, &[2.0, -1.0, -1.0], -20.0 - k as f64)
+            .unwrap();
+        if k % 7 == 3 {
+            // u_1 <= -100 contradicts every barrier pair that bounds u_1 from below
+            data.set_row(5, &[1.0, 0.0, 0.0], -100.0).unwrap();
+        } else {
+            data.disable_row(5).unwrap();
+        }
+    };
+    fill(&mut data, 0);
+    solver.solve(&data, &mut z).unwrap();
+    let n = allocations_during(|| {
+        for k in 1..300 {
+            fill(&mut data, k);
+            if k % 5 == 0 {
+                solver.reset_warm_start();
+            }
+            match solver.solve(&data, &mut z) {
+                Ok(report) => {
+                    solved += 1;
+                    iterations += report.iterations;
+                }
+                Err(QpError::PrimalInfeasible { .. }) => infeasible += 1,
+                Err(e) => panic!("step {k}: {e:?}"),
+            }
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 299 solves");
+    assert!(
+        solved > 200 && infeasible > 20,
+        "{solved} solved, {infeasible} infeasible"
+    );
+    assert!(iterations > 0);
 }

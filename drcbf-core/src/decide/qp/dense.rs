@@ -391,7 +391,7 @@ impl DenseQp {
     }
 
     /// `z = L^{-T} x`.
-    fn to_original(&mut self) {
+    fn update_original(&mut self) {
         self.z.copy_from_slice(&self.x);
         backward_transposed(&self.chol, self.n, &mut self.z);
     }
@@ -464,7 +464,7 @@ impl DenseQp {
         let limit = self.settings.max_iterations;
         let mut changed = false;
         loop {
-            self.to_original();
+            self.update_original();
             let Some(p) = self.most_violated(data) else {
                 return Ok((iterations, changed));
             };
@@ -750,12 +750,15 @@ impl DenseQp {
         self.project_onto_working_rows(data);
     }
 
-    /// `z -= N^T (N N^T)^{-1} (N z - b_W / |a|)` over the normalised working rows `N`, by
-    /// Gram–Schmidt of `N^T` (the working rows are independent).
+    /// `z += N^T (N N^T)^{-1} (b_W / |a| - N z)` over the normalised working rows `N`, by
+    /// Gram–Schmidt of `N^T = Q R`: `z += Q R^{-T} (b_W / |a| - N z)`. This moves `z` onto
+    /// each working row to rounding in that row's own scale (an input of `1e-6` beside a
+    /// slack of `1e7` keeps its barrier row). The working rows' entries of `rows`, `Q` and
+    /// `R` are overwritten (the solve ends after the refinement).
     fn project_onto_working_rows(&mut self, data: &QpData) {
         let (n, k) = (self.n, self.k);
         let (a, b) = (data.constraints(), data.bounds());
-        // Q, R of N^T into dz-free buffers: reuse `rows` of the working set (normalised)
+        // normalised working rows, and the right-hand side b_W / |a| - N z
         for t in 0..k {
             let i = self.work[t];
             let row = &mut self.rows[i * n..(i + 1) * n];
@@ -763,7 +766,7 @@ impl DenseQp {
             let norm = norm2(row);
             row.iter_mut().for_each(|v| *v /= norm);
             self.row_norm[i] = 1.0;
-            self.scratch[t] = (dot(row, &self.z) - b[i] / norm) * -1.0;
+            self.scratch[t] = b[i] / norm - dot(row, &self.z);
         }
         let work_copy = self.k;
         self.k = 0;
@@ -775,7 +778,7 @@ impl DenseQp {
             }
             self.push_row(i);
         }
-        // dz = N^T w with N N^T w = N z - b: dz = Q R^{-T} (b - N z) with sign folded above
+        // dz = Q R^{-T} (b_W / |a| - N z)
         self.dz.fill(0.0);
         let v = &mut self.scratch[..k];
         for t in 0..k {
@@ -836,7 +839,7 @@ impl QpSolver for DenseQp {
         if changed {
             // the final pair straight from the working set, not accumulated steps
             self.solve_working_set(data);
-            self.to_original();
+            self.update_original();
         }
         let (residuals, polished) = match self.accepted(data) {
             Some(r) => (r, false),
@@ -961,4 +964,132 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 fn norm2(v: &[f64]) -> f64 {
     dot(v, v).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(h: &[f64], c: &[f64], rows: &[(&[f64], f64)]) -> QpData {
+        let n = c.len();
+        let mut d = QpData::new(n, rows.len()).unwrap();
+        d.hessian_mut().copy_from_slice(h);
+        d.linear_mut().copy_from_slice(c);
+        for (i, (a, b)) in rows.iter().enumerate() {
+            d.set_row(i, a, *b).unwrap();
+        }
+        d
+    }
+
+    #[test]
+    fn a_vertex_of_two_rows_with_a_dense_hessian() {
+        // min 1/2 z^T [2 1; 1 2] z  s.t.  -z0 <= -1, -z1 <= -1: both bind at (1, 1),
+        // lambda = H z = (3, 3)
+        let d = data(
+            &[2.0, 1.0, 1.0, 2.0],
+            &[0.0, 0.0],
+            &[(&[-1.0, 0.0], -1.0), (&[0.0, -1.0], -1.0)],
+        );
+        let mut s = DenseQp::new(2, 2, QpSettings::default()).unwrap();
+        let mut z = [0.0; 2];
+        let r = s.solve(&d, &mut z).unwrap();
+        assert!(
+            (z[0] - 1.0).abs() < 1e-15 && (z[1] - 1.0).abs() < 1e-15,
+            "{z:?}"
+        );
+        assert!((s.multipliers()[0] - 3.0).abs() < 1e-14);
+        assert!((s.multipliers()[1] - 3.0).abs() < 1e-14);
+        assert_eq!(r.iterations, 2);
+        assert_eq!(s.warm_start(), RowSet::first(2));
+        assert!((r.objective - 3.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn a_dominated_duplicate_swaps_in_by_a_partial_step() {
+        // z0 <= 1 and the parallel, tighter 2 z0 <= 1 (rows 0 and 1); c pulls z0 to 3
+        let d = data(
+            &[1.0, 0.0, 0.0, 1.0],
+            &[-3.0, 0.0],
+            &[(&[1.0, 0.0], 1.0), (&[2.0, 0.0], 1.0), (&[1.0, 0.0], 1.0)],
+        );
+        let mut s = DenseQp::new(2, 3, QpSettings::default()).unwrap();
+        let mut z = [0.0; 2];
+        let r = s.solve(&d, &mut z).unwrap();
+        assert!((z[0] - 0.5).abs() < 1e-15 && z[1].abs() < 1e-15, "{z:?}");
+        // stationarity: z0 - 3 + lambda_0 + 2 lambda_1 + lambda_2 = 0 with only row 1 binding
+        assert_eq!(s.multipliers()[0], 0.0);
+        assert!((s.multipliers()[1] - 1.25).abs() < 1e-14);
+        assert_eq!(s.multipliers()[2], 0.0);
+        assert_eq!(r.active, RowSet::from_bits(0b010));
+        // warm-started from the duplicates, the tight row is found again
+        s.set_warm_start(RowSet::from_bits(0b101));
+        let r = s.solve(&d, &mut z).unwrap();
+        assert!((z[0] - 0.5).abs() < 1e-15);
+        assert!(r.iterations >= 1);
+    }
+
+    #[test]
+    fn warm_start_sets_are_clipped_to_the_rows() {
+        let mut s = DenseQp::new(2, 3, QpSettings::default()).unwrap();
+        s.set_warm_start(RowSet::from_bits(u64::MAX));
+        assert_eq!(s.warm_start(), RowSet::first(3));
+        s.reset_warm_start();
+        assert!(s.warm_start().is_empty());
+        assert_eq!(s.settings(), &QpSettings::default());
+    }
+
+    #[test]
+    fn refinement_restores_a_perturbed_solution() {
+        let d = data(
+            &[4.0, 1.0, 1.0, 3.0],
+            &[1.0, -2.0],
+            &[(&[-1.0, -1.0], -2.0), (&[1.0, -3.0], 0.5)],
+        );
+        let mut s = DenseQp::new(2, 2, QpSettings::default()).unwrap();
+        let mut z = [0.0; 2];
+        s.solve(&d, &mut z).unwrap();
+        let exact = (z, s.multipliers().to_vec());
+        s.z[0] += 1e-6;
+        s.lambda[0] *= 1.0 + 1e-6;
+        assert!(s.accepted(&d).is_none());
+        s.refine(&d);
+        let r = s.accepted(&d).expect("refined pair passes");
+        assert!(r.within(1e-14), "{r:?}");
+        assert!((s.z[0] - exact.0[0]).abs() < 1e-14 && (s.z[1] - exact.0[1]).abs() < 1e-14);
+        assert!((s.lambda[0] - exact.1[0]).abs() < 1e-13);
+    }
+
+    #[test]
+    fn scaled_multipliers_along_a_dual_ray_are_certified() {
+        // z0 + z1 <= -1 and -z0 - z1 <= -1 (z0 + z1 >= 1) contradict each other; the
+        // multipliers of a run along the dual ray are large and nearly equal
+        let d = data(
+            &[1.0, 0.0, 0.0, 1.0],
+            &[0.0, 0.0],
+            &[
+                (&[1.0, 1.0], -1.0),
+                (&[0.0, 1.0], 5.0),
+                (&[-1.0, -1.0], -1.0),
+            ],
+        );
+        let mut s = DenseQp::new(2, 3, QpSettings::default()).unwrap();
+        s.classify_rows(&d).unwrap();
+        s.lambda.copy_from_slice(&[1e12, 0.0, 1e12 * (1.0 + 1e-13)]);
+        assert_eq!(
+            s.certify_multipliers(&d),
+            Some(QpError::PrimalInfeasible {
+                rows: RowSet::from_bits(0b101)
+            })
+        );
+        // multipliers that are no certificate are not reported as one
+        s.lambda.copy_from_slice(&[1.0, 1.0, 0.0]);
+        assert_eq!(s.certify_multipliers(&d), None);
+        let mut z = [0.0; 2];
+        assert_eq!(
+            s.solve(&d, &mut z),
+            Err(QpError::PrimalInfeasible {
+                rows: RowSet::from_bits(0b101)
+            })
+        );
+    }
 }
