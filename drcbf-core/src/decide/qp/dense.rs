@@ -48,8 +48,11 @@
 //! Hence the method ends after finitely many iterations in exact arithmetic. In floating
 //! point a row counts as violated only beyond `1e-3` of the acceptance tolerance (relative,
 //! as in [`KktResiduals::primal`]), a normal counts as dependent on the working ones when
-//! the part of it outside their span is below `1e-10` of its length, and the number of
-//! iterations (rows added plus rows dropped) is bounded by
+//! the part of it outside their span is below `1e-10` of its length, a violated row that
+//! is dependent on the working rows, cannot displace one of them and admits no verified
+//! certificate (its violation is rounding, as when more than `n` rows pass through one
+//! vertex) is set aside for the rest of the solve and left to the final check, and the
+//! number of iterations (rows added plus rows dropped) is bounded by
 //! [`QpSettings::max_iterations`]; past the bound the solve ends with
 //! [`QpError::NumericalFailure`], never with an unchecked point.
 //!
@@ -90,9 +93,10 @@
 //! [`QpError::PrimalInfeasible`]. When rounding hides the dependence, the method instead
 //! runs off along the dual ray, its multipliers growing without bound, and the final pair
 //! fails the check; the multipliers, scaled, then approximate a certificate, which is
-//! recomputed and verified the same way on their support. An enabled all-zero row with `b_i < 0` is reported on
-//! its own. A certificate that fails verification ends the solve with
-//! [`QpError::NumericalFailure`].
+//! recomputed and verified the same way on their support (the row with the largest
+//! normalised multiplier in the place of `p`). An enabled all-zero row with `b_i < 0` is
+//! reported on its own. Without a verified certificate the solve ends in the final check: with the
+//! solution if it passes, else with [`QpError::NumericalFailure`].
 //!
 //! # Allocation
 //!
@@ -179,6 +183,8 @@ pub struct DenseQp {
     /// Scratch vectors of length `n`, for the refinement.
     rhs: Vec<f64>,
     dz: Vec<f64>,
+    /// Multipliers of the method before the refinement (for the certificate they suggest).
+    lambda_unrefined: Vec<f64>,
     /// Multipliers of the last successful solve.
     multipliers: Vec<f64>,
 }
@@ -218,6 +224,7 @@ impl DenseQp {
             scratch: vec![0.0; n],
             rhs: vec![0.0; n],
             dz: vec![0.0; n],
+            lambda_unrefined: vec![0.0; m],
             multipliers: vec![0.0; m],
         })
     }
@@ -299,14 +306,19 @@ impl DenseQp {
         self.x0.copy_from_slice(data.linear());
         forward(&self.chol, n, &mut self.x0);
         self.x0.iter_mut().for_each(|v| *v = -*v);
-        let a = data.constraints();
         for i in self.enabled {
-            let row = &mut self.rows[i * n..(i + 1) * n];
-            row.copy_from_slice(&a[i * n..(i + 1) * n]);
-            forward(&self.chol, n, row);
-            self.row_norm[i] = norm2(row);
+            self.transform_row(data, i);
         }
         Ok(())
+    }
+
+    /// `m_i = L^{-1} a_i` and its length.
+    fn transform_row(&mut self, data: &QpData, i: usize) {
+        let n = self.n;
+        let row = &mut self.rows[i * n..(i + 1) * n];
+        row.copy_from_slice(&data.constraints()[i * n..(i + 1) * n]);
+        forward(&self.chol, n, row);
+        self.row_norm[i] = norm2(row);
     }
 
     /// Orthogonalises the transformed row `i` against `Q[..k]` (twice): the coefficients go
@@ -398,11 +410,15 @@ impl DenseQp {
 
     /// The most violated enabled row outside the working set (largest distance in the
     /// `H` metric among rows whose relative violation exceeds the addition threshold).
-    fn most_violated(&self, data: &QpData) -> Option<usize> {
+    fn most_violated(&self, data: &QpData, skip: RowSet) -> Option<usize> {
         let n = self.n;
         let (a, b) = (data.constraints(), data.bounds());
         let threshold = ADD_FRACTION * self.settings.feasibility_tolerance;
-        let in_work: RowSet = self.work[..self.k].iter().copied().collect();
+        let in_work: RowSet = self.work[..self.k]
+            .iter()
+            .copied()
+            .collect::<RowSet>()
+            .union(skip);
         let mut best: Option<(usize, f64)> = None;
         for i in self.enabled {
             if in_work.contains(i) {
@@ -426,11 +442,11 @@ impl DenseQp {
         best.map(|(i, _)| i)
     }
 
-    /// Starts from the warm working set: adds its independent enabled rows, then drops the
-    /// most negative multiplier until all are non-negative. Returns the rows dropped.
-    fn warm_start_from(&mut self, data: &QpData) -> u32 {
+    /// Starts from the working set `rows`: adds its independent enabled rows, then drops
+    /// the most negative multiplier until all are non-negative. Returns the rows dropped.
+    fn start_from(&mut self, data: &QpData, rows: RowSet) -> u32 {
         self.k = 0;
-        for i in self.warm.intersection(self.enabled) {
+        for i in rows.intersection(self.enabled) {
             if self.k < self.n && self.split_row(i) {
                 self.push_row(i);
             }
@@ -463,9 +479,11 @@ impl DenseQp {
         let b = data.bounds();
         let limit = self.settings.max_iterations;
         let mut changed = false;
+        // rows whose violation turned out to be rounding (see below)
+        let mut ignored = RowSet::empty();
         loop {
             self.update_original();
-            let Some(p) = self.most_violated(data) else {
+            let Some(p) = self.most_violated(data, ignored) else {
                 return Ok((iterations, changed));
             };
             changed = true;
@@ -504,13 +522,23 @@ impl DenseQp {
                 }
                 let (t_step, blocking) = match (full, partial) {
                     (None, None) => {
-                        if violation <= 0.0 {
-                            return Err(QpError::NumericalFailure {
-                                status: "dependent row neither violated nor removable",
-                                attempts: 1,
-                            });
+                        let working: RowSet = self.work[..k].iter().copied().collect();
+                        if violation > 0.0 {
+                            match self.certify_dependent(data, p) {
+                                e @ QpError::PrimalInfeasible { .. } => return Err(e),
+                                _ => {
+                                    for i in working.union(RowSet::from_bits(1 << p)) {
+                                        self.transform_row(data, i);
+                                    }
+                                }
+                            }
                         }
-                        return Err(self.certify_dependent(data, p));
+                        // No certificate: the violation is within the rounding of the
+                        // dependence (typically several rows through one vertex). Row p
+                        // holds as far as the data can tell; the final check judges it.
+                        ignored.insert(p);
+                        iterations += self.start_from(data, working);
+                        break;
                     }
                     (Some(f), Some((t, ratio))) if ratio < f => (ratio, Some(t)),
                     (Some(f), _) => (f, None),
@@ -834,7 +862,7 @@ impl QpSolver for DenseQp {
         data.validate()?;
         self.classify_rows(data)?;
         self.factor(data)?;
-        let dropped = self.warm_start_from(data);
+        let dropped = self.start_from(data, self.warm);
         let (iterations, changed) = self.iterate(data, dropped)?;
         if changed {
             // the final pair straight from the working set, not accumulated steps
@@ -844,10 +872,12 @@ impl QpSolver for DenseQp {
         let (residuals, polished) = match self.accepted(data) {
             Some(r) => (r, false),
             None => {
+                self.lambda_unrefined.copy_from_slice(&self.lambda);
                 self.refine(data);
                 match self.accepted(data) {
                     Some(r) => (r, true),
                     None => {
+                        self.lambda.copy_from_slice(&self.lambda_unrefined);
                         return Err(self.certify_multipliers(data).unwrap_or(
                             QpError::NumericalFailure {
                                 status: "solution failed the KKT check",
