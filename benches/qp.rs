@@ -1,0 +1,74 @@
+//! One solve of the UAV-shaped QP (21): `z = (u_psi, u_theta, delta)`,
+//! `H = diag(1, 1, 0.01)`, four barrier rows `-(phi_1 u) <= phi_0 - mu` with
+//! `phi_1 = (+-15 sin psi, 0)`, `(+-15 cos psi, 0)` at heading `psi = 0.3`, and the CLF row
+//! `[phi_1^V, -1] z <= -phi_0^V - c V - |dV/dx|^2 / eps`. At this state the CLF row and the
+//! first barrier bind (`u_psi = 2`, `delta ~ 1.2e3`).
+//!
+//! Timed: the dense active-set back-end warm-started from the previous solve (the control
+//! loop's case: the working set is still optimal), the same cold (no warm start), and the
+//! Clarabel back-end.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use drcbf::decide::qp::clarabel::ClarabelQp;
+use drcbf::decide::qp::dense::DenseQp;
+use drcbf::decide::qp::{QpData, QpSettings, QpSolver};
+use std::hint::black_box;
+
+fn uav_qp() -> QpData {
+    let psi: f64 = 0.3;
+    let (s, c) = (15.0 * psi.sin(), 15.0 * psi.cos());
+    let mu = 5.0;
+    let mut data = QpData::new(3, 5).expect("3 variables, 5 rows");
+    data.set_hessian_diagonal(&[1.0, 1.0, 0.01])
+        .expect("diagonal of length 3");
+    // phi_1 of the four barriers and their phi_0
+    let rows = [(-s, 13.86), (s, 305.0), (c, 905.0), (-c, 125.0)];
+    for (i, (g, phi0)) in rows.into_iter().enumerate() {
+        data.set_row(i, &[-g, 0.0, 0.0], phi0 - mu)
+            .expect("barrier row");
+    }
+    data.set_row(4, &[-250.0, 40.0, -1.0], -1500.0)
+        .expect("CLF row");
+    data
+}
+
+fn bench(c: &mut Criterion) {
+    let data = uav_qp();
+    let settings = QpSettings::default();
+    let mut z = [0.0; 3];
+
+    let mut dense = DenseQp::new(3, 5, settings).expect("dense back-end");
+    let report = dense.solve(&data, &mut z).expect("the QP is feasible");
+    assert_eq!(report.active.bits(), 0b10001, "{report:?}");
+    c.bench_function("qp/uav_dense_warm", |b| {
+        b.iter(|| black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations)))
+    });
+    c.bench_function("qp/uav_dense_cold", |b| {
+        b.iter(|| {
+            dense.reset_warm_start();
+            black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations))
+        })
+    });
+
+    let mut clarabel = ClarabelQp::new(3, 5, settings).expect("Clarabel back-end");
+    let mut zc = [0.0; 3];
+    clarabel.solve(&data, &mut zc).expect("the QP is feasible");
+    assert!(
+        z.iter()
+            .zip(&zc)
+            .all(|(a, b)| (a - b).abs() <= 1e-9 * a.abs().max(1.0)),
+        "dense {z:?} vs Clarabel {zc:?}"
+    );
+    c.bench_function("qp/uav_clarabel", |b| {
+        b.iter(|| {
+            black_box(
+                clarabel
+                    .solve(black_box(&data), &mut zc)
+                    .map(|r| r.iterations),
+            )
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
