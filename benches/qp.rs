@@ -6,13 +6,42 @@
 //!
 //! Timed: the dense active-set back-end warm-started from the previous solve (the control
 //! loop's case: the working set is still optimal), the same cold (no warm start), and the
-//! Clarabel back-end.
+//! Clarabel back-end; and, for reference, the part every back-end pays per solve (data
+//! validation, the KKT check and the report).
+//!
+//! Each is timed twice: by the wall clock (`qp/...`), and by the thread's CPU clock
+//! (`qp_cpu/...`, `CLOCK_THREAD_CPUTIME_ID`), which leaves out the time the thread waits
+//! for a core on a loaded machine.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use drcbf::decide::qp::clarabel::ClarabelQp;
 use drcbf::decide::qp::dense::DenseQp;
 use drcbf::decide::qp::{QpData, QpSettings, QpSolver};
 use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// The CPU time this thread has used.
+fn thread_cpu_time() -> Option<Duration> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the call only writes it.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32))
+}
+
+/// Times `iters` runs of `f` by the thread's CPU clock (the wall clock if unavailable).
+fn cpu_timed(iters: u64, mut f: impl FnMut()) -> Duration {
+    let (cpu, wall) = (thread_cpu_time(), Instant::now());
+    for _ in 0..iters {
+        f();
+    }
+    match (cpu, thread_cpu_time()) {
+        (Some(a), Some(b)) => b.saturating_sub(a),
+        _ => wall.elapsed(),
+    }
+}
 
 fn uav_qp() -> QpData {
     let psi: f64 = 0.3;
@@ -47,6 +76,45 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             dense.reset_warm_start();
             black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations))
+        })
+    });
+
+    // the contract's share: validation, the KKT check and the report of every solve
+    let lambda = dense.multipliers().to_vec();
+    c.bench_function("qp_part/uav_validate_and_check", |b| {
+        b.iter(|| {
+            let d = black_box(&data);
+            d.validate().expect("valid data");
+            let r = d.kkt_residuals(&z, &lambda).expect("sizes match");
+            let active = d.active_rows(&z, 1e-8).expect("sizes match");
+            black_box((r, active, d.objective(&z).expect("sizes match")))
+        })
+    });
+
+    c.bench_function("qp_cpu/uav_dense_warm", |b| {
+        b.iter_custom(|iters| {
+            cpu_timed(iters, || {
+                black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations)).ok();
+            })
+        })
+    });
+    c.bench_function("qp_cpu/uav_dense_cold", |b| {
+        b.iter_custom(|iters| {
+            cpu_timed(iters, || {
+                dense.reset_warm_start();
+                black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations)).ok();
+            })
+        })
+    });
+    c.bench_function("qp_cpu_part/uav_validate_and_check", |b| {
+        b.iter_custom(|iters| {
+            cpu_timed(iters, || {
+                let d = black_box(&data);
+                d.validate().expect("valid data");
+                let r = d.kkt_residuals(&z, &lambda).expect("sizes match");
+                let active = d.active_rows(&z, 1e-8).expect("sizes match");
+                black_box((r, active, d.objective(&z).expect("sizes match")));
+            })
         })
     });
 

@@ -646,7 +646,7 @@ fn check_with(p: &Dense, feasible: bool, tol: f64, clarabel_cost: Option<f64>) {
 // property tests against the references
 
 proptest! {
-    // a fixed seed: every run sees the same problems (see `measure_hard_infeasible_rate`
+    // a fixed seed: every run sees the same problems (see `measure_outcome_rates`
     // for the rare planted conflicts the method cannot certify)
     #![proptest_config(ProptestConfig {
         cases: 1000,
@@ -1085,10 +1085,11 @@ fn an_uncertified_conflict_is_a_numerical_failure() {
     }
 }
 
-/// How often a planted conflict is not certified (run with `--ignored --nocapture`).
+/// How often a planted conflict is not certified, and that feasible problems and the UAV
+/// reference QP are always decided right (run with `--ignored --nocapture`).
 #[test]
 #[ignore = "measurement: run with --release --ignored --nocapture"]
-fn measure_hard_infeasible_rate() {
+fn measure_outcome_rates() {
     let mut rng = Rng(97);
     let (mut certified, mut failed, total) = (0usize, 0usize, 100_000usize);
     for _ in 0..total {
@@ -1102,4 +1103,34 @@ fn measure_hard_infeasible_rate() {
         }
     }
     println!("planted conflicts: {certified} certified, {failed} numerical failures of {total}");
+    // feasible by construction: every one must be solved
+    let mut unsolved = 0usize;
+    for _ in 0..total {
+        let p = generic_problem(&mut rng, Kind::Feasible);
+        let mut solver = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
+        let mut z = vec![0.0; p.n];
+        unsolved += usize::from(solver.solve(&p.to_data(), &mut z).is_err());
+    }
+    // the UAV reference QP, one solver warm-started across the states, verdict by margin
+    let mut solver = DenseQp::new(3, 5, QpSettings::default()).unwrap();
+    let (mut z, mut wrong, mut states) = ([0.0; 3], 0usize, 0usize);
+    while states < total {
+        let p = reference_problem(&mut rng);
+        let margin = reference_margin(&p);
+        if margin.abs() < 1e-6 {
+            continue;
+        }
+        states += 1;
+        let outcome = solver.solve(&p.to_data(), &mut z);
+        let right = if margin > 0.0 {
+            outcome.is_ok()
+        } else {
+            matches!(outcome, Err(QpError::PrimalInfeasible { .. }))
+        };
+        wrong += usize::from(!right);
+    }
+    println!(
+        "feasible generic problems: {unsolved} of {total} not solved; UAV reference QP: {wrong} wrong verdicts of {states}"
+    );
+    assert_eq!(unsolved + wrong, 0);
 }

@@ -95,8 +95,11 @@
 //! fails the check; the multipliers, scaled, then approximate a certificate, which is
 //! recomputed and verified the same way on their support (the row with the largest
 //! normalised multiplier in the place of `p`). An enabled all-zero row with `b_i < 0` is
-//! reported on its own. Without a verified certificate the solve ends in the final check: with the
-//! solution if it passes, else with [`QpError::NumericalFailure`].
+//! reported on its own. Without a verified certificate the solve ends in the final check:
+//! with the solution if it passes, else with [`QpError::NumericalFailure`]. (Rarely, a
+//! conflict between a row with a tiny normal and two nearly opposite large ones is not
+//! certified and ends in that failure: 1 in 10^5 of the planted conflicts of
+//! `tests/qp_dense.rs`, whose entries span six orders of magnitude.)
 //!
 //! # Allocation
 //!
@@ -578,11 +581,7 @@ impl DenseQp {
     /// The verdict when row `p` is violated, dependent on the working rows, and no working
     /// multiplier can decrease: a verified certificate, or a numerical failure.
     ///
-    /// The candidates are `p` and the working rows with `r_j < 0`. The certificate is
-    /// recomputed on them in the caller's units (if a candidate depends on the candidates
-    /// before it, it takes the place of `p` and those become the candidates); then its entries below a fraction `t` of
-    /// the largest are dropped, for `t` in [`SUPPORT_TOLS`], and the first support whose
-    /// recomputed certificate verifies is returned (the smallest first).
+    /// The candidates are `p` and the working rows with `r_j < 0`; see [`DenseQp::certify`].
     fn certify_dependent(&mut self, data: &QpData, p: usize) -> QpError {
         let mut candidates = RowSet::empty();
         for t in 0..self.k {
@@ -621,6 +620,12 @@ impl DenseQp {
     }
 
     /// A verified certificate on `p` and (a subset of) `candidates`, or a numerical failure.
+    ///
+    /// The certificate is recomputed in the caller's units (if a candidate depends on the
+    /// candidates before it, it takes the place of `p` and those become the candidates);
+    /// then its entries below a fraction `t` of the largest are dropped, for `t` in
+    /// [`SUPPORT_TOLS`], and the first support whose recomputed certificate verifies is
+    /// returned (the smallest first).
     fn certify(&mut self, data: &QpData, p: usize, mut candidates: RowSet) -> QpError {
         let n = self.n;
         // normalised rows in the caller's units (the transformed rows are not needed again)
