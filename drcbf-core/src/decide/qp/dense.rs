@@ -326,7 +326,7 @@ impl DenseQp {
 
     /// Orthogonalises the transformed row `i` against `Q[..k]` (twice): the coefficients go
     /// to `coef[..k]`, the remainder to `step`. Returns whether row `i` is independent of
-    /// the working rows.
+    /// the working rows (never when there are already `n` of them).
     fn split_row(&mut self, i: usize) -> bool {
         let (n, k) = (self.n, self.k);
         let v = &self.rows[i * n..(i + 1) * n];
@@ -343,7 +343,8 @@ impl DenseQp {
                     .for_each(|(s, qj)| *s -= dot * qj);
             }
         }
-        norm2(&self.step) > DEPENDENCE_TOL * self.row_norm[i]
+        // n working rows span everything: a further row is dependent whatever rounding says
+        k < self.n && norm2(&self.step) > DEPENDENCE_TOL * self.row_norm[i]
     }
 
     /// Appends row `i` to the working set from the split just computed by
