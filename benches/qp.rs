@@ -136,6 +136,18 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
+    c.bench_function("qp_cpu/uav_clarabel", |b| {
+        b.iter_custom(|iters| {
+            cpu_timed(iters, || {
+                black_box(
+                    clarabel
+                        .solve(black_box(&data), &mut zc)
+                        .map(|r| r.iterations),
+                )
+                .ok();
+            })
+        })
+    });
 }
 
 criterion_group!(benches, bench);
