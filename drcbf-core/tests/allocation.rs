@@ -67,9 +67,30 @@ fn derivative_split_allocates_nothing() {
 }
 
 #[test]
-fn control_step_allocates_only_inside_the_qp_solver() {
+fn control_step_allocates_nothing_with_the_dense_back_end() {
     for kind in ["observer", "zoh", "foh", "worst", "nominal"] {
+        // The default back-end for this size is the dense active-set solver.
         let mut c = controller(kind);
+        c.start(0.0, &[0.0, 0.0]).unwrap();
+        c.step(0.0, &[0.0, 0.0]).unwrap();
+        let n = allocations_during(|| {
+            for k in 1..200 {
+                let x = [0.004 * k as f64, 0.3];
+                c.step(0.01 * k as f64, &x).unwrap();
+            }
+        });
+        assert_eq!(n, 0, "{kind}: {n} allocations in 199 steps");
+    }
+}
+
+#[test]
+fn control_step_allocates_only_inside_clarabel() {
+    use drcbf_core::decide::qp::QpBackend;
+    for kind in ["observer", "nominal"] {
+        let mut c = common::builder(kind)
+            .qp_backend(QpBackend::Clarabel)
+            .build()
+            .unwrap();
         c.start(0.0, &[0.0, 0.0]).unwrap();
         c.step(0.0, &[0.0, 0.0]).unwrap();
         let n = allocations_during(|| {

@@ -8,8 +8,7 @@ use super::{Controller, Fallback};
 use crate::System;
 use crate::decide::cascade::{Cascade, DrcbfRow};
 use crate::decide::clf::{Clf, ClfRow};
-use crate::decide::qp::clarabel::ClarabelQp;
-use crate::decide::qp::{QpSettings, QpSolver, RowSet};
+use crate::decide::qp::{QpBackend, QpSettings, QpSolver, RowSet, make_solver};
 use crate::derive::Derivation;
 use crate::estimate::{ChannelInput, ChannelSpec, Estimator, ObserverUpdate, SourceKind};
 use crate::model::{Barrier, Channel, Input};
@@ -48,7 +47,7 @@ pub enum Objective<Sys: System> {
 /// | input bounds | none |
 /// | sample time | [`DEFAULT_SAMPLE_TIME`] |
 /// | fallback | [`Fallback::Safest`] |
-/// | QP back-end | Clarabel with [`QpSettings::default`] |
+/// | QP back-end | [`QpBackend::Auto`] (exact dense active set for small problems, Clarabel above) with [`QpSettings::default`] |
 pub struct ControllerBuilder<Sys: System> {
     sys: Sys,
     poles: Vec<Option<Vec<f64>>>,
@@ -61,6 +60,7 @@ pub struct ControllerBuilder<Sys: System> {
     sample_time: f64,
     fallback: Fallback,
     qp: QpSettings,
+    backend: QpBackend,
     solver: Option<SolverFactory>,
 }
 
@@ -79,6 +79,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
             sample_time: DEFAULT_SAMPLE_TIME,
             fallback: Fallback::Safest,
             qp: QpSettings::default(),
+            backend: QpBackend::default(),
             solver: None,
         }
     }
@@ -168,9 +169,18 @@ impl<Sys: System> ControllerBuilder<Sys> {
         self
     }
 
-    /// Settings of the default (Clarabel) QP back-end.
+    /// Settings of the QP back-end.
     pub fn qp_settings(mut self, settings: QpSettings) -> Self {
         self.qp = settings;
+        self
+    }
+
+    /// Which QP back-end solves the QP (21) and the safest-input QP:
+    /// [`QpBackend::Auto`] (the default) takes the exact dense active-set solver for small
+    /// problems and Clarabel above [`QpBackend::DENSE_MAX_VARS`] variables or
+    /// [`QpBackend::DENSE_MAX_ROWS`] rows.
+    pub fn qp_backend(mut self, backend: QpBackend) -> Self {
+        self.backend = backend;
         self
     }
 
@@ -250,11 +260,9 @@ impl<Sys: System> ControllerBuilder<Sys> {
             })
             .collect();
         let estimator = Estimator::new(self.kind, self.update, channels, self.sample_time)?;
-        let qp = self.qp;
+        let (qp, backend) = (self.qp, self.backend);
         let mut make = self.solver.unwrap_or_else(|| {
-            Box::new(move |n_vars, n_rows| {
-                Ok(Box::new(ClarabelQp::new(n_vars, n_rows, qp)?) as Box<dyn QpSolver>)
-            })
+            Box::new(move |n_vars, n_rows| make_solver(backend, n_vars, n_rows, qp))
         });
         let problem = Problem::new(model, slack_weight, bounded, &mut make)?;
         let result = StepResult {
