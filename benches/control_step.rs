@@ -61,10 +61,10 @@ fn bench(c: &mut Criterion) {
     let sys = params.uav;
     let mut derivation = Derivation::new(&sys).unwrap();
     let mut est = Estimates::new(2, 2);
-    est.set(0, 0, 3.0, 0.01);
-    est.set(0, 1, -0.5, 0.1);
-    est.set(1, 0, 5.0, 0.01);
-    est.set(1, 1, -0.8, 0.1);
+    est.set(0, 0, 3.0, 0.01).unwrap();
+    est.set(0, 1, -0.5, 0.1).unwrap();
+    est.set(1, 0, 5.0, 0.01).unwrap();
+    est.set(1, 1, -0.8, 0.1).unwrap();
     c.bench_function("step_part/split_four_barriers", |b| {
         b.iter(|| {
             black_box(derivation.evaluate_all(&sys, black_box(&x), &est).unwrap()[0].gamma[2])

@@ -26,10 +26,10 @@ drcbf::system! {
 
 fn uav_estimates() -> Estimates {
     let mut est = Estimates::new(2, 2);
-    est.set(0, 0, 1.3, 0.2);
-    est.set(0, 1, -0.4, 0.6);
-    est.set(1, 0, 2.2, 0.3);
-    est.set(1, 1, 0.7, 0.9);
+    est.set(0, 0, 1.3, 0.2).unwrap();
+    est.set(0, 1, -0.4, 0.6).unwrap();
+    est.set(1, 0, 2.2, 0.3).unwrap();
+    est.set(1, 1, 0.7, 0.9).unwrap();
     est
 }
 
@@ -45,7 +45,7 @@ fn bench(c: &mut Criterion) {
     let mut chain = Derivation::new(&sys).unwrap();
     let mut est = Estimates::new(1, 4);
     for j in 0..4 {
-        est.set(0, j, 0.1 * (j as f64 + 1.0), 0.05);
+        est.set(0, j, 0.1 * (j as f64 + 1.0), 0.05).unwrap();
     }
     let x = [0.3, -0.2, 0.5, 0.1];
     c.bench_function("split/chain_r4", |b| {

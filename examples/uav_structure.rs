@@ -27,10 +27,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         0.1,
     ];
     let mut est = Estimates::new(2, 2);
-    est.set(0, 0, 3.4, 0.2);
-    est.set(0, 1, -0.3, 0.5);
-    est.set(1, 0, 5.8, 0.3);
-    est.set(1, 1, -0.4, 0.7);
+    est.set(0, 0, 3.4, 0.2).unwrap();
+    est.set(0, 1, -0.3, 0.5).unwrap();
+    est.set(1, 0, 5.8, 0.3).unwrap();
+    est.set(1, 1, -0.4, 0.7).unwrap();
     println!("\nAt x = {x:?} with w_hat = (3.4, -0.3; 5.8, -0.4), eps = (0.2, 0.5; 0.3, 0.7):");
     println!(
         "  {:<7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>18} {:>9} {:>9}",

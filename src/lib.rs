@@ -41,7 +41,7 @@
 //! assert_eq!(structure.disturbance_relative_degree, Some(1));
 //! // Estimates of wx, wx', wy, wy' and bounds on their errors.
 //! let mut est = Estimates::new(2, 2);
-//! est.set(0, 0, 0.2, 0.05);
+//! est.set(0, 0, 0.2, 0.05).unwrap();
 //! let split = derivation.evaluate(&sys, 0, &[0.0, 0.3, 0.1], &est)?;
 //! assert!(split.gamma[1] > 0.0 && split.beta_u[0] != 0.0);
 //! # Ok::<(), drcbf::derive::DeriveError>(())

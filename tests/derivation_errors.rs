@@ -38,7 +38,7 @@ drcbf::system! {
 fn estimates(channels: usize, orders: usize) -> Estimates {
     let mut est = Estimates::new(channels, orders);
     for c in 0..channels {
-        est.set(c, 0, 0.3 - 0.1 * c as f64, 0.05);
+        est.set(c, 0, 0.3 - 0.1 * c as f64, 0.05).unwrap();
     }
     est
 }
@@ -95,7 +95,7 @@ fn terms_outside_the_domain_name_barrier_and_order() {
         .unwrap_err();
     assert_eq!(err.to_string(), "state `v` is not finite (inf)");
     let mut bad = estimates(1, 2);
-    bad.set(0, 1, f64::NAN, 0.1);
+    bad.set(0, 1, f64::NAN, 0.1).unwrap();
     let err = d.evaluate(&sys, 0, &[0.5, 1.0], &bad).unwrap_err();
     assert_eq!(
         err.to_string(),

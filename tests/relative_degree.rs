@@ -143,8 +143,8 @@ fn cancelling_input_terms_with_a_disturbance() {
     // (0.05, 0.2).
     let x = [0.6, -0.5, 0.3];
     let mut est = Estimates::new(1, 2);
-    est.set(0, 0, 0.4, 0.05);
-    est.set(0, 1, -0.3, 0.2);
+    est.set(0, 0, 0.4, 0.05).unwrap();
+    est.set(0, 1, -0.3, 0.2).unwrap();
     let split = d.evaluate(&CancelDisturbed, 0, &x, &est).unwrap();
     let close = |a: f64, b: f64| (a - b).abs() < 1e-14;
     assert!(close(split.beta[1], 0.5 * 0.4), "{}", split.beta[1]);

@@ -55,7 +55,7 @@ fn allocations_during(f: impl FnOnce()) -> usize {
 fn derivative_split_allocates_nothing() {
     let mut d = Derivation::new(&Cart).unwrap();
     let mut est = Estimates::new(1, 2);
-    est.set(0, 0, 0.2, 0.1);
+    est.set(0, 0, 0.2, 0.1).unwrap();
     d.evaluate_all(&Cart, &[0.1, 0.2], &est).unwrap();
     let n = allocations_during(|| {
         for k in 0..100 {

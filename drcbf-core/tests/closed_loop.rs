@@ -32,8 +32,8 @@ fn observer_source_keeps_the_wall_and_its_bounds_hold() {
     let mut derivation = Derivation::new(&Cart).unwrap();
     let mut truth = Estimates::new(1, 2);
     for s in &rec.samples {
-        truth.set(0, 0, s.disturbance[0], 0.0);
-        truth.set(0, 1, s.disturbance[1], 0.0);
+        truth.set(0, 0, s.disturbance[0], 0.0).unwrap();
+        truth.set(0, 1, s.disturbance[1], 0.0).unwrap();
         let split = derivation.evaluate(&Cart, 0, &s.x, &truth).unwrap();
         let eta1 = split.derivative(1) + 2.0 * split.b;
         assert!(eta1 >= -1e-4, "t = {}: eta_1 = {eta1}", s.t);

@@ -405,8 +405,8 @@ pub fn check<Sys: System>(case: &Case<'_, Sys>) -> Vec<Vec<Agreement>> {
             let y = wave.derivative_at_zero(j);
             let eps = EPS_FRACTION * (y.abs() + 0.1);
             let sign = if (c + j) % 2 == 0 { 1.0 } else { -1.0 };
-            truth.set(c, j, y, 0.0);
-            perturbed.set(c, j, y + sign * eps, eps);
+            truth.set(c, j, y, 0.0).unwrap();
+            perturbed.set(c, j, y + sign * eps, eps).unwrap();
         }
     }
     let exact: Vec<Split> = derivation

@@ -49,6 +49,18 @@ pub enum ClfError {
         /// The term.
         term: &'static str,
     },
+    /// A slice has the wrong length.
+    #[error("CLF row: `{what}` has {found} entries, model `{model}` needs {expected}")]
+    Dimension {
+        /// The model.
+        model: &'static str,
+        /// `"x"` or `"row.gain"`.
+        what: &'static str,
+        /// Entries needed.
+        expected: usize,
+        /// Entries given.
+        found: usize,
+    },
     /// Nested evaluation of jets on one thread.
     #[error(transparent)]
     Tape(#[from] TapeError),
@@ -117,7 +129,7 @@ pub trait Clf<Sys: System> {
 ///
 /// let mut clf = IssClf::new(&Plant, 2.0, 0.5).unwrap();
 /// let mut est = Estimates::new(1, 1);
-/// est.set(0, 0, 0.1, 0.0);
+/// est.set(0, 0, 0.1, 0.0).unwrap();
 /// let mut row = ClfRow::new(1);
 /// clf.row(&Plant, &[3.0], SourceKind::Observer, &est, &mut row).unwrap();
 /// // dV/dx = 6: gain = 6, bound = -(6 * 0.1 + 36 / 0.5 + 2 * 9)
@@ -158,7 +170,7 @@ impl IssClf {
             };
             n
         ];
-        let basis = Basis::new(1, &directions);
+        let basis = Basis::new(1, &directions)?;
         let direction = (0..n)
             .map(|s| basis.variable_monomial(s).unwrap_or(0))
             .collect();
@@ -207,6 +219,19 @@ impl<Sys: System> Clf<Sys> for IssClf {
         row: &mut ClfRow,
     ) -> Result<(), ClfError> {
         let model = Sys::MODEL;
+        for (what, expected, found) in [
+            ("x", model.state_dim(), x.len()),
+            ("row.gain", model.input_dim(), row.gain.len()),
+        ] {
+            if expected != found {
+                return Err(ClfError::Dimension {
+                    model: model.name,
+                    what,
+                    expected,
+                    found,
+                });
+            }
+        }
         let value = self
             .value_and_gradient(sys, x)?
             .ok_or(ClfError::NoLyapunov { model: model.name })?;

@@ -148,7 +148,7 @@ impl Engine {
                 },
             })
             .collect();
-        let basis = Basis::new(order, &variables);
+        let basis = Basis::new(order, &variables)?;
         let mut error_monomial = vec![None; model.disturbances.len() * order];
         for (v, var) in vars.iter().enumerate() {
             if let Var::Error { channel, order: j } = *var {

@@ -229,7 +229,7 @@ impl Split {
 /// let mut derivation = Derivation::new(&Cart).unwrap();
 /// assert_eq!(derivation.structure(0).relative_degree, 2);
 /// let mut est = Estimates::new(1, 1);
-/// est.set(0, 0, 0.3, 0.1); // w_hat = 0.3, |w - w_hat| <= 0.1
+/// est.set(0, 0, 0.3, 0.1).unwrap(); // w_hat = 0.3, |w - w_hat| <= 0.1
 /// let split = derivation.evaluate(&Cart, 0, &[0.2, 0.5], &est).unwrap();
 /// // b'' = -(u + w): alpha_2 = 0, beta_2 = -0.3, beta_u = [-1], Gamma_2 = 0.1
 /// assert_eq!(split.beta_u, vec![-1.0]);
@@ -476,10 +476,10 @@ mod tests {
 
     fn uav_estimates(y: [f64; 4], eps: [f64; 4]) -> Estimates {
         let mut est = Estimates::new(2, 2);
-        est.set(0, 0, y[0], eps[0]);
-        est.set(0, 1, y[1], eps[1]);
-        est.set(1, 0, y[2], eps[2]);
-        est.set(1, 1, y[3], eps[3]);
+        est.set(0, 0, y[0], eps[0]).unwrap();
+        est.set(0, 1, y[1], eps[1]).unwrap();
+        est.set(1, 0, y[2], eps[2]).unwrap();
+        est.set(1, 1, y[3], eps[3]).unwrap();
         est
     }
 
@@ -669,7 +669,7 @@ mod tests {
         let x = [0.3, -0.2, 0.5, 0.1, -0.4, 0.2];
         let mut est = Estimates::new(1, R);
         for j in 0..R {
-            est.set(0, j, 0.1 * (j as f64 + 1.0), 0.01);
+            est.set(0, j, 0.1 * (j as f64 + 1.0), 0.01).unwrap();
         }
         let split = d.evaluate(&Chain::<R>, 0, &x, &est).unwrap().clone();
         assert_eq!(split.relative_degree(), R);
@@ -876,7 +876,7 @@ mod tests {
             "barrier `x_low` needs derivative order 1 of disturbance `wx`, the estimates hold orders below 1"
         );
         let mut bad = uav_estimates([0.0; 4], [0.0; 4]);
-        bad.set(1, 1, 0.0, -1.0);
+        bad.set(1, 1, 0.0, -1.0).unwrap();
         let err = d.evaluate(&UAV, 2, &[0.0; 5], &bad).unwrap_err();
         assert_eq!(
             err.to_string(),

@@ -220,7 +220,7 @@ fn probe<Sys: System>(engine: &mut Engine, sys: &Sys) -> Vec<Probe> {
     let mut est = Estimates::new(model.disturbances.len(), engine.order.max(1));
     for c in 0..est.channels() {
         for j in 0..est.orders() {
-            est.set(c, j, 0.31 + 0.17 * (c + 2 * j) as f64, 1.0);
+            est.put(c, j, 0.31 + 0.17 * (c + 2 * j) as f64, 1.0);
         }
     }
     let mut probes: Vec<Probe> = engine

@@ -86,11 +86,22 @@ impl Basis {
     ///     Variable { weight: 1, linear: false },
     ///     Variable { weight: 2, linear: false },
     ///     Variable { weight: 1, linear: true },
-    /// ]);
+    /// ])?;
     /// // t^0: 1; t^1: 1, e0, u; t^2: 1, e0, u, e1, e0^2, e0 u
     /// assert_eq!(basis.block_len(2), 6);
+    /// assert!(Basis::new(13, &[]).is_err()); // above MAX_ORDER
+    /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// ```
-    pub fn new(order: usize, variables: &[Variable]) -> Self {
+    ///
+    /// # Errors
+    /// [`TapeError::OrderTooHigh`] above [`MAX_ORDER`].
+    pub fn new(order: usize, variables: &[Variable]) -> Result<Self, TapeError> {
+        if order > MAX_ORDER {
+            return Err(TapeError::OrderTooHigh {
+                order,
+                max: MAX_ORDER,
+            });
+        }
         let nv = variables.len();
         let mut monomials: Vec<(usize, Vec<u8>)> = Vec::new();
         let mut current = vec![0u8; nv];
@@ -152,7 +163,7 @@ impl Basis {
                 }
             }
         }
-        Basis {
+        Ok(Basis {
             order,
             variables: variables.to_vec(),
             exponents,
@@ -163,7 +174,7 @@ impl Basis {
             pairs,
             group_ranges,
             times_variable,
-        }
+        })
     }
 
     /// The highest power of `t` kept.
@@ -314,7 +325,12 @@ impl Arena {
     fn constant(&mut self, value: f64) -> u32 {
         let id = self.alloc();
         let r = self.range(id);
-        self.slots[r.start] = value;
+        // Outside a recording the arena has no basis (stride 0): the handle is invalid and
+        // reads as 0, and the arena is poisoned.
+        match self.slots.get_mut(r.start) {
+            Some(slot) => *slot = value,
+            None => self.poisoned = true,
+        }
         id
     }
 
@@ -696,6 +712,14 @@ pub enum TapeError {
     /// A tape is already being recorded on this thread.
     #[error("a jet tape is already being recorded on this thread (nested evaluation)")]
     Busy,
+    /// The series order exceeds what the ring supports.
+    #[error("series order {order} exceeds the supported maximum {max}")]
+    OrderTooHigh {
+        /// The order asked for.
+        order: usize,
+        /// [`MAX_ORDER`].
+        max: usize,
+    },
 }
 
 /// An arena of jets over one [`Basis`], reused between evaluations.
@@ -726,13 +750,14 @@ impl Tape {
     /// use drcbf_core::derive::taylor::{Basis, Tape};
     /// use drcbf_core::Scalar;
     /// // d^k/dt^k sin(t) at t = 0.3 from the series of sin(0.3 + t):
-    /// let mut tape = Tape::new(Basis::new(3, &[]));
+    /// let mut tape = Tape::new(Basis::new(3, &[])?);
     /// let c = tape.record(|rec| {
     ///     let t = rec.time(0.3, 1.0);
     ///     let s = t.sin();
     ///     [s.coefficient(0, 0), s.coefficient(1, 0), s.coefficient(3, 0)]
     /// }).unwrap();
     /// assert!((c[1] - 0.3_f64.cos()).abs() < 1e-15);
+    /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// assert!((c[2] + 0.3_f64.cos() / 6.0).abs() < 1e-15);
     /// ```
     pub fn record<R>(&mut self, f: impl FnOnce(&mut Recorder) -> R) -> Result<R, TapeError> {
@@ -906,7 +931,7 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn univariate(order: usize, x0: f64, f: impl FnOnce(Jet) -> Jet) -> Vec<f64> {
-        let mut tape = Tape::new(Basis::new(order, &[]));
+        let mut tape = Tape::new(Basis::new(order, &[]).unwrap());
         tape.record(|rec| {
             let t = rec.time(x0, 1.0);
             let y = f(t);
@@ -1008,7 +1033,8 @@ mod tests {
                     linear: false,
                 },
             ],
-        );
+        )
+        .unwrap();
         let u = basis.variable_monomial(0).unwrap();
         let e = basis.variable_monomial(1).unwrap();
         let mut tape = Tape::new(basis);
@@ -1046,15 +1072,25 @@ mod tests {
                     linear: false,
                 },
             ],
-        );
+        )
+        .unwrap();
         m < basis.monomial_count() && basis.exponents(m) == want
     }
 
     #[test]
     fn nested_recording_is_refused() {
-        let mut outer = Tape::new(Basis::new(1, &[]));
-        let mut inner = Tape::new(Basis::new(1, &[]));
+        let mut outer = Tape::new(Basis::new(1, &[]).unwrap());
+        let mut inner = Tape::new(Basis::new(1, &[]).unwrap());
         let r = outer.record(|_| inner.record(|_| ()));
         assert_eq!(r, Ok(Err(TapeError::Busy)));
+    }
+
+    #[test]
+    fn jets_outside_a_recording_do_not_panic() {
+        let a = Jet::default();
+        let b = a.constant(2.0);
+        let c = (a + b) * a.sin() / b - a.exp().powi(3);
+        assert!(c.value().is_nan() || c.value() == 0.0);
+        assert_eq!(c.coefficient(5, 7), 0.0);
     }
 }

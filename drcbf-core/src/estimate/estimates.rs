@@ -20,13 +20,30 @@ pub enum SourceKind {
     Observer,
 }
 
+/// An index outside what [`Estimates`] holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "estimates hold channels 0..{channels} and orders 0..{orders}: channel {channel}, order {order} is out of range"
+)]
+pub struct EstimatesError {
+    /// The channel asked for.
+    pub channel: usize,
+    /// The order asked for.
+    pub order: usize,
+    /// Channels held.
+    pub channels: usize,
+    /// Orders held.
+    pub orders: usize,
+}
+
 /// Disturbance estimates `y_hat_{c,j}` and error bounds `eps_{c,j}` per channel `c` and
 /// derivative order `j`: what a source of disturbance information (§2.9) provides.
 ///
 /// ```
 /// use drcbf_core::estimate::Estimates;
 /// let mut est = Estimates::new(2, 2);
-/// est.set(0, 1, 0.5, 0.1);
+/// est.set(0, 1, 0.5, 0.1).unwrap();
+/// assert!(est.set(2, 0, 0.5, 0.1).is_err()); // two channels: 0 and 1
 /// assert_eq!(est.estimate(0, 1), 0.5);
 /// assert_eq!(est.bound(0, 1), 0.1);
 /// assert_eq!(est.estimate(1, 0), 0.0);
@@ -66,8 +83,30 @@ impl Estimates {
     pub fn bound(&self, c: usize, j: usize) -> f64 {
         self.index(c, j).map_or(0.0, |i| self.bound[i])
     }
-    /// Sets estimate and bound of `d_c^(j)`; ignored outside the held range.
-    pub fn set(&mut self, c: usize, j: usize, estimate: f64, bound: f64) {
+    /// Sets estimate and bound of `d_c^(j)`.
+    ///
+    /// # Errors
+    /// [`EstimatesError`] naming the channel or order outside the held range.
+    pub fn set(
+        &mut self,
+        c: usize,
+        j: usize,
+        estimate: f64,
+        bound: f64,
+    ) -> Result<(), EstimatesError> {
+        if c >= self.channels || j >= self.orders {
+            return Err(EstimatesError {
+                channel: c,
+                order: j,
+                channels: self.channels,
+                orders: self.orders,
+            });
+        }
+        self.put(c, j, estimate, bound);
+        Ok(())
+    }
+    /// [`Self::set`] for indices in range by construction (the estimator's own loops).
+    pub(crate) fn put(&mut self, c: usize, j: usize, estimate: f64, bound: f64) {
         if let Some(i) = self.index(c, j) {
             self.estimate[i] = estimate;
             self.bound[i] = bound;

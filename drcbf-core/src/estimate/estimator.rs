@@ -601,10 +601,10 @@ impl Estimator {
             SourceKind::WorstCase => {
                 for (c, ch) in self.channels.iter().enumerate() {
                     for j in 0..est.orders() {
-                        est.set(c, j, 0.0, ch.delta.get(j).copied().unwrap_or(0.0));
+                        est.put(c, j, 0.0, ch.delta.get(j).copied().unwrap_or(0.0));
                     }
                     for j in 0..clf.orders() {
-                        clf.set(c, j, 0.0, ch.delta.get(j).copied().unwrap_or(0.0));
+                        clf.put(c, j, 0.0, ch.delta.get(j).copied().unwrap_or(0.0));
                     }
                 }
             }
@@ -638,13 +638,13 @@ impl Estimator {
                             (Some(&w), Some(&e)) => (w, e),
                             _ => (0.0, 0.0),
                         };
-                        est.set(c, j, w, e);
+                        est.put(c, j, w, e);
                     }
                     let (raw, raw_eps) = (o.estimator.raw_estimate(), o.estimator.raw_bound());
                     for j in 0..clf.orders() {
                         let w = raw.get(j).copied().unwrap_or(0.0);
                         let e = raw_eps.get(j).copied().unwrap_or(0.0);
-                        clf.set(c, j, w, e);
+                        clf.put(c, j, w, e);
                     }
                     // Assumption 1 with Theorem 1 gives |w_hat_j| <= delta_j + eps_j: an
                     // estimate beyond that proves the disturbance left its declared bounds.

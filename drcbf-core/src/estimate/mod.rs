@@ -19,7 +19,7 @@ pub mod observer;
 pub mod sampled;
 
 pub use bound::BoundMethod;
-pub use estimates::{Estimates, SourceKind};
+pub use estimates::{Estimates, EstimatesError, SourceKind};
 pub use estimator::{
     ChannelInput, ChannelSpec, ContinuousState, DEFAULT_BANDWIDTH, EstimateError, Estimator,
     ObserverDesign, ObserverUpdate,

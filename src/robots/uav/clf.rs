@@ -470,10 +470,10 @@ mod tests {
     /// The raw observer estimates held in `s`.
     fn observer_estimates(s: &[f64; 9]) -> Estimates {
         let mut e = Estimates::new(2, 2);
-        e.set(0, 0, s[5], 0.0);
-        e.set(0, 1, s[6], 0.0);
-        e.set(1, 0, s[7], 0.0);
-        e.set(1, 1, s[8], 0.0);
+        e.set(0, 0, s[5], 0.0).unwrap();
+        e.set(0, 1, s[6], 0.0).unwrap();
+        e.set(1, 0, s[7], 0.0).unwrap();
+        e.set(1, 1, s[8], 0.0).unwrap();
         e
     }
 
@@ -606,10 +606,10 @@ mod tests {
         let uav = Uav::default();
         let x = [-200.0, 10.0, 0.3, 2.0, 0.8];
         let mut est = Estimates::new(2, 2);
-        est.set(0, 0, 1.5, 0.2);
-        est.set(0, 1, -0.4, 0.3);
-        est.set(1, 0, -2.0, 0.1);
-        est.set(1, 1, 0.7, 0.4);
+        est.set(0, 0, 1.5, 0.2).unwrap();
+        est.set(0, 1, -0.4, 0.3).unwrap();
+        est.set(1, 0, -2.0, 0.1).unwrap();
+        est.set(1, 1, 0.7, 0.4).unwrap();
         for source in [
             SourceKind::Nominal,
             SourceKind::WorstCase,
@@ -685,10 +685,10 @@ mod tests {
             let fd = time_derivative(s0, u, wind, |s, t| {
                 let mut e = Estimates::new(2, 2);
                 let (wx, wy) = (wind[0].at(t), wind[1].at(t));
-                e.set(0, 0, wx[0], 0.0);
-                e.set(0, 1, wx[1], 0.0);
-                e.set(1, 0, wy[0], 0.0);
-                e.set(1, 1, wy[1], 0.0);
+                e.set(0, 0, wx[0], 0.0).unwrap();
+                e.set(0, 1, wx[1], 0.0).unwrap();
+                e.set(1, 0, wy[0], 0.0).unwrap();
+                e.set(1, 1, wy[1], 0.0).unwrap();
                 clf.terms(VA, &s[..5], SourceKind::Observer, &e).unwrap().value
             });
             let t = clf.terms(VA, &x, SourceKind::Observer, &observer_estimates(&s0)).unwrap();
@@ -737,7 +737,7 @@ mod tests {
             let mut est = Estimates::new(2, 3);
             for (c, deltas) in [[4.0, 3.0, 2.0], [7.0, 4.5, 3.0]].iter().enumerate() {
                 for (j, &d) in deltas.iter().enumerate() {
-                    est.set(c, j, 0.0, d);
+                    est.set(c, j, 0.0, d).unwrap();
                 }
             }
             let t = clf.terms(VA, &x, SourceKind::WorstCase, &est).unwrap();

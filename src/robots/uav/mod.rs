@@ -503,10 +503,10 @@ mod tests {
         let x = [-150.0, 20.0, 0.4, 2.0, 0.5];
         let (w, e) = ([1.2, -0.3, 2.5, 0.7], [0.2, 0.9, 0.3, 1.1]);
         let mut est = Estimates::new(2, 2);
-        est.set(0, 0, w[0], e[0]);
-        est.set(0, 1, w[1], e[1]);
-        est.set(1, 0, w[2], e[2]);
-        est.set(1, 1, w[3], e[3]);
+        est.set(0, 0, w[0], e[0]).unwrap();
+        est.set(0, 1, w[1], e[1]).unwrap();
+        est.set(1, 0, w[2], e[2]).unwrap();
+        est.set(1, 1, w[3], e[3]).unwrap();
         let (k0, k1, va) = (16.0, 8.0, 15.0);
         let (c, s) = (0.4f64.cos(), 0.4f64.sin());
         let b = [230.0 - 150.0, 230.0 + 150.0, 40.0 + 20.0, 40.0 - 20.0];
