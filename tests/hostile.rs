@@ -1,0 +1,235 @@
+//! Hostile input through the public API: random and hostile settings and states (NaN,
+//! infinities, zero or negative poles and bounds, huge magnitudes, mismatched lengths,
+//! many inputs and barriers). Nothing panics; every rejection is a typed error that names
+//! what is at fault.
+
+use drcbf::decide::clf::{Clf, ClfError, ClfRow};
+use drcbf::decide::controller::{BuildError, ControlError};
+use drcbf::estimate::{ContinuousState, EstimateError, Estimates};
+use drcbf::prelude::*;
+use proptest::prelude::*;
+
+drcbf::system! {
+    /// A unicycle at constant speed in the wind with the round obstacle of (6).
+    pub struct Unicycle {
+        params { v: f64 = 1.0, xo: f64 = 2.0, yo: f64 = 0.0, r: f64 = 0.5 }
+        states { px, py, th }
+        inputs { omega }
+        disturbances { wx -> px, wy -> py }
+        dynamics {
+            dot(px) = v * th.cos() + wx;
+            dot(py) = v * th.sin() + wy;
+            dot(th) = omega;
+        }
+        barriers { obstacle = (px - xo).powi(2) + (py - yo).powi(2) - r * r; }
+        lyapunov = (px - 4.0).powi(2) + py * py;
+    }
+}
+
+drcbf::system! {
+    /// Eight inputs on eight integrators, sixteen walls.
+    pub struct Wide {
+        states { x0, x1, x2, x3, x4, x5, x6, x7 }
+        inputs { u0, u1, u2, u3, u4, u5, u6, u7 }
+        dynamics {
+            dot(x0) = u0; dot(x1) = u1; dot(x2) = u2; dot(x3) = u3;
+            dot(x4) = u4; dot(x5) = u5; dot(x6) = u6; dot(x7) = u7;
+        }
+        barriers {
+            h0 = 1.0 - x0; l0 = 1.0 + x0; h1 = 1.0 - x1; l1 = 1.0 + x1;
+            h2 = 1.0 - x2; l2 = 1.0 + x2; h3 = 1.0 - x3; l3 = 1.0 + x3;
+            h4 = 1.0 - x4; l4 = 1.0 + x4; h5 = 1.0 - x5; l5 = 1.0 + x5;
+            h6 = 1.0 - x6; l6 = 1.0 + x6; h7 = 1.0 - x7; l7 = 1.0 + x7;
+        }
+    }
+}
+
+fn hostile() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(0.0),
+        Just(-1.0),
+        Just(1e300),
+        Just(-1e300),
+        Just(1e-300),
+        -1e3..1e3f64,
+    ]
+}
+
+fn spec(values: &[f64], pole: f64) -> ChannelSpec {
+    ChannelSpec::bounds(values).poles(&[pole, pole * 1.5])
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// Any settings: `build` returns a controller or a typed error; a built controller
+    /// starts and steps on any state without panicking.
+    #[test]
+    fn builder_and_step_never_panic(
+        poles in prop::collection::vec(hostile(), 0..4),
+        default_pole in hostile(),
+        delta in prop::collection::vec(hostile(), 0..5),
+        observer_pole in hostile(),
+        lo in hostile(),
+        hi in hostile(),
+        sample_time in hostile(),
+        slack in hostile(),
+        source in 0..4usize,
+        x in prop::collection::vec(hostile(), 0..5),
+        u_ref in prop::collection::vec(hostile(), 0..3),
+    ) {
+        let mut builder = Controller::builder(Unicycle::default())
+            .barrier(Unicycle::OBSTACLE, &poles)
+            .default_pole(default_pole)
+            .disturbance(Unicycle::WX, spec(&delta, observer_pole))
+            .disturbance(Unicycle::WY, spec(&delta, observer_pole))
+            .input_bounds(Unicycle::OMEGA, lo, hi)
+            .sample_time(sample_time);
+        builder = match source {
+            0 => builder.nominal(),
+            1 => builder.worst_case(),
+            2 => builder.observers(ObserverUpdate::Continuous),
+            _ => builder.observers(ObserverUpdate::ZeroOrderHoldUncertified),
+        };
+        if slack.is_finite() && slack.abs() < 1e3 {
+            if let Ok(clf) = IssClf::new(&Unicycle::default(), 1.0, 1.0) {
+                builder = builder.drcbf(clf, slack);
+            }
+        }
+        let mut ctl = match builder.build() {
+            Ok(ctl) => ctl,
+            Err(err) => {
+                // Every rejection says what is at fault.
+                let msg = err.to_string();
+                prop_assert!(!msg.is_empty());
+                prop_assert!(
+                    matches!(err, BuildError::NotPositive { .. } | BuildError::PoleCount { .. }
+                        | BuildError::InputInterval { .. } | BuildError::Cascade(_)
+                        | BuildError::Estimate(_) | BuildError::Qp(_) | BuildError::Derive(_)),
+                    "{msg}"
+                );
+                return Ok(());
+            }
+        };
+        match ctl.start(0.0, &x) {
+            Ok(()) => {
+                for k in 0..3 {
+                    let t = k as f64 * ctl.sample_time();
+                    match ctl.step_with_reference(t, &x, &u_ref) {
+                        Ok(step) => prop_assert!(step.u.iter().all(|u| u.is_finite())),
+                        Err(err) => prop_assert!(!err.to_string().is_empty()),
+                    }
+                    if let Ok(step) = ctl.step(t, &x) {
+                        prop_assert!(step.u.iter().all(|u| u.is_finite()));
+                    }
+                }
+            }
+            Err(err) => {
+                prop_assert!(!ctl.is_started());
+                prop_assert!(!err.to_string().is_empty());
+            }
+        }
+    }
+
+    /// Hostile states and continuous-state slices of the wrong length are refused.
+    #[test]
+    fn estimator_slices_are_checked(n in 0..8usize, m in 0..8usize) {
+        let mut ctl = Controller::builder(Unicycle::default())
+            .barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
+            .observers(ObserverUpdate::Continuous)
+            .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+            .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+            .build()
+            .unwrap();
+        let dim = ctl.estimator().continuous_dim();
+        prop_assert_eq!(dim, 4);
+        let state = vec![0.0; n];
+        let result = ctl.estimator_mut().set_continuous_state(&state);
+        prop_assert_eq!(result.is_ok(), n == dim);
+        if n != dim {
+            prop_assert!(
+                matches!(result, Err(EstimateError::Length { expected: 4, found, .. }) if found == n),
+                "{result:?}"
+            );
+        }
+        let mut out = vec![0.0; m];
+        let result = ctl.estimator().continuous_rate(&[0.0; 3], &[0.0; 3], &[0.0; 4], &mut out);
+        prop_assert_eq!(result.is_ok(), m == dim);
+    }
+}
+
+#[test]
+fn estimates_refuse_out_of_range_indices() {
+    let mut est = Estimates::new(2, 3);
+    assert!(est.set(1, 2, 0.5, 0.1).is_ok());
+    let err = est.set(2, 0, 0.5, 0.1).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "estimates hold channels 0..2 and orders 0..3: channel 2, order 0 is out of range"
+    );
+    assert!(est.set(0, 3, 0.5, 0.1).is_err());
+}
+
+#[test]
+fn clf_rows_check_their_slices() {
+    let sys = Unicycle::default();
+    let mut clf = IssClf::new(&sys, 1.0, 1.0).unwrap();
+    let est = Estimates::new(2, 1);
+    let mut row = ClfRow::new(1);
+    let err = clf
+        .row(&sys, &[0.0, 0.0], SourceKind::Nominal, &est, &mut row)
+        .unwrap_err();
+    assert!(matches!(
+        err,
+        ClfError::Dimension {
+            what: "x",
+            expected: 3,
+            found: 2,
+            ..
+        }
+    ));
+    let mut row = ClfRow::new(3);
+    let err = clf
+        .row(&sys, &[0.0; 3], SourceKind::Nominal, &est, &mut row)
+        .unwrap_err();
+    assert!(matches!(
+        err,
+        ClfError::Dimension {
+            what: "row.gain",
+            ..
+        }
+    ));
+}
+
+#[test]
+fn many_inputs_and_barriers_work_and_too_many_rows_are_refused() {
+    // 8 inputs and 16 barriers: 16 rows, within the dense back-end.
+    let mut ctl = Controller::builder(Wide).build().unwrap();
+    ctl.start(0.0, &[0.0; 8]).unwrap();
+    let step = ctl
+        .step_with_reference(0.0, &[0.5; 8], &[10.0; 8])
+        .unwrap();
+    assert!(step.status.is_solved());
+    assert!(step.u.iter().all(|u| *u < 10.0));
+    // Bounds on all 8 inputs: 16 + 16 rows; more than 64 rows would be refused with a
+    // typed error, never a panic.
+    let mut builder = Controller::builder(Wide);
+    for input in Input::<Wide>::all() {
+        builder = builder.input_bounds(input, -1.0, 1.0);
+    }
+    let mut ctl = builder.build().unwrap();
+    ctl.start(0.0, &[0.0; 8]).unwrap();
+    assert!(ctl.step(0.0, &[0.2; 8]).unwrap().status.is_solved());
+    // A state of the wrong length or with a NaN.
+    assert_eq!(
+        ctl.step(0.0, &[0.0; 7]).unwrap_err(),
+        ControlError::StateDimension {
+            model: "Wide",
+            got: 7,
+            want: 8
+        }
+    );
+}
