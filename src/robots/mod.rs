@@ -3,5 +3,93 @@
 //!
 //! - [`uav`]: the fixed-wing UAV path-following problem of the paper's Section IV, with
 //!   its wind, its path-following CLF (25)-(28) and the four compared controllers.
+//! - [`unicycle`]: a ground robot passing a round obstacle (the barrier of (6)) as a
+//!   safety filter of a go-to-goal controller, and the same robot passing a moving
+//!   obstacle whose unknown acceleration is a disturbance with its own observer.
+//! - [`acc`]: adaptive cruise control with a time-headway barrier (relative degree 1)
+//!   and an unknown lead-vehicle speed on the gap channel, under wheel-force bounds.
+//! - [`quadrotor`]: a planar quadrotor in the wind with floor and wall barriers whose
+//!   input gain depends on the attitude.
+//! - [`flexible_joint`]: a single-link flexible-joint arm with a link-angle limit of
+//!   relative degree 4 and the disturbance in the first channel (`r_D = 1`), observers of
+//!   order 4 with complex poles.
+//!
+//! Every scenario besides the UAV compares the same controller with the nominal source
+//! (`baseline`) and the observer source (`drcbf`) on the same disturbance
+//! ([`scenario`]); [`Robot`] runs any of them by name.
 
+pub mod acc;
+pub mod flexible_joint;
+pub mod quadrotor;
+pub mod scenario;
 pub mod uav;
+pub mod unicycle;
+
+use core::fmt;
+
+pub use scenario::{Outcome, RUNS, Run, RunSummary, ScenarioError};
+
+/// The robot scenarios run by name (`examples/robots.rs`, `tests/robots.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Robot {
+    /// [`unicycle::Parameters`]: static obstacle.
+    Unicycle,
+    /// [`unicycle::MovingParameters`]: moving obstacle.
+    MovingObstacle,
+    /// [`acc::Parameters`]: adaptive cruise control.
+    Acc,
+    /// [`quadrotor::Parameters`]: planar quadrotor.
+    Quadrotor,
+    /// [`flexible_joint::Parameters`]: flexible-joint arm.
+    FlexibleJoint,
+}
+
+impl Robot {
+    /// Every scenario, in report order.
+    pub const ALL: [Robot; 5] = [
+        Robot::Unicycle,
+        Robot::MovingObstacle,
+        Robot::Acc,
+        Robot::Quadrotor,
+        Robot::FlexibleJoint,
+    ];
+
+    /// The scenario's name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Robot::Unicycle => "unicycle",
+            Robot::MovingObstacle => "moving_obstacle",
+            Robot::Acc => "acc",
+            Robot::Quadrotor => "quadrotor",
+            Robot::FlexibleJoint => "flexible_joint",
+        }
+    }
+
+    /// The scenario called `name`.
+    pub fn named(name: &str) -> Result<Robot, ScenarioError> {
+        Robot::ALL
+            .into_iter()
+            .find(|r| r.name() == name)
+            .ok_or_else(|| ScenarioError::UnknownRobot {
+                name: name.to_string(),
+                known: Robot::ALL.map(Robot::name).join(", "),
+            })
+    }
+
+    /// Simulates `run` of the scenario with its default parameters.
+    pub fn simulate(self, run: Run) -> Result<Outcome, ScenarioError> {
+        match self {
+            Robot::Unicycle => unicycle::Parameters::default().simulate(run),
+            Robot::MovingObstacle => unicycle::MovingParameters::default().simulate(run),
+            Robot::Acc => acc::Parameters::default().simulate(run),
+            Robot::Quadrotor => quadrotor::Parameters::default().simulate(run),
+            Robot::FlexibleJoint => flexible_joint::Parameters::default().simulate(run),
+        }
+    }
+}
+
+impl fmt::Display for Robot {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
