@@ -159,7 +159,9 @@ impl Parameters {
         let (m, vd, k) = (self.vehicle.m, self.desired_speed, self.cruise_gain);
         let this = self.clone();
         let mut cruise = move |_t: f64, x: &[f64], u: &mut [f64]| {
-            u[0] = this.resistance(x[0]) + m * k * (vd - x[0]);
+            if let ([v, ..], [force, ..]) = (x, u) {
+                *force = this.resistance(*v) + m * k * (vd - v);
+            }
         };
         let record = simulate_filter(
             &mut ctl,

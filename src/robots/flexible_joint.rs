@@ -28,8 +28,21 @@
 //! `k = 10 N m/rad` (joint resonance `sqrt(k (1/I + 1/J))` = 14.1 rad/s),
 //! `MgL = 1 N m`, limit `q_max = 1 rad`, `|tau| <= 10 N m`. The nominal controller is
 //! a PD on the motor angle towards `q_ref = 0.95 rad` with gravity compensation at the
-//! reference; the disturbance `d = 0.15 cos(1.5 t)` rad/s pushes the link past the
-//! limit when the filter ignores it.
+//! reference; the disturbance is `d = 0.15 cos(1.5 t)` rad/s.
+//!
+//! ## What the scenario shows
+//!
+//! The stiff joint filters the disturbance itself: `d` enters `q1''` as `d'`, a static
+//! deflection of about `I d' / k = 0.002 rad`. What it does not filter is the error of
+//! the rows: with four cascade poles at 3 (`k_1 = 108`, `k_2 = 54`, `k_3 = 12`) the
+//! row (20) weighs the errors of `b'`, `b''`, `b'''` by these coefficients, and the
+//! reference torque of the PD (saturated at 10 N m on the way up) is cut by the row
+//! for most of the approach, so the row shapes the motion. The baseline evaluates
+//! `b' = -w1` instead of `-(w1 + d)` (and `d'`, `d''` likewise): its filter drives the
+//! link 0.165 rad past the limit and then into a sustained swing; the
+//! DRCBF, with the observer's estimates and the bounds `mu_4`, settles at the reference
+//! with `min b = 0.040 rad`. With faster cascade poles (5 or 6) the row is active less
+//! and the baseline crosses the limit by less than 0.004 rad, or not at all.
 
 use nalgebra::Complex;
 
@@ -129,7 +142,7 @@ impl Parameters {
 
     /// The nominal torque: PD on the motor angle towards the motor angle that holds the
     /// link at `q_ref`, `q2_ref = q_ref + (MgL / k) sin q_ref`, plus the gravity torque.
-    pub fn nominal_torque(&self, x: &[f64]) -> f64 {
+    pub fn nominal_torque(&self, x: &[f64; 4]) -> f64 {
         let a = &self.arm;
         let hold = a.mgl * self.q_ref.sin();
         let q2_ref = self.q_ref + hold / a.k;
@@ -156,7 +169,11 @@ impl Parameters {
     pub fn simulate(&self, run: Run) -> Result<Outcome, ScenarioError> {
         let mut ctl = self.controller(run)?;
         let this = self.clone();
-        let mut pd = move |_t: f64, x: &[f64], u: &mut [f64]| u[0] = this.nominal_torque(x);
+        let mut pd = move |_t: f64, x: &[f64], u: &mut [f64]| {
+            if let (Ok(x), [tau, ..]) = (<&[f64; 4]>::try_from(x), u) {
+                *tau = this.nominal_torque(x);
+            }
+        };
         let record = simulate_filter(
             &mut ctl,
             &mut pd,

@@ -17,6 +17,26 @@
 //! Every scenario besides the UAV compares the same controller with the nominal source
 //! (`baseline`) and the observer source (`drcbf`) on the same disturbance
 //! ([`scenario`]); [`Robot`] runs any of them by name.
+//!
+//! | robot | barriers (`r`, `r_D`) | disturbance | observer order |
+//! |---|---|---|---|
+//! | `unicycle` | obstacle (2, 1), `beta_2` quadratic in `d` | drift on `px`, `py` | 2 |
+//! | `moving_obstacle` | obstacle (2, 2) | obstacle acceleration on `ovx`, `ovy` | 1 |
+//! | `acc` | headway (1, 1) | lead-speed variation on the gap | 1 |
+//! | `quadrotor` | floor, wall (2, 1), `beta_u` attitude-dependent | wind drift on `y`, `z` | 2 |
+//! | `flexible_joint` | link limit (4, 1) | velocity disturbance on `q1` | 4 (complex poles) |
+//!
+//! ## What these robots need that the library does not offer
+//!
+//! - A barrier whose input gain vanishes at its structural relative degree. The
+//!   relative degree of a barrier is fixed at the first order at which any input
+//!   appears (§2.2 of the design notes). The quadrotor's wall `y_max - y` sees the
+//!   thrust at order 2 with gain `sin(th) / m`, zero at level attitude, and the torque
+//!   only at order 4; the library cannot use the order-4 row through the torque where
+//!   the order-2 gain vanishes. The [`quadrotor`] scenario keeps the wall away from the
+//!   mission for this reason. (A dynamic extension, thrust as a state driven by its
+//!   second derivative, would give both barriers relative degree 4 with a non-vanishing
+//!   gain, but it changes the inputs of the declared model.)
 
 pub mod acc;
 pub mod flexible_joint;
@@ -91,5 +111,23 @@ impl Robot {
 impl fmt::Display for Robot {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.pad(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenarios_are_found_by_name_and_unknown_names_are_listed() {
+        for robot in Robot::ALL {
+            assert_eq!(Robot::named(robot.name()).unwrap(), robot);
+            assert_eq!(format!("{robot:<16}|").len(), 17, "Display pads");
+        }
+        let err = Robot::named("tank").unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "no robot scenario `tank` (known: unicycle, moving_obstacle, acc, quadrotor, flexible_joint)"
+        );
     }
 }

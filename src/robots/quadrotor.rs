@@ -94,7 +94,7 @@ pub struct CascadedPd {
 
 impl CascadedPd {
     /// The reference `(T, tau)` at state `x` for `quad`.
-    pub fn input(&self, quad: &PlanarQuadrotor, x: &[f64]) -> [f64; 2] {
+    pub fn input(&self, quad: &PlanarQuadrotor, x: &[f64; 6]) -> [f64; 2] {
         let (kp, kd) = self.position;
         let ay = -kp * (x[0] - self.reference[0]) - kd * x[3];
         let az = -kp * (x[1] - self.reference[1]) - kd * x[4];
@@ -194,7 +194,11 @@ impl Parameters {
         let mut ctl = self.controller(run)?;
         let (quad, policy) = (self.quad, self.policy);
         let mut pd = move |_t: f64, x: &[f64], u: &mut [f64]| {
-            u.copy_from_slice(&policy.input(&quad, x));
+            if let Ok(x) = <&[f64; 6]>::try_from(x) {
+                for (o, v) in u.iter_mut().zip(policy.input(&quad, x)) {
+                    *o = v;
+                }
+            }
         };
         let record = simulate_filter(
             &mut ctl,

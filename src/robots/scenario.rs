@@ -209,7 +209,12 @@ pub fn final_state(record: &Record, name: &'static str) -> Result<f64, ScenarioE
         .iter()
         .position(|s| *s == name)
         .ok_or(ScenarioError::MissingState(name))?;
-    Ok(record.samples.last().map_or(f64::NAN, |s| s.x[i]))
+    Ok(record
+        .samples
+        .last()
+        .and_then(|s| s.x.get(i))
+        .copied()
+        .unwrap_or(f64::NAN))
 }
 
 /// The column of state `name` in `record`.

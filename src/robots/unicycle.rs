@@ -47,8 +47,15 @@
 //! obstacle while the robot skirts it, so that a filter which ignores it is pushed in.
 //! The observer poles (-20, -30) are the library's default bandwidth, 40 times faster
 //! than the drift.
-
-use core::f64::consts::PI;
+//!
+//! The moving obstacle crosses the robot's path at 6 cm/s and speeds up towards it by at
+//! most 2 cm/s^2 while the robot passes in front of it. The robot cannot slow down, so
+//! the obstacle's acceleration is what limits the scenario: with an amplitude of
+//! 2.5 cm/s^2 and the obstacle starting 10 cm closer, both runs meet states where no
+//! turn rate within 2.84 rad/s satisfies the row (188 fallback samples for the
+//! baseline, 139 for the DRCBF). With the default settings neither run needs the
+//! fallback; the baseline enters the obstacle by 8.5 mm (`min b = -6.7e-3 m^2`,
+//! `b ~ 2 r` times the depth), the DRCBF keeps `min b = 5.9e-3 m^2`.
 
 use crate::decide::controller::{Controller, Fallback};
 use crate::estimate::ChannelSpec;
@@ -205,7 +212,9 @@ impl Parameters {
         let mut ctl = self.controller(run)?;
         let policy = self.policy;
         let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| {
-            u[0] = policy.omega(x[0], x[1], x[2]);
+            if let ([px, py, th, ..], [omega, ..]) = (x, u) {
+                *omega = policy.omega(*px, *py, *th);
+            }
         };
         let record = simulate_filter(
             &mut ctl,
@@ -234,12 +243,15 @@ impl Parameters {
 pub struct MovingParameters {
     /// The robot: `v = 0.22`, `r = 0.4`.
     pub robot: MovingObstacle,
-    /// Initial state: robot at `(0, 0.1)` heading `0`, obstacle at `(1.8, -0.6)` moving
-    /// at `(-0.02, 0.05)` m/s.
+    /// Initial state: robot at `(0, 0.1)` heading `0`, obstacle at `(1.6, -0.8)` moving
+    /// at `(0, 0.06)` m/s, across the robot's path.
     pub x0: [f64; 7],
     /// The nominal controller: goal `(3, 0)`, gain 1.5.
     pub policy: GoToGoal,
-    /// Obstacle acceleration `(amplitude, angular frequency, phase)` of `ax`, `ay`.
+    /// Obstacle acceleration `(amplitude, angular frequency, phase)` of `ax`, `ay`:
+    /// `(0.005, 0.3, 0)`, `(0.02, 0.25, -1.5)` (m/s^2, rad/s, rad): the obstacle speeds
+    /// up towards the robot while the robot passes in front of it (largest at
+    /// `t = 6 s`).
     pub acceleration: [(f64, f64, f64); 2],
     /// Assumption-1 bounds `delta_{c,0..1}` (observer order 1).
     pub delta: [[f64; 2]; 2],
@@ -257,10 +269,10 @@ pub struct MovingParameters {
 
 impl Default for MovingParameters {
     fn default() -> Self {
-        let acceleration = [(0.01, 0.3, 0.0), (0.03, 0.25, PI)];
+        let acceleration = [(0.005, 0.3, 0.0), (0.02, 0.25, -1.5)];
         MovingParameters {
             robot: MovingObstacle::default(),
-            x0: [0.0, 0.1, 0.0, 1.8, -0.6, -0.02, 0.05],
+            x0: [0.0, 0.1, 0.0, 1.6, -0.8, 0.0, 0.06],
             policy: GoToGoal {
                 goal: [3.0, 0.0],
                 gain: 1.5,
@@ -309,7 +321,9 @@ impl MovingParameters {
         let mut ctl = self.controller(run)?;
         let policy = self.policy;
         let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| {
-            u[0] = policy.omega(x[0], x[1], x[2]);
+            if let ([px, py, th, ..], [omega, ..]) = (x, u) {
+                *omega = policy.omega(*px, *py, *th);
+            }
         };
         let record = simulate_filter(
             &mut ctl,
@@ -321,8 +335,11 @@ impl MovingParameters {
         let (px, py) = (final_state(&record, "px")?, final_state(&record, "py")?);
         let [cx, cy, cox, coy] = ["px", "py", "ox", "oy"].map(|s| state_column(&record, s));
         let (cx, cy, cox, coy) = (cx?, cy?, cox?, coy?);
-        let closest = (0..cx.len())
-            .map(|k| (cx[k] - cox[k]).hypot(cy[k] - coy[k]))
+        let closest = cx
+            .iter()
+            .zip(&cy)
+            .zip(cox.iter().zip(&coy))
+            .map(|((x, y), (ox, oy))| (x - ox).hypot(y - oy))
             .fold(f64::INFINITY, f64::min);
         let tracking = vec![
             Tracking {
