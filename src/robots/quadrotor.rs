@@ -27,7 +27,9 @@
 //!
 //! The mission: hold `y_ref = 0.5 m` and descend from 1 m to `z_ref = 0.1 m` above the
 //! floor with a cascaded PD (position to attitude to torque); a downdraft
-//! `wz = -0.25 cos(0.4 t + phase)` m/s and a side gust `wy` blow meanwhile. The
+//! `wz = -0.25 cos(0.4 t - 1.6)` m/s (strongest at `t = 4 s`) and a side gust
+//! `wy = 0.15 cos(0.5 t)` m/s blow meanwhile. The PD has no integral action, so the
+//! wind leaves a position offset (the final error of about 0.26 m in both runs). The
 //! controller is a safety filter of the PD under the input bounds
 //! `0 <= T <= 2 m g`, `|tau| <= tau_max`.
 //!

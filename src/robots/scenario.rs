@@ -24,7 +24,7 @@ use crate::simulate::{Record, SimError};
 /// The compared runs of a robot scenario.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Run {
-    /// The nominal source: the disturbance is ignored (the baseline of [5]).
+    /// The nominal source: the disturbance is ignored (the baseline of \[5\]).
     Baseline,
     /// The observer source: the DRCBF.
     Drcbf,
