@@ -30,7 +30,12 @@
 //! | quadrotor (floor) | -0.141 m | 1.72e-3 m | -6.3e-6 | final position error 0.26 / 0.26 m |
 //! | flexible_joint | -0.165 rad | 4.05e-2 rad | -2.1e-6 | final `|q1 - q_ref|` 1.17 / 0.002 rad |
 //!
-//! The whole set runs in about two seconds (`--release`).
+//! The whole set runs in about two seconds (`--release`). The figures are converged in
+//! the steps: halving and quartering every scenario's sample time (RK4 at the same
+//! step) changes no baseline minimum by more than 2.2 % and no DRCBF minimum by more
+//! than 3 % (ACC 3.96e-2 / 4.04e-2 / 4.08e-2 m, moving obstacle 5.89e-3 / 5.79e-3 /
+//! 5.74e-3 m^2, quadrotor 1.72e-3 / 1.71e-3 / 1.70e-3 m), every DRCBF run stays safe
+//! and none needs a fallback.
 
 use std::error::Error;
 use std::fs::{self, File};

@@ -15,6 +15,8 @@
 //! | flexible_joint | -1.65e-1 | 4.05e-2 | -2.1e-6 | baseline `< -0.05`, drcbf `>= 0` |
 //!
 //! "`>= 0`" allows `1e-9` for the integration error. No run needs the fallback rule.
+//! The minima change by at most 3 % when the sample time is halved or quartered (the
+//! study is in the docs of `examples/robots.rs`).
 
 use std::collections::HashMap;
 use std::sync::OnceLock;
@@ -117,6 +119,60 @@ fn both_runs_see_the_same_disturbance_and_the_same_horizon() {
             "{robot}"
         );
     }
+}
+
+#[test]
+fn inputs_stay_within_their_bounds() {
+    let acc = drcbf::robots::acc::Parameters::default();
+    let weight = acc.vehicle.m * acc.gravity;
+    let quad = drcbf::robots::quadrotor::Parameters::default();
+    let q_weight = quad.quad.m * quad.quad.g;
+    let arm = drcbf::robots::flexible_joint::Parameters::default();
+    let unicycle = drcbf::robots::unicycle::Parameters::default();
+    let cases: [(Robot, Vec<(f64, f64)>); 4] = [
+        (
+            Robot::Acc,
+            vec![(-acc.force_bounds.1 * weight, acc.force_bounds.0 * weight)],
+        ),
+        (
+            Robot::Quadrotor,
+            vec![
+                (0.0, quad.thrust_to_weight * q_weight),
+                (-quad.arm * q_weight, quad.arm * q_weight),
+            ],
+        ),
+        (
+            Robot::FlexibleJoint,
+            vec![(-arm.torque_max, arm.torque_max)],
+        ),
+        (
+            Robot::Unicycle,
+            vec![(-unicycle.omega_max, unicycle.omega_max)],
+        ),
+    ];
+    for (robot, bounds) in cases {
+        for run in RUNS {
+            let o = outcome(robot, run);
+            for s in &o.record.samples {
+                for (u, (lo, hi)) in s.u.iter().zip(&bounds) {
+                    let tol = 1e-7 * (1.0 + hi.abs());
+                    assert!(
+                        *lo - tol <= *u && *u <= *hi + tol,
+                        "{robot} {run}: u = {u} at t = {}",
+                        s.t
+                    );
+                }
+            }
+        }
+    }
+    // The braking force is used: the ACC filter is not a free speed-tracking loop.
+    let min_force = outcome(Robot::Acc, Run::Drcbf)
+        .record
+        .samples
+        .iter()
+        .map(|s| s.u[0])
+        .fold(f64::INFINITY, f64::min);
+    assert!(min_force < 0.0, "{min_force}");
 }
 
 #[test]
