@@ -36,7 +36,7 @@
 //! deflection of about `I d' / k = 0.002 rad`. What it does not filter is the error of
 //! the rows: with four cascade poles at 3 (`k_1 = 108`, `k_2 = 54`, `k_3 = 12`) the
 //! row (20) weighs the errors of `b'`, `b''`, `b'''` by these coefficients, and the
-//! reference torque of the PD (saturated at 10 N m on the way up) is cut by the row
+//! reference torque of the PD (20 to 30 N m on the way up, beyond the 10 N m bound) is cut by the row
 //! for most of the approach, so the row shapes the motion. The baseline evaluates
 //! `b' = -w1` instead of `-(w1 + d)` (and `d'`, `d''` likewise): its filter drives the
 //! link 0.165 rad past the limit and then into a sustained swing; the

@@ -51,10 +51,10 @@
 //! The moving obstacle crosses the robot's path at 6 cm/s and speeds up towards it by at
 //! most 2 cm/s^2 while the robot passes in front of it. The robot cannot slow down, so
 //! the obstacle's acceleration is what limits the scenario: with an amplitude of
-//! 2.5 cm/s^2 and the obstacle starting 10 cm closer, both runs meet states where no
-//! turn rate within 2.84 rad/s satisfies the row (188 fallback samples for the
-//! baseline, 139 for the DRCBF). With the default settings neither run needs the
-//! fallback; the baseline enters the obstacle by 8.5 mm (`min b = -6.7e-3 m^2`,
+//! 2.5 cm/s^2 (all else equal) both runs meet states where no turn rate within
+//! 2.84 rad/s satisfies the row (118 fallback samples for the baseline, 71 for the
+//! DRCBF, whose minimum is then -1.0e-3 m^2). With the default settings neither run
+//! needs the fallback; the baseline enters the obstacle by 8.5 mm (`min b = -6.7e-3 m^2`,
 //! `b ~ 2 r` times the depth), the DRCBF keeps `min b = 5.9e-3 m^2`.
 
 use crate::decide::controller::{Controller, Fallback};
