@@ -34,7 +34,12 @@
 //!   thrust at order 2 with gain `sin(th) / m`, zero at level attitude, and the torque
 //!   only at order 4; the library cannot use the order-4 row through the torque where
 //!   the order-2 gain vanishes. The [`quadrotor`] scenario keeps the wall away from the
-//!   mission for this reason. (A dynamic extension, thrust as a state driven by its
+//!   mission for this reason. Measured with the wall in play (hover reference moved to
+//!   `(0.8, 0.5)`, 0.2 m from the wall, same wind): the DRCBF rows, which carry the
+//!   margin `mu`, are infeasible at 2360 of 2401 samples, and the safest-input fallback,
+//!   which only minimises the rows' violation, loses the vehicle (floor minimum
+//!   -249 m); with the reference at `(0.9, 0.5)` the baseline needs the fallback at 112
+//!   samples and crosses the wall by 1.3 cm. (A dynamic extension, thrust as a state driven by its
 //!   second derivative, would give both barriers relative degree 4 with a non-vanishing
 //!   gain, but it changes the inputs of the declared model.)
 
