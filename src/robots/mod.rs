@@ -3,5 +3,136 @@
 //!
 //! - [`uav`]: the fixed-wing UAV path-following problem of the paper's Section IV, with
 //!   its wind, its path-following CLF (25)-(28) and the four compared controllers.
+//! - [`unicycle`]: a ground robot passing a round obstacle (the barrier of (6)) as a
+//!   safety filter of a go-to-goal controller, and the same robot passing a moving
+//!   obstacle whose unknown acceleration is a disturbance with its own observer.
+//! - [`acc`]: adaptive cruise control with a time-headway barrier (relative degree 1)
+//!   and an unknown lead-vehicle speed on the gap channel, under wheel-force bounds.
+//! - [`quadrotor`]: a planar quadrotor in the wind with floor and wall barriers whose
+//!   input gain depends on the attitude.
+//! - [`flexible_joint`]: a single-link flexible-joint arm with a link-angle limit of
+//!   relative degree 4 and the disturbance in the first channel (`r_D = 1`), observers of
+//!   order 4 with complex poles.
+//!
+//! Every scenario besides the UAV compares the same controller with the nominal source
+//! (`baseline`) and the observer source (`drcbf`) on the same disturbance
+//! ([`scenario`]); [`Robot`] runs any of them by name.
+//!
+//! | robot | barriers (`r`, `r_D`) | disturbance | observer order |
+//! |---|---|---|---|
+//! | `unicycle` | obstacle (2, 1), `beta_2` quadratic in `d` | drift on `px`, `py` | 2 |
+//! | `moving_obstacle` | obstacle (2, 2) | obstacle acceleration on `ovx`, `ovy` | 1 |
+//! | `acc` | headway (1, 1) | lead-speed variation on the gap | 1 |
+//! | `quadrotor` | floor, wall (2, 1), `beta_u` attitude-dependent | wind drift on `y`, `z` | 2 |
+//! | `flexible_joint` | link limit (4, 1) | velocity disturbance on `q1` | 4 (complex poles) |
+//!
+//! ## What these robots need that the library does not offer
+//!
+//! - A barrier whose input gain vanishes at its structural relative degree. The
+//!   relative degree of a barrier is fixed at the first order at which any input
+//!   appears (§2.2 of the design notes). The quadrotor's wall `y_max - y` sees the
+//!   thrust at order 2 with gain `sin(th) / m`, zero at level attitude, and the torque
+//!   only at order 4; the library cannot use the order-4 row through the torque where
+//!   the order-2 gain vanishes. The [`quadrotor`] scenario keeps the wall away from the
+//!   mission for this reason. Measured with the wall in play (hover reference moved to
+//!   `(0.8, 0.5)`, 0.2 m from the wall, same wind): the DRCBF rows, which carry the
+//!   margin `mu`, are infeasible at 2360 of 2401 samples, and the safest-input fallback,
+//!   which only minimises the rows' violation, loses the vehicle (floor minimum
+//!   -249 m); with the reference at `(0.9, 0.5)` the baseline needs the fallback at 112
+//!   samples and crosses the wall by 1.3 cm. (A dynamic extension, thrust as a state driven by its
+//!   second derivative, would give both barriers relative degree 4 with a non-vanishing
+//!   gain, but it changes the inputs of the declared model.)
 
+pub mod acc;
+pub mod flexible_joint;
+pub mod quadrotor;
+pub mod scenario;
 pub mod uav;
+pub mod unicycle;
+
+use core::fmt;
+
+pub use scenario::{Outcome, RUNS, Run, RunSummary, ScenarioError};
+
+/// The robot scenarios run by name (`examples/robots.rs`, `tests/robots.rs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Robot {
+    /// [`unicycle::Parameters`]: static obstacle.
+    Unicycle,
+    /// [`unicycle::MovingParameters`]: moving obstacle.
+    MovingObstacle,
+    /// [`acc::Parameters`]: adaptive cruise control.
+    Acc,
+    /// [`quadrotor::Parameters`]: planar quadrotor.
+    Quadrotor,
+    /// [`flexible_joint::Parameters`]: flexible-joint arm.
+    FlexibleJoint,
+}
+
+impl Robot {
+    /// Every scenario, in report order.
+    pub const ALL: [Robot; 5] = [
+        Robot::Unicycle,
+        Robot::MovingObstacle,
+        Robot::Acc,
+        Robot::Quadrotor,
+        Robot::FlexibleJoint,
+    ];
+
+    /// The scenario's name in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Robot::Unicycle => "unicycle",
+            Robot::MovingObstacle => "moving_obstacle",
+            Robot::Acc => "acc",
+            Robot::Quadrotor => "quadrotor",
+            Robot::FlexibleJoint => "flexible_joint",
+        }
+    }
+
+    /// The scenario called `name`.
+    pub fn named(name: &str) -> Result<Robot, ScenarioError> {
+        Robot::ALL
+            .into_iter()
+            .find(|r| r.name() == name)
+            .ok_or_else(|| ScenarioError::UnknownRobot {
+                name: name.to_string(),
+                known: Robot::ALL.map(Robot::name).join(", "),
+            })
+    }
+
+    /// Simulates `run` of the scenario with its default parameters.
+    pub fn simulate(self, run: Run) -> Result<Outcome, ScenarioError> {
+        match self {
+            Robot::Unicycle => unicycle::Parameters::default().simulate(run),
+            Robot::MovingObstacle => unicycle::MovingParameters::default().simulate(run),
+            Robot::Acc => acc::Parameters::default().simulate(run),
+            Robot::Quadrotor => quadrotor::Parameters::default().simulate(run),
+            Robot::FlexibleJoint => flexible_joint::Parameters::default().simulate(run),
+        }
+    }
+}
+
+impl fmt::Display for Robot {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenarios_are_found_by_name_and_unknown_names_are_listed() {
+        for robot in Robot::ALL {
+            assert_eq!(Robot::named(robot.name()).unwrap(), robot);
+            assert_eq!(format!("{robot:<16}|").len(), 17, "Display pads");
+        }
+        let err = Robot::named("tank").unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "no robot scenario `tank` (known: unicycle, moving_obstacle, acc, quadrotor, flexible_joint)"
+        );
+    }
+}
