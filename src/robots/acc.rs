@@ -217,7 +217,7 @@ mod tests {
         assert_eq!(st.disturbance_orders, vec![1]);
         let x = [18.0, 40.0];
         let mut est = Estimates::new(1, 1);
-        est.set(0, 0, -1.5, 0.2);
+        est.set(0, 0, -1.5, 0.2).unwrap();
         let split = derivation.evaluate(&sys, 0, &x, &est).unwrap();
         let fr = 0.1 + 5.0 * 18.0 + 0.25 * 18.0 * 18.0;
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());

@@ -229,7 +229,7 @@ mod tests {
         assert!((split.alpha[1] + 0.1).abs() < 1e-12);
         // With only d''' uncertain, Gamma_4 = eps_3 (b'''' = ... - d''').
         let mut est = Estimates::new(1, 4);
-        est.set(0, 3, 0.0, 0.25);
+        est.set(0, 3, 0.0, 0.25).unwrap();
         let split = derivation.evaluate(&sys, 0, &x, &est).unwrap();
         assert!((split.gamma[4] - 0.25).abs() < 1e-12, "{split:?}");
         assert!(split.gamma[1..4].iter().all(|g| *g == 0.0));

@@ -276,6 +276,7 @@ mod tests {
             clf_value: None,
             solved: t < 0.5,
             fallback: None,
+            assumption_violated: false,
             step_time: 0.0,
         }
     }

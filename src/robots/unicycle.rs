@@ -397,10 +397,10 @@ mod tests {
         let (wx, wx1, wy, wy1) = (0.03, -0.01, -0.04, 0.006);
         let (ex, ex1, ey, ey1) = (0.02, 0.015, 0.05, 0.01);
         let mut est = Estimates::new(2, 2);
-        est.set(0, 0, wx, ex);
-        est.set(0, 1, wx1, ex1);
-        est.set(1, 0, wy, ey);
-        est.set(1, 1, wy1, ey1);
+        est.set(0, 0, wx, ex).unwrap();
+        est.set(0, 1, wx1, ex1).unwrap();
+        est.set(1, 0, wy, ey).unwrap();
+        est.set(1, 1, wy1, ey1).unwrap();
         let split = derivation.evaluate(&sys, 0, &[px, py, th], &est).unwrap();
         let (v, dx, dy) = (sys.v, px - sys.xo, py - sys.yo);
         let (c, s) = (th.cos(), th.sin());
@@ -457,8 +457,8 @@ mod tests {
         let x = [0.4, 0.2, 0.5, 1.1, -0.3, -0.05, 0.07];
         let (ax, ay, eax, eay) = (0.01, -0.02, 0.004, 0.006);
         let mut est = Estimates::new(2, 1);
-        est.set(0, 0, ax, eax);
-        est.set(1, 0, ay, eay);
+        est.set(0, 0, ax, eax).unwrap();
+        est.set(1, 0, ay, eay).unwrap();
         let split = derivation.evaluate(&sys, 0, &x, &est).unwrap();
         let (v, dx, dy) = (sys.v, x[0] - x[3], x[1] - x[4]);
         let (rvx, rvy) = (v * x[2].cos() - x[5], v * x[2].sin() - x[6]);
