@@ -32,8 +32,8 @@
 //!   e^(A_bar t)`); its forced part avoids the triangle inequality through `P`. For the
 //!   UAV observer (poles -40, -60, `delta = (4, 3, 2)`) the steady state is 5x smaller than
 //!   (11) for `d` and 2.6x smaller for `d'`. It needs no diagonalisation, so repeated poles
-//!   are fine. See [`WorstCaseBound`] for the quadrature and why the tabulated value is an
-//!   upper bound.
+//!   are fine. [`WorstCaseBound`] lives in [`crate::estimate::worst_case`], whose
+//!   documentation gives the quadrature and why the tabulated value is an upper bound.
 //!
 //! Saturation (12)-(13) and Theorem 1:
 //!
@@ -51,24 +51,15 @@
 
 use std::borrow::Cow;
 
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
 use crate::estimate::observer::{DisturbanceObserver, Observer, ObserverError, ObserverGains};
+pub use crate::estimate::worst_case::{WorstCaseBound, WorstCaseSettings};
 
 /// Relative eigenvalue separation `|lambda_i - lambda_j| / max_k |lambda_k|` at or below
 /// which the diagonalisation bound refuses the eigenvalues as repeated.
 pub const REPEATED_EIGENVALUE_TOLERANCE: f64 = 1e-6;
-
-/// Relative margin added to every tabulated worst-case value to cover floating-point
-/// rounding in the matrix exponentials and products (about `1e-13` relative).
-pub(crate) const WORST_CASE_ROUNDING_MARGIN: f64 = 1e-9;
-
-/// First cell of the worst-case table, as a fraction of `1 / max |lambda|`.
-const WORST_CASE_FIRST_STEP: f64 = 1e-3;
-
-/// Number of step doublings available to the worst-case table.
-const WORST_CASE_LEVELS: usize = 60;
 
 /// Errors of bound construction and evaluation.
 #[derive(Clone, Debug, PartialEq, Error)]
@@ -239,7 +230,11 @@ fn check_saturation_lengths(n: usize, n_delta: usize, n_out: usize) -> Result<()
     Ok(())
 }
 
-fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), BoundError> {
+pub(crate) fn check_len(
+    what: &'static str,
+    expected: usize,
+    found: usize,
+) -> Result<(), BoundError> {
     if expected == found {
         Ok(())
     } else {
@@ -271,7 +266,7 @@ pub(crate) fn validate_deltas(q: usize, delta: &[f64]) -> Result<(), BoundError>
     Ok(())
 }
 
-fn check_time(t: f64) -> Result<(), BoundError> {
+pub(crate) fn check_time(t: f64) -> Result<(), BoundError> {
     if t.is_finite() && t >= 0.0 {
         Ok(())
     } else {
@@ -452,425 +447,6 @@ fn gains_derivative(l: &[f64], s: Complex<f64>) -> Complex<f64> {
         p = p * s + lk;
     }
     dp
-}
-
-/// Accuracy and size settings of [`WorstCaseBound`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct WorstCaseSettings {
-    /// Target relative size of the curvature term of a cell (how much the table may
-    /// exceed the exact worst case); in `(0, 0.1]`.
-    pub tolerance: f64,
-    /// The table ends at the first node `t_H` where `|e^(A_bar t_H)| delta_bar <=
-    /// tail_ratio delta_bar` element-wise; in `(0, 0.5]`.
-    pub tail_ratio: f64,
-    /// Maximum number of cells before construction fails.
-    pub max_cells: usize,
-}
-
-impl Default for WorstCaseSettings {
-    fn default() -> Self {
-        Self {
-            tolerance: 1e-5,
-            tail_ratio: 1e-12,
-            max_cells: 1_000_000,
-        }
-    }
-}
-
-impl WorstCaseSettings {
-    fn validate(&self) -> Result<(), BoundError> {
-        if !(self.tolerance > 0.0 && self.tolerance <= 0.1) {
-            return Err(BoundError::InvalidSettings {
-                field: "tolerance",
-                value: self.tolerance,
-                reason: "must lie in (0, 0.1]",
-            });
-        }
-        if !(self.tail_ratio > 0.0 && self.tail_ratio <= 0.5) {
-            return Err(BoundError::InvalidSettings {
-                field: "tail_ratio",
-                value: self.tail_ratio,
-                reason: "must lie in (0, 0.5]",
-            });
-        }
-        if self.max_cells == 0 {
-            return Err(BoundError::InvalidSettings {
-                field: "max_cells",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        Ok(())
-    }
-}
-
-/// The exact worst-case bound `|e^(A_bar t)| delta_bar(0) + delta_q int_0^t |e^(A_bar s)
-/// e_q| ds`, tabulated at construction so that every evaluation is an upper bound.
-///
-/// # Construction
-///
-/// `M(t) = e^(A_bar t)` is marched over cells `[t_k, t_k + h_k]` with
-/// `M_(k+1) = e^(A_bar h_k) M_k` (nalgebra's Pade exponential, computed once per cell
-/// length; cell lengths are `h_0 2^m`, halved or doubled so that the curvature term below
-/// stays near `tolerance` relative to `|M_k| delta_bar`). On a cell every entry `y` of
-/// `M` satisfies, with `tau = t - t_k`, `theta = tau / h`:
-///
-/// ```text
-/// |y(t)| <= |(1 - theta) y(t_k) + theta y(t_(k+1))| + theta (1 - theta) h^2 / 2 * B
-/// int_cell |y| <= h * int_0^1 |(1 - s) y(t_k) + s y(t_(k+1))| ds + h^3 / 12 * B
-/// B = (E_h |A_bar^2 M_k|)_entry  >=  sup_cell |y''|
-/// ```
-///
-/// (linear interpolation error `tau (h - tau) / 2 sup |y''|`; `y'' = (e^(A_bar tau) A_bar^2
-/// M_k)_entry`, and `E_h >= sup_(0 <= tau <= h) |e^(A_bar tau)|` element-wise, with
-/// `E_(h_0) = e^(|A_bar| h_0)` (the series of `e^(|A| tau)` dominates that of
-/// `e^(A tau)` term by term) and `E_(2h) = max(E_h, E_h |e^(A_bar h)|)`). The integral of
-/// the modulus of the linear interpolant is exact, also across a sign change. The table
-/// stores `M_k` at the nodes, the curvature terms of each cell and the running upper
-/// integral of the last column; an evaluation inside a cell applies the first line to
-/// every entry of `M` (so a zero crossing of an entry costs nothing) and the second line
-/// up to `t` (monotone in `t`, capped by the next node's value). Every tabulated and
-/// interpolated value is therefore an upper bound of the exact quantity; the cell lengths
-/// only decide how tight it is.
-///
-/// # Tail
-///
-/// The table ends at the first node `t_H` with `r = max_i (R delta_bar)_i / delta_bar_i
-/// <= tail_ratio`, `R = |e^(A_bar t_H)|`. For `t` in `[m t_H, (m + 1) t_H)`, `m >= 1`,
-/// `|e^(A_bar t)| <= S_0 R^m` with `S_0 >= sup_[0, t_H] |e^(A_bar s)|` (from the cells), and
-/// `R^m delta_bar <= r^m delta_bar`. Hence for `t >= t_H`
-///
-/// ```text
-/// free(t)   <= r^m S_0 delta_bar           for t in [m t_H, (m + 1) t_H)
-/// forced(t) <= forced(t_H) + delta_q c / (1 - r) J_0 delta_bar,
-/// c = max_i (R e_q)_i / delta_bar_i,  J_0 >= int_0^t_H |e^(A_bar s)| ds (from the cells)
-/// ```
-///
-/// and the steady state reported is `forced(t_H) + delta_q c / (1 - r) J_0 delta_bar`.
-/// A relative margin of `1e-9` on top covers floating-point rounding.
-///
-/// ```
-/// use drcbf_core::estimate::bound::{DiagonalizationBound, WorstCaseBound};
-/// use drcbf_core::estimate::observer::ObserverGains;
-/// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
-/// let delta = [4.0, 3.0, 2.0];
-/// let exact = WorstCaseBound::new(&gains, &delta)?;
-/// let diag = DiagonalizationBound::new(&gains, &delta)?;
-/// let (mut e, mut d) = ([0.0; 2], [0.0; 2]);
-/// exact.steady_state(&mut e)?;
-/// diag.steady_state(&mut d)?;
-/// assert!((d[0] / e[0] - 5.0).abs() < 1e-3);
-/// assert!((d[1] / e[1] - 2.6).abs() < 1e-3);
-/// # Ok::<(), drcbf_core::estimate::bound::BoundError>(())
-/// ```
-#[derive(Clone, Debug, PartialEq)]
-pub struct WorstCaseBound {
-    q: usize,
-    settings: WorstCaseSettings,
-    /// Node times `t_0 = 0 < t_1 < ... < t_N = t_H`.
-    times: Vec<f64>,
-    /// `delta_bar(0)`.
-    delta_bar: Vec<f64>,
-    /// `delta_q`.
-    delta_q: f64,
-    /// `M_k = e^(A_bar t_k)`, node-major, each row-major `q x q`.
-    nodes: Vec<f64>,
-    /// `h_k^2 / 2 * B_k delta_bar`, cell-major.
-    free_curvature: Vec<f64>,
-    /// `delta_q h_k^3 / 2 * B_k e_q`, cell-major.
-    column_curvature: Vec<f64>,
-    /// Upper bound of `delta_q int_0^t_k |M e_q|`, node-major.
-    forced: Vec<f64>,
-    /// `r = max_i (|e^(A_bar t_H)| delta_bar)_i / delta_bar_i`.
-    tail_decay: f64,
-    /// `S_0 delta_bar`: the free part for `t` in `[m t_H, (m + 1) t_H)` is at most
-    /// `r^m S_0 delta_bar`.
-    tail_free: Vec<f64>,
-    /// The steady state.
-    steady: Vec<f64>,
-}
-
-/// One cell length of the worst-case table.
-struct Level {
-    h: f64,
-    /// `e^(A_bar h)`.
-    phi: DMatrix<f64>,
-    /// `>= sup_(0 <= tau <= h) |e^(A_bar tau)|` element-wise.
-    sup: DMatrix<f64>,
-}
-
-fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
-    for i in 0..m.nrows() {
-        out.extend(m.row(i).iter());
-    }
-}
-
-fn finite_matrix(m: &DMatrix<f64>, step: f64) -> Result<(), BoundError> {
-    if m.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(BoundError::NonFiniteExponential { step })
-    }
-}
-
-/// `int_0^1 |(1 - s) a + s b| ds`.
-fn abs_linear_integral(a: f64, b: f64) -> f64 {
-    abs_linear_partial(a, b, 1.0)
-}
-
-/// `int_0^theta |(1 - s) a + s b| ds` for `theta` in `[0, 1]`, exact across a sign change.
-fn abs_linear_partial(a: f64, b: f64, theta: f64) -> f64 {
-    let g = a + (b - a) * theta;
-    if a * g >= 0.0 {
-        0.5 * theta * (a.abs() + g.abs())
-    } else {
-        let s0 = a / (a - b);
-        0.5 * (s0 * a.abs() + (theta - s0) * g.abs())
-    }
-}
-
-impl WorstCaseBound {
-    /// The worst-case bound with [`WorstCaseSettings::default`].
-    pub fn new(gains: &ObserverGains, delta: &[f64]) -> Result<Self, BoundError> {
-        Self::with_settings(gains, delta, WorstCaseSettings::default())
-    }
-
-    /// The worst-case bound for an observer with `gains` and Assumption-1 bounds
-    /// `delta = [delta_0, ..., delta_q, ...]` (entries beyond `delta_q` are not used).
-    pub fn with_settings(
-        gains: &ObserverGains,
-        delta: &[f64],
-        settings: WorstCaseSettings,
-    ) -> Result<Self, BoundError> {
-        let q = gains.order();
-        validate_deltas(q, delta)?;
-        settings.validate()?;
-        let delta_q = delta[q];
-        let db = DVector::from_column_slice(&delta[..q]);
-        let a = gains.error_matrix();
-        let a2 = &a * &a;
-        let a_abs = a.abs();
-        let rho = gains.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
-        let sigma = gains
-            .poles()
-            .iter()
-            .map(|p| -p.re)
-            .fold(f64::INFINITY, f64::min);
-        let h0 = WORST_CASE_FIRST_STEP / rho;
-
-        let phi0 = (&a * h0).exp();
-        let sup0 = (&a_abs * h0).exp();
-        finite_matrix(&phi0, h0)?;
-        finite_matrix(&sup0, h0)?;
-        let mut levels = vec![Level {
-            h: h0,
-            phi: phi0,
-            sup: sup0,
-        }];
-
-        let mut times = vec![0.0];
-        let mut nodes: Vec<f64> = Vec::new();
-        push_row_major(&mut nodes, &DMatrix::identity(q, q));
-        let mut forced = vec![0.0; q];
-        let mut free_curvature = Vec::new();
-        let mut column_curvature = Vec::new();
-        let mut s0 = DMatrix::<f64>::identity(q, q);
-        let mut j0 = DMatrix::<f64>::zeros(q, q);
-
-        let tol = settings.tolerance;
-        let mut m = DMatrix::<f64>::identity(q, q);
-        let mut t = 0.0;
-        let mut level = 0;
-        loop {
-            if times.len() > settings.max_cells {
-                return Err(BoundError::TooManyCells {
-                    max_cells: settings.max_cells,
-                    reached: t,
-                });
-            }
-            let fm = m.abs() * &db;
-            let a2m = (&a2 * &m).abs();
-            let g_now = &forced[forced.len() - q..];
-            // Pick the cell length: shrink while a curvature term is too large, relative
-            // to the free part for the free part, and, for the forced part, relative to
-            // the bound accumulated over the slowest time constant 1 / sigma.
-            let (b, indicator) = loop {
-                let lev = &levels[level];
-                let h2 = lev.h * lev.h;
-                let b = &lev.sup * &a2m;
-                let bd = &b * &db;
-                let indicator = (0..q)
-                    .map(|i| {
-                        let free_term = h2 * bd[i] / (8.0 * fm[i]);
-                        let forced_term =
-                            h2 * delta_q * b[(i, q - 1)] / (12.0 * sigma * (fm[i] + g_now[i]));
-                        free_term.max(forced_term)
-                    })
-                    .fold(0.0, f64::max);
-                if indicator > tol && level > 0 {
-                    level -= 1;
-                    continue;
-                }
-                break (b, indicator);
-            };
-            let h = levels[level].h;
-            let m1 = &levels[level].phi * &m;
-            let bd = &b * &db;
-
-            // Cell data.
-            free_curvature.extend(bd.iter().map(|v| 0.5 * h * h * v));
-            column_curvature.extend((0..q).map(|i| delta_q * 0.5 * h * h * h * b[(i, q - 1)]));
-            push_row_major(&mut nodes, &m1);
-            let base = forced.len() - q;
-            for i in 0..q {
-                let cell = h * abs_linear_integral(m[(i, q - 1)], m1[(i, q - 1)])
-                    + h * h * h / 12.0 * b[(i, q - 1)];
-                let next = forced[base + i] + delta_q * cell;
-                forced.push(next);
-            }
-            for i in 0..q {
-                for j in 0..q {
-                    let (y0, y1, bij) = (m[(i, j)], m1[(i, j)], b[(i, j)]);
-                    j0[(i, j)] += h * abs_linear_integral(y0, y1) + h * h * h / 12.0 * bij;
-                    let sup = y0.abs().max(y1.abs()) + h * h / 8.0 * bij;
-                    s0[(i, j)] = s0[(i, j)].max(sup);
-                }
-            }
-            t += h;
-            times.push(t);
-            m = m1;
-
-            let r_db = m.abs() * &db;
-            let r = r_db
-                .iter()
-                .zip(db.iter())
-                .map(|(x, d)| x / d)
-                .fold(0.0, f64::max);
-            if r <= settings.tail_ratio {
-                break;
-            }
-            if indicator < tol / 8.0 && level + 1 < WORST_CASE_LEVELS {
-                level += 1;
-                if levels.len() <= level {
-                    let prev = &levels[level - 1];
-                    let h_next = 2.0 * prev.h;
-                    let phi = (&a * h_next).exp();
-                    let sup = prev.sup.sup(&(&prev.sup * prev.phi.abs()));
-                    finite_matrix(&phi, h_next)?;
-                    finite_matrix(&sup, h_next)?;
-                    levels.push(Level {
-                        h: h_next,
-                        phi,
-                        sup,
-                    });
-                }
-            }
-        }
-
-        // Tail beyond t_H.
-        let r_mat = m.abs();
-        let r = (&r_mat * &db)
-            .iter()
-            .zip(db.iter())
-            .map(|(x, d)| x / d)
-            .fold(0.0, f64::max);
-        let c = (0..q)
-            .map(|i| r_mat[(i, q - 1)] / db[i])
-            .fold(0.0, f64::max);
-        let tail_free: Vec<f64> = (&s0 * &db).iter().copied().collect();
-        let tail_forced = (&j0 * &db) * (delta_q * c / (1.0 - r));
-        let last = forced.len() - q;
-        let steady: Vec<f64> = (0..q).map(|i| forced[last + i] + tail_forced[i]).collect();
-        Ok(Self {
-            q,
-            settings,
-            times,
-            delta_bar: delta[..q].to_vec(),
-            delta_q,
-            nodes,
-            free_curvature,
-            column_curvature,
-            forced,
-            tail_decay: r,
-            tail_free,
-            steady,
-        })
-    }
-
-    /// The observer order `q`.
-    pub fn order(&self) -> usize {
-        self.q
-    }
-
-    /// The settings used.
-    pub fn settings(&self) -> WorstCaseSettings {
-        self.settings
-    }
-
-    /// `t_H`: the end of the table, beyond which the constant tail value is returned.
-    pub fn horizon(&self) -> f64 {
-        self.times.last().copied().unwrap_or(0.0)
-    }
-
-    /// Number of cells of the table.
-    pub fn cells(&self) -> usize {
-        self.times.len().saturating_sub(1)
-    }
-
-    /// An upper bound of the worst-case error at `t` (time since the observer started)
-    /// into `eps` (`eps.len() == q`). Allocates nothing (a binary search and `O(q^2)`
-    /// work).
-    pub fn bound_at(&self, t: f64, eps: &mut [f64]) -> Result<(), BoundError> {
-        check_time(t)?;
-        check_len("eps", self.q, eps.len())?;
-        let q = self.q;
-        let n = self.cells();
-        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
-        let t_h = self.horizon();
-        if t >= t_h || n == 0 {
-            // t in [m t_H, (m + 1) t_H): free part <= r^m S_0 delta_bar.
-            let m = if t_h > 0.0 { (t / t_h).floor() } else { 1.0 };
-            let decay = self.tail_decay.powf(m.max(1.0));
-            for ((o, s), f) in eps.iter_mut().zip(&self.steady).zip(&self.tail_free) {
-                *o = (s + decay * f) * scale;
-            }
-            return Ok(());
-        }
-        let k = self.times.partition_point(|&tk| tk <= t).saturating_sub(1);
-        let (t0, t1) = (self.times[k], self.times[k + 1]);
-        let h = t1 - t0;
-        let theta = ((t - t0) / h).clamp(0.0, 1.0);
-        let (a, b) = (k * q, (k + 1) * q);
-        let qq = q * q;
-        let (m0, m1) = (&self.nodes[k * qq..b * q], &self.nodes[b * q..(k + 2) * qq]);
-        for (i, o) in eps.iter_mut().enumerate() {
-            let (r0, r1) = (&m0[i * q..(i + 1) * q], &m1[i * q..(i + 1) * q]);
-            let interpolated: f64 = r0
-                .iter()
-                .zip(r1)
-                .zip(&self.delta_bar)
-                .map(|((y0, y1), d)| ((1.0 - theta) * y0 + theta * y1).abs() * d)
-                .sum();
-            let free = interpolated + theta * (1.0 - theta) * self.free_curvature[a + i];
-            let partial = self.forced[a + i]
-                + self.delta_q * h * abs_linear_partial(r0[q - 1], r1[q - 1], theta)
-                + self.column_curvature[a + i] * theta * theta * (0.5 - theta / 3.0);
-            let forced = partial.min(self.forced[b + i]);
-            *o = (free + forced) * scale;
-        }
-        Ok(())
-    }
-
-    /// An upper bound of `lim_(t -> inf)` of the worst-case error, `delta_q int_0^inf
-    /// |e^(A_bar s) e_q| ds`, into `eps`.
-    pub fn steady_state(&self, eps: &mut [f64]) -> Result<(), BoundError> {
-        check_len("eps", self.q, eps.len())?;
-        let scale = 1.0 + WORST_CASE_ROUNDING_MARGIN;
-        for (o, v) in eps.iter_mut().zip(&self.steady) {
-            *o = v * scale;
-        }
-        Ok(())
-    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -1116,6 +692,8 @@ impl<O: Observer> ChannelEstimator<O> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimate::worst_case::abs_linear_integral;
+    use nalgebra::DVector;
     use proptest::prelude::*;
 
     fn c(re: f64, im: f64) -> Complex<f64> {

@@ -2,8 +2,9 @@
 //!
 //! - [`observer`]: the high-order disturbance observer (9) of each disturbed channel and
 //!   its discretisations;
-//! - [`bound`]: the estimation-error bounds (11), the exact worst case, saturation
-//!   (12)-(13) and Theorem 1;
+//! - [`bound`]: the estimation-error bounds (11), saturation (12)-(13) and Theorem 1;
+//! - [`worst_case`]: the exact worst-case bound over the Assumption-1 box, tabulated as a
+//!   guaranteed upper bound;
 //! - [`sampled`]: the sampled-data bound of the digital observer (DESIGN §2.10), which
 //!   with a declared intersample motion makes Theorem 1 hold at every sample;
 //! - [`estimates`]: the estimates and bounds handed to the decision stage, and the three
@@ -17,6 +18,7 @@ pub mod estimates;
 pub mod estimator;
 pub mod observer;
 pub mod sampled;
+pub mod worst_case;
 
 pub use bound::BoundMethod;
 pub use estimates::{Estimates, SourceKind};

@@ -109,7 +109,7 @@
 //! # Computation and cost
 //!
 //! The integrals are upper quadratures by the argument of
-//! [`crate::estimate::bound::WorstCaseBound`]: `e^(A_bar tau) B` is marched over cells of
+//! [`crate::estimate::worst_case`]: `e^(A_bar tau) B` is marched over cells of
 //! length `h` (an integer number per sample, so `omega` is smooth on each cell) with
 //! `e^(A_bar h)`; on a cell every entry `y` lies within `theta (1 - theta) h^2 / 2 (E_h
 //! |A_bar^2 y(tau_0)|)` of its linear interpolant, `E_h = e^(|A_bar| h) >= sup_(tau <= h)
@@ -154,8 +154,9 @@
 use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
-use crate::estimate::bound::{BoundError, ErrorBound, WORST_CASE_ROUNDING_MARGIN, validate_deltas};
+use crate::estimate::bound::{BoundError, ErrorBound, validate_deltas};
 use crate::estimate::observer::{DiscreteObserver, ObserverError, ObserverGains};
+use crate::estimate::worst_case::WORST_CASE_ROUNDING_MARGIN;
 
 /// Fewest quadrature cells per sample.
 const MIN_CELLS_PER_SAMPLE: usize = 8;
