@@ -757,8 +757,8 @@ impl Tape {
     ///     [s.coefficient(0, 0), s.coefficient(1, 0), s.coefficient(3, 0)]
     /// }).unwrap();
     /// assert!((c[1] - 0.3_f64.cos()).abs() < 1e-15);
-    /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// assert!((c[2] + 0.3_f64.cos() / 6.0).abs() < 1e-15);
+    /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// ```
     pub fn record<R>(&mut self, f: impl FnOnce(&mut Recorder) -> R) -> Result<R, TapeError> {
         self.arena.slots.clear();
