@@ -17,6 +17,7 @@
 //! | robust never crosses | `min_barrier` 0.8218 / 0.8217 m | `> 0.5` |
 //! | saturated bounds hold while the wind obeys Assumption 1 | `theorem1_margin` -0.00380 | `<= 0` |
 //! | the wind's switch-off (t = 18.34 s) breaks Assumption 1 | `theorem1_margin_full` 5.802 | `> 1` |
+//! | the estimator detects the switch-off itself | first alarm 0.5 ms after it (converged run); none before | within 50 ms after, none before |
 //! | drcbf follows the path clearly better than robust | RMS 4.429 vs 6.919 m (0.640 / 0.641) | ratio `< 0.8` |
 //! | drcbf close to nominal | RMS 4.429 vs 4.252 m (1.042 / 1.042); max 10.21 vs 10.22 m | ratios `< 1.10`, `< 1.05` |
 //! | drcbf uses the safe set like nominal | `min_barrier` 0.0226 vs 0.0237 m | within 0.01 m |
@@ -117,6 +118,15 @@ fn saturated_bounds_hold_while_the_wind_obeys_assumption_1() {
     assert!((15.0..22.0).contains(&off), "wind off at {off}");
     let full = s.theorem1_margin_full.expect("the drcbf run has observers");
     assert!(full > 1.0, "full-run margin {full}");
+    // The estimator proves the violation on its own (|w_hat_j| > delta_j + eps_j): never
+    // while the wind obeys its bounds, and within a few samples of the switch-off
+    // (measured: 2 ms after it at T = 2 ms, 0.5 ms at T = 0.1 ms).
+    let alarm = s.first_alarm.expect("the switch-off is detected");
+    assert!(
+        alarm >= off && alarm - off < 0.05,
+        "first alarm at {alarm}, wind off at {off}"
+    );
+    assert!(s.alarm_samples > 0);
 }
 
 #[test]
