@@ -298,7 +298,9 @@ impl Engine {
         sys.drift(x, &mut self.f0);
         sys.input_gain(x, &mut self.g0);
         let (f0, g0, input_monomial) = (&self.f0, &self.g0, &self.input_monomial);
-        let poisoned = self.tape.record(|rec| {
+        // Where an invalid jet first poisoned the tape: the dynamics at order k, or a barrier.
+        let fault = self.tape.record(|rec| {
+            let mut fault: Option<(Option<usize>, usize)> = None;
             for (s, &v) in x.iter().enumerate() {
                 xs[s] = rec.constant(v);
                 if order >= 1 {
@@ -325,6 +327,9 @@ impl Engine {
                 let mark = rec.len();
                 sys.drift(xs, fs);
                 sys.input_gain(xs, gs);
+                if fault.is_none() && rec.poisoned() {
+                    fault = Some((None, k));
+                }
                 let inv = 1.0 / (k as f64 + 1.0);
                 for s in 0..xs.len() {
                     rec.accumulate_shifted(xs[s], fs[s], k, 1, None, inv);
@@ -346,15 +351,28 @@ impl Engine {
             rec.set_active_order(order);
             for (slot, &(k, _)) in barriers.iter().enumerate() {
                 let b = sys.barrier(k, xs);
+                if fault.is_none() && rec.poisoned() {
+                    fault = Some((Some(k), order));
+                }
                 rec.derivative_table(b, &mut tables[slot * table_len..(slot + 1) * table_len]);
             }
-            rec.poisoned()
+            if fault.is_none() && rec.poisoned() {
+                fault = Some((None, order));
+            }
+            fault
         })?;
-        if poisoned {
-            return Err(EvaluationError::NonFiniteTerm {
-                barrier: model.barriers[self.barriers[0].0].name,
-                order: 0,
-                term: "b",
+        if let Some((barrier, order)) = fault {
+            return Err(match barrier.and_then(|k| model.barriers.get(k)) {
+                Some(b) => EvaluationError::NonFiniteTerm {
+                    barrier: b.name,
+                    order: 0,
+                    term: "b (a value from outside this evaluation)",
+                },
+                None => EvaluationError::InvalidJet {
+                    model: model.name,
+                    within: "the dynamics",
+                    order,
+                },
             });
         }
         let nv = self.vars.len();

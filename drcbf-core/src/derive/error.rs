@@ -174,6 +174,20 @@ pub enum EvaluationError {
         /// `"b"`, `"alpha"`, `"beta"`, `"beta_u"` or `"Gamma"`.
         term: &'static str,
     },
+    /// An operation met a jet that does not belong to this evaluation (a value kept from
+    /// another evaluation, or made outside one, in a hand-written `System`).
+    #[error(
+        "model `{model}`: {within} used a value from outside this evaluation (series order {order}); \
+         its results are invalid"
+    )]
+    InvalidJet {
+        /// The model.
+        model: &'static str,
+        /// `"the dynamics"` or `"barrier `name`"`-like: where it happened.
+        within: &'static str,
+        /// The series order being computed.
+        order: usize,
+    },
     /// At this state the input appears below the relative degree found at construction
     /// (its coefficient vanished at every generic point but not here).
     #[error(
