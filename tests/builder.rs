@@ -328,3 +328,73 @@ fn fallbacks_are_counted_in_the_record() {
             .all(|s| s.solved == s.fallback.is_none() && s.u[0].abs() <= 1.0 + 1e-9)
     );
 }
+
+drcbf::system! {
+    /// The input acts through `x1`: no authority over the wall where `x1 = 0`.
+    pub struct Singular {
+        states { x1, x2 }
+        inputs { u }
+        dynamics { dot(x1) = x2; dot(x2) = x1 * u; }
+        barriers { wall = 2.0 - x1; }
+    }
+}
+
+#[test]
+fn a_state_dependent_loss_of_authority_is_reported_by_the_step() {
+    let mut ctl = Controller::builder(Singular).build().unwrap();
+    ctl.start(0.0, &[0.5, 0.0]).unwrap();
+    let step = ctl.step(0.0, &[0.5, 0.0]).unwrap();
+    assert!(!step.barriers[0].authority_lost);
+    assert!(step.barriers[0].input_authority > 0.1);
+    assert_eq!(step.lost_authority().count(), 0);
+    // At x1 = 0 the row reads 0 u >= phi_0 - mu: the step says so.
+    let step = ctl.step(0.01, &[0.0, 0.3]).unwrap();
+    assert!(step.barriers[0].authority_lost);
+    assert_eq!(step.barriers[0].input_authority, 0.0);
+    assert_eq!(step.lost_authority().collect::<Vec<_>>(), ["wall"]);
+}
+
+#[test]
+fn infeasible_steps_name_a_minimal_set_of_rows_and_the_fallback_keeps_running() {
+    use drcbf::decide::qp::QpError;
+    let mut ctl = filter()
+        .input_bounds(Unicycle::OMEGA, -1.0, 1.0)
+        .barrier(Unicycle::OBSTACLE, &[3.0, 3.0])
+        .nominal()
+        .build()
+        .unwrap();
+    let sys = Unicycle::default();
+    let mut x = [-1.0, 0.1, 0.0];
+    ctl.start(0.0, &x).unwrap();
+    let (mut infeasible, mut steps) = (0, 0);
+    for k in 0..300 {
+        let t = k as f64 * 0.01;
+        let step = ctl.step_with_reference(t, &x, &[0.0]).unwrap();
+        steps += 1;
+        if let StepStatus::Fallback { error, rule } = &step.status {
+            assert_eq!(*rule, Fallback::Safest);
+            let QpError::PrimalInfeasible { rows } = error else {
+                panic!("t = {t}: {error}");
+            };
+            // The obstacle's row and one side of the turn-rate bound: an irreducible set.
+            let rows: Vec<usize> = rows.iter().collect();
+            assert_eq!(rows.len(), 2, "t = {t}: {rows:?}");
+            assert_eq!(rows[0], 0);
+            assert!(step.u[0].abs() <= 1.0 + 1e-12);
+            infeasible += 1;
+        }
+        // Euler on the plant, wind-free.
+        let omega = step.u[0];
+        x = [
+            x[0] + 0.01 * sys.v * x[2].cos(),
+            x[1] + 0.01 * sys.v * x[2].sin(),
+            x[2] + 0.01 * omega,
+        ];
+    }
+    assert!(
+        infeasible > 0,
+        "the scenario is built to be infeasible near the obstacle"
+    );
+    assert_eq!(ctl.counts().fallbacks, infeasible);
+    assert_eq!(ctl.counts().steps, steps);
+}
