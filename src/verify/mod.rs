@@ -9,8 +9,8 @@
 //! redrawn from the same generator, so deterministically, and counted), simulates it and
 //! reports a [`RunOutcome`]:
 //!
-//! - the smallest barrier value over the control samples and barriers (`< 0` is a
-//!   violation);
+//! - the smallest barrier value over the barriers and the integrator steps (the control
+//!   samples and the plant states between them; `< 0` is a violation);
 //! - the samples whose QP failed and whose input came from the fallback rule;
 //! - the worst Theorem-1 margin `max_{t, c, j < q_c} |d_c^(j)(t) - y_hat_{c,j}(t)| -
 //!   eps_{c,j}(t)` over the samples (`<= 0`: the bounds held);
@@ -118,7 +118,8 @@ pub struct RunOutcome {
     pub index: usize,
     /// Initial states refused (Theorem 2 or the start QP) before the one run.
     pub redraws: usize,
-    /// Smallest barrier value over the control samples and the barriers.
+    /// Smallest barrier value over the barriers, the control samples and the integrator
+    /// steps between them.
     pub min_barrier: f64,
     /// The barrier that attained it.
     pub worst_barrier: String,
@@ -192,8 +193,8 @@ pub enum VerifyError {
 /// campaign's part and rarely need overriding. Everything a run draws comes from the
 /// [`Rng`] it is given, so a run is a function of its generator's seed.
 pub trait Scenario: Sync {
-    /// The declared system.
-    type System: System;
+    /// The declared system (cloned once per run to watch the barriers between samples).
+    type System: System + Clone;
     /// The disturbance signal of a case.
     type Disturbance: DisturbanceSignal;
 
@@ -267,7 +268,8 @@ pub trait Scenario: Sync {
         }
     }
 
-    /// Builds the controller at `timing`, draws a case and simulates it.
+    /// Builds the controller at `timing`, draws a case and simulates it, watching the
+    /// barriers at every integrator step (between the control samples too).
     ///
     /// # Errors
     /// The failure with the redraws made before it.
@@ -275,7 +277,7 @@ pub trait Scenario: Sync {
         &self,
         rng: &mut Rng,
         timing: &CaseTiming,
-    ) -> Result<(Case<Self::Disturbance>, Record), CaseError> {
+    ) -> Result<SimulatedCase<Self::Disturbance>, CaseError> {
         let fail = |redraws, error| CaseError { redraws, error };
         let mut ctl = self
             .controller(timing.sample_time)
@@ -285,18 +287,37 @@ pub trait Scenario: Sync {
             e => fail(0, e),
         })?;
         let settings = SimSettings::new(timing.horizon).integrator_step(timing.integrator_step);
+        let mut watched = Watched {
+            inner: &mut case.disturbance,
+            sys: ctl.system().clone(),
+            min: f64::INFINITY,
+            worst: 0,
+        };
         let record = match self.policy() {
-            Some(mut policy) => simulate_filter(
-                &mut ctl,
-                policy.as_mut(),
-                &case.x0,
-                &mut case.disturbance,
-                settings,
-            ),
-            None => simulate(&mut ctl, &case.x0, &mut case.disturbance, settings),
+            Some(mut policy) => {
+                simulate_filter(&mut ctl, policy.as_mut(), &case.x0, &mut watched, settings)
+            }
+            None => simulate(&mut ctl, &case.x0, &mut watched, settings),
+        };
+        let (min, worst) = (watched.min, watched.worst);
+        let record = record.map_err(|e| fail(case.redraws, RunError::Sim(e)))?;
+        let mut sim = SimulatedCase {
+            case,
+            record,
+            min_barrier: f64::INFINITY,
+            worst_barrier: 0,
+        };
+        for s in &sim.record.samples {
+            for (k, &b) in s.barriers.iter().enumerate() {
+                if b < sim.min_barrier {
+                    (sim.min_barrier, sim.worst_barrier) = (b, k);
+                }
+            }
         }
-        .map_err(|e| fail(case.redraws, RunError::Sim(e)))?;
-        Ok((case, record))
+        if min < sim.min_barrier {
+            (sim.min_barrier, sim.worst_barrier) = (min, worst);
+        }
+        Ok(sim)
     }
 
     /// Run `index`: [`Scenario::simulate_case`] summarised.
@@ -310,12 +331,7 @@ pub trait Scenario: Sync {
         timing: &CaseTiming,
     ) -> Result<RunOutcome, FailedRun> {
         match self.simulate_case(rng, timing) {
-            Ok((case, record)) => Ok(outcome(
-                index,
-                case.redraws,
-                &record,
-                self.theorem1_orders(),
-            )),
+            Ok(sim) => Ok(outcome(index, &sim, self.theorem1_orders())),
             Err(e) => Err(FailedRun {
                 index,
                 redraws: e.redraws,
@@ -336,30 +352,65 @@ pub struct CaseError {
     pub error: RunError,
 }
 
-/// The figures of a record (see [`RunOutcome`]).
-pub fn outcome(
-    index: usize,
-    redraws: usize,
-    record: &Record,
-    theorem1_orders: usize,
-) -> RunOutcome {
-    let (mut min_barrier, mut worst) = (f64::INFINITY, 0);
-    for s in &record.samples {
-        for (k, &b) in s.barriers.iter().enumerate() {
-            if b < min_barrier {
-                (min_barrier, worst) = (b, k);
+/// A simulated case: the case, its record, and the smallest barrier value over the
+/// integrator steps and the control samples.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimulatedCase<D> {
+    /// The case.
+    pub case: Case<D>,
+    /// Every control sample.
+    pub record: Record,
+    /// Smallest barrier value over the control samples and the integrator steps between
+    /// them.
+    pub min_barrier: f64,
+    /// Index of the barrier that attained it.
+    pub worst_barrier: usize,
+}
+
+/// The case's disturbance signal, evaluating every barrier after each integrator step
+/// (the simulator calls [`DisturbanceSignal::update`] with the new state there).
+struct Watched<'a, Sys, D> {
+    inner: &'a mut D,
+    sys: Sys,
+    min: f64,
+    worst: usize,
+}
+
+impl<Sys: System, D: DisturbanceSignal> DisturbanceSignal for Watched<'_, Sys, D> {
+    fn orders(&self) -> usize {
+        self.inner.orders()
+    }
+
+    fn evaluate(&self, t: f64, out: &mut [f64]) {
+        self.inner.evaluate(t, out);
+    }
+
+    fn update(&mut self, t: f64, x: &[f64]) {
+        self.inner.update(t, x);
+        if x.len() != Sys::MODEL.state_dim() {
+            return;
+        }
+        for k in 0..Sys::MODEL.barriers.len() {
+            let b = self.sys.barrier(k, x);
+            if b < self.min {
+                (self.min, self.worst) = (b, k);
             }
         }
     }
+}
+
+/// The figures of a simulated case (see [`RunOutcome`]).
+pub fn outcome<D>(index: usize, sim: &SimulatedCase<D>, theorem1_orders: usize) -> RunOutcome {
+    let record = &sim.record;
     RunOutcome {
         index,
-        redraws,
-        min_barrier,
+        redraws: sim.case.redraws,
+        min_barrier: sim.min_barrier,
         worst_barrier: record
             .barriers
-            .get(worst)
+            .get(sim.worst_barrier)
             .map_or(String::new(), |s| s.to_string()),
-        violated: min_barrier < 0.0,
+        violated: sim.min_barrier < 0.0,
         qp_failures: record.qp_failures(),
         theorem1_margin: theorem1_margin(record, theorem1_orders),
         steps: record.samples.len(),

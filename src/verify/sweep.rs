@@ -6,8 +6,8 @@
 //! seeded cases (run `i` draws the same disturbance and initial state at every `T`)
 //! with the plant and the continuous observers integrated at
 //! `h = T / ceil(T / h_max)`, `h_max` the scenario's integrator step, and reports per
-//! period the violations and the minimum-barrier quantiles. Barrier values are those
-//! at the control samples.
+//! period the violations and the minimum-barrier quantiles. The barriers are watched
+//! at every integrator step, so a dip between two samples counts.
 
 use core::fmt;
 
