@@ -31,6 +31,35 @@
 //! `sweep_min_barrier.svg` (smallest and 5 % quantile of the minimum barrier against
 //! the period, violations marked).
 //!
+//! ## Measured
+//!
+//! Release build, on a 2-core machine shared with other jobs (load average 4 to 11 over
+//! the measurements, so the wall times are upper bounds of an idle machine's).
+//!
+//! | campaign | runs | violations | min barrier: min / 1 % / 5 % / 50 % (m) | worst Theorem-1 margin | QP failures | wall time |
+//! |---|---|---|---|---|---|---|
+//! | `uav`, DRCBF, seed 1, 20 s at `T = h = 2 ms` | 400 | 0 | 0.01615 / 0.01718 / 0.01842 / 0.02280 | -3.34e-3 | 0 | 243 s on 2 threads (1.64 runs/s); 438 s (0.91 runs/s) repeated under heavier load |
+//! | `uav`, baseline (`--source nominal`), seed 1 | 100 | 93 | -2.963 / -2.963 / -2.273 / -0.986 | 6.86 (bound 0) | 0 | 104 s on 2 threads (0.96 runs/s) |
+//!
+//! One UAV run of 20 s (10 001 samples) takes 0.4 s of one core when the core is free
+//! (24 runs in 9.9 s on one thread). No drawn initial state of the UAV box failed the
+//! start check (0 redraws); in the slider's box 16 of the 36 initial states drawn by
+//! a 20-run campaign (seed 1, 4 runs affected) failed Theorem 2 and were redrawn.
+//!
+//! Thread-count and shard reproducibility (`uav`, 24 runs, seed 7): the summaries on
+//! 1 and 2 threads are identical apart from `performance`, and so is the merge of the
+//! shards `0/4` to `3/4` (wall times 30.9 s, 21.4 s, and 24.6 s summed over the shards
+//! with 6.6 s for the longest).
+//!
+//! Sample-time sweep (`--sweep`, barriers watched at every integrator step): the UAV
+//! (8 runs, 7 s, seed 3) stays inside at every period from 0.1 ms to 20 ms, smallest
+//! minimum barrier 0.0176 m to 0.0238 m; extended with `--periods 20,50,100,200` it is
+//! safe up to 100 ms and one of the 8 runs crosses at 200 ms (min barrier -38.6 m, 22
+//! failed QPs). The slider (40 runs, seed 3) is safe at every period from 0.1 ms to
+//! 20 ms, its smallest minimum barrier falling from 0.01198 m to 0.01128 m. The margin
+//! `mu` that the observer's bounds put into every barrier row absorbs the hold error
+//! well beyond the periods a digital controller of these systems would run at.
+//!
 //! Text in the figures is laid out with plotters' `ab_glyph` backend from a TrueType
 //! font (DejaVu Sans or Liberation Sans at the usual Debian locations, Debian package
 //! `fonts-dejavu-core`, or `--font FILE`).
