@@ -9,11 +9,17 @@
 //! Clarabel back-end; and, for reference, the part every back-end pays per solve (data
 //! validation, the KKT check and the report).
 //!
-//! Each is timed twice: by the wall clock (`qp/...`), and by the thread's CPU clock
+//! And both back-ends against the number of rows (`qp_vs_rows/{dense,clarabel}/N`): the
+//! safety-filter QP `min 1/2 |u - u_ref|^2` over `u` in the plane, with `N = 4, 16, 64` rows
+//! `(cos a_k, sin a_k) u <= 1` (`a_k = 2 pi k / N`, a regular polygon of inradius 1) and
+//! `u_ref = (3, 1)` outside it (one or two rows bind); the dense one warm-started; timed
+//! by the thread's CPU clock.
+//!
+//! Each of the UAV QPs is timed twice: by the wall clock (`qp/...`), and by the thread's CPU clock
 //! (`qp_cpu/...`, `CLOCK_THREAD_CPUTIME_ID`), which leaves out the time the thread waits
 //! for a core on a loaded machine.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use drcbf::decide::qp::clarabel::ClarabelQp;
 use drcbf::decide::qp::dense::DenseQp;
 use drcbf::decide::qp::{QpData, QpSettings, QpSolver};
@@ -59,6 +65,56 @@ fn uav_qp() -> QpData {
     data.set_row(4, &[-250.0, 40.0, -1.0], -1500.0)
         .expect("CLF row");
     data
+}
+
+/// The polygon QP of `n` rows.
+fn polygon_qp(n: usize) -> QpData {
+    let mut data = QpData::new(2, n).expect("2 variables");
+    data.set_hessian_diagonal(&[1.0, 1.0])
+        .expect("diagonal of length 2");
+    data.linear_mut().copy_from_slice(&[-3.0, -1.0]);
+    for k in 0..n {
+        let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+        data.set_row(k, &[a.cos(), a.sin()], 1.0).expect("row");
+    }
+    data
+}
+
+fn bench_rows(c: &mut Criterion) {
+    let settings = QpSettings::default();
+    let mut group = c.benchmark_group("qp_vs_rows");
+    for n in [4, 16, 64] {
+        let data = polygon_qp(n);
+        let (mut z, mut zc) = ([0.0; 2], [0.0; 2]);
+        let mut dense = DenseQp::new(2, n, settings).expect("dense back-end");
+        dense.solve(&data, &mut z).expect("feasible");
+        let mut clarabel = ClarabelQp::new(2, n, settings).expect("Clarabel back-end");
+        clarabel.solve(&data, &mut zc).expect("feasible");
+        assert!(
+            (z[0] - zc[0]).abs() + (z[1] - zc[1]).abs() <= 1e-8,
+            "{n} rows: dense {z:?} vs Clarabel {zc:?}"
+        );
+        group.bench_function(BenchmarkId::new("dense", n), |b| {
+            b.iter_custom(|iters| {
+                cpu_timed(iters, || {
+                    black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations)).ok();
+                })
+            })
+        });
+        group.bench_function(BenchmarkId::new("clarabel", n), |b| {
+            b.iter_custom(|iters| {
+                cpu_timed(iters, || {
+                    black_box(
+                        clarabel
+                            .solve(black_box(&data), &mut zc)
+                            .map(|r| r.iterations),
+                    )
+                    .ok();
+                })
+            })
+        });
+    }
+    group.finish();
 }
 
 fn bench(c: &mut Criterion) {
@@ -150,5 +206,5 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, bench, bench_rows);
 criterion_main!(benches);
