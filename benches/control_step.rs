@@ -169,7 +169,7 @@ point_robot! {
 
 /// The point robot's state: 1 from the side `p_x <= 10`, moving outwards, so the
 /// reference below violates the nearest barrier rows.
-const ROBOT_X: [f64; 4] = [9.0, 2.0, 1.0, 0.5];
+const ROBOT_X: [f64; 4] = [9.0, 2.0, 0.5, 0.25];
 /// The outward reference input.
 const ROBOT_REF: [f64; 2] = [5.0, 2.0];
 
