@@ -94,6 +94,9 @@ mod expand;
 mod expr;
 mod parse;
 
+#[cfg(test)]
+mod fuzz;
+
 use proc_macro::TokenStream;
 
 /// Declares a control-affine system with disturbances and safety functions.
