@@ -20,11 +20,17 @@
 //! [`Estimator::catch_up`] before a step (first-order hold), [`Estimator::advance`] after
 //! it (zero-order hold); their certified forms add the sampled-data term of
 //! [`crate::estimate::sampled`] to the bound, so Theorem 1 holds at every sample.
+//!
+//! A channel declared with [`ChannelSpec::measurement_noise`] adds the noise term of
+//! [`crate::estimate::noise`] to its bound in every mode (before the saturation (13)), so
+//! Theorem 1 holds for estimates from a state measured within `nu_bar`; the barrier rows
+//! still read the measured state, which that term does not cover.
 
 use nalgebra::Complex;
 
 use super::bound::{BoundError, BoundMethod, ChannelEstimator};
 use super::estimates::{Estimates, SourceKind};
+use super::noise::{NoiseBound, NoiseBoundError};
 use super::observer::{
     DiscreteObserver, DisturbanceObserver, Observer, ObserverError, ObserverGains,
 };
@@ -135,6 +141,9 @@ pub struct ChannelSpec {
     /// Bounds on the channel's motion over a sample, for the certified digital modes
     /// ([`ObserverUpdate::ZeroOrderHold`], [`ObserverUpdate::FirstOrderHold`]).
     pub intersample: Option<Intersample>,
+    /// The amplitude `nu_bar` of the measurement noise on the channel's state (`|n| <=
+    /// nu_bar`): the term of [`crate::estimate::noise`] is added to the observer's bound.
+    pub measurement_noise: Option<f64>,
 }
 
 impl ChannelSpec {
@@ -146,6 +155,7 @@ impl ChannelSpec {
             observer: ObserverDesign::default(),
             method: BoundMethod::default(),
             intersample: None,
+            measurement_noise: None,
         }
     }
     /// With observer gains `l_1..l_q`.
@@ -163,6 +173,17 @@ impl ChannelSpec {
     /// With an estimation-error bound method.
     pub fn method(self, method: BoundMethod) -> Self {
         ChannelSpec { method, ..self }
+    }
+    /// With measurement noise `|n| <= nu_bar` on the channel's state: the bound of the
+    /// observer gains the term `2 nu_bar (|L| + int_0^inf |e^(A_bar s) A_bar L| ds)` of
+    /// [`crate::estimate::noise`], so Theorem 1 holds for the estimate from the noisy
+    /// measurement. `nu_bar` must be finite and `>= 0` (checked when the estimator is
+    /// built, [`EstimateError::Noise`]).
+    pub fn measurement_noise(self, nu_bar: f64) -> Self {
+        ChannelSpec {
+            measurement_noise: Some(nu_bar),
+            ..self
+        }
     }
     /// With the channel's declared motion over a sample (for the certified digital modes).
     pub fn intersample(self, intersample: Intersample) -> Self {
@@ -270,6 +291,14 @@ pub enum EstimateError {
         /// Its error.
         source: SampledBoundError,
     },
+    /// The measurement-noise term could not be built.
+    #[error("disturbance `{channel}`: {source}")]
+    Noise {
+        /// The channel.
+        channel: &'static str,
+        /// Its error.
+        source: NoiseBoundError,
+    },
     /// The estimator was used before [`Estimator::start`].
     #[error("the estimator was not started")]
     NotStarted,
@@ -307,6 +336,8 @@ struct ChannelObserver {
     held: Option<(f64, f64)>,
     /// The certified digital modes: the sampled-data term of the bound.
     sampled: Option<SampledBound>,
+    /// The measurement-noise term of the bound.
+    noise: Option<NoiseBound>,
     w_sat: Vec<f64>,
     eps_sat: Vec<f64>,
 }
@@ -477,6 +508,17 @@ impl Estimator {
                         }
                         _ => None,
                     };
+                    let noise = match spec.measurement_noise {
+                        Some(nu_bar) => {
+                            Some(NoiseBound::new(&gains, nu_bar).map_err(|source| {
+                                EstimateError::Noise {
+                                    channel: name,
+                                    source,
+                                }
+                            })?)
+                        }
+                        None => None,
+                    };
                     let estimator = ChannelEstimator::new(
                         name,
                         DisturbanceObserver::new(gains),
@@ -489,6 +531,7 @@ impl Estimator {
                         discrete,
                         held: None,
                         sampled,
+                        noise,
                         w_sat: vec![0.0; needed],
                         eps_sat: vec![0.0; needed],
                     };
@@ -614,6 +657,7 @@ impl Estimator {
                         continue;
                     };
                     let xi = x.get(ch.state).copied().unwrap_or(f64::NAN);
+                    let noise = o.noise.as_ref();
                     match &o.sampled {
                         // Sample k of the digital observer: the certified bound
                         // eps(k T) + eps_sampled(k), k from the time since the start.
@@ -622,7 +666,13 @@ impl Estimator {
                             o.estimator
                                 .fill_with(
                                     xi,
-                                    |bound, eps| sampled.certified_bound_at_sample(bound, k, eps),
+                                    |bound, eps| {
+                                        sampled.certified_bound_at_sample(bound, k, eps)?;
+                                        if let Some(n) = noise {
+                                            n.add_to(eps);
+                                        }
+                                        Ok(())
+                                    },
                                     &mut o.w_sat,
                                     &mut o.eps_sat,
                                 )
@@ -631,7 +681,18 @@ impl Estimator {
                                     source,
                                 })?;
                         }
-                        None => o.estimator.fill(xi, t - t0, &mut o.w_sat, &mut o.eps_sat)?,
+                        None => o.estimator.fill_with(
+                            xi,
+                            |bound, eps| {
+                                bound.bound_at(t - t0, eps)?;
+                                if let Some(n) = noise {
+                                    n.add_to(eps);
+                                }
+                                Ok::<(), BoundError>(())
+                            },
+                            &mut o.w_sat,
+                            &mut o.eps_sat,
+                        )?,
                     }
                     for j in 0..est.orders() {
                         let (w, e) = match (o.w_sat.get(j), o.eps_sat.get(j)) {

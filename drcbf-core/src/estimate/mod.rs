@@ -16,6 +16,7 @@
 pub mod bound;
 pub mod estimates;
 pub mod estimator;
+pub mod noise;
 pub mod observer;
 pub mod sampled;
 pub mod worst_case;

@@ -478,6 +478,8 @@ enum Weight {
     Ramp(f64),
     /// `u (T - u) / 2` (first-order hold: linear interpolation error).
     Bump(f64),
+    /// `1` (a plain integral, for [`crate::estimate::noise`]).
+    Unit,
 }
 
 impl Weight {
@@ -485,13 +487,14 @@ impl Weight {
         match self {
             Weight::Ramp(t) => (t - u).max(0.0),
             Weight::Bump(t) => (0.5 * u * (t - u)).max(0.0),
+            Weight::Unit => 1.0,
         }
     }
 
     /// `max W` over `[u0, u1]`.
     fn max_on(self, u0: f64, u1: f64) -> f64 {
         match self {
-            Weight::Ramp(_) => self.at(u0),
+            Weight::Ramp(_) | Weight::Unit => self.at(u0),
             Weight::Bump(t) => {
                 if u0 <= 0.5 * t && 0.5 * t <= u1 {
                     t * t / 8.0
@@ -587,6 +590,55 @@ impl Quadrature {
             self.y = y1;
         }
     }
+}
+
+/// An upper bound of `int_0^inf |e^(A tau) b| d tau` (element-wise) for a Hurwitz `A`:
+/// the upper quadrature of [`Quadrature`] over periods of length `period`, `cells` cells
+/// each, up to the first `K` with `rho = max_i (|e^(A K period)| S_K)_i / (S_K)_i <=
+/// tail_ratio`, `S_K` the integral up to `K period`. The integral over
+/// `[m K period, (m + 1) K period]` is at most `|e^(A K period)|^m S_K <= rho^m S_K`, so
+/// the whole integral is at most `S_K / (1 - rho)` (the argument of [`SampledBound`]'s
+/// tail), raised by the rounding margin.
+pub(crate) fn abs_integral_to_infinity(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    period: f64,
+    cells: usize,
+    tail_ratio: f64,
+    max_periods: usize,
+) -> Result<DVector<f64>, SampledBoundError> {
+    let q = b.len();
+    let cols = DMatrix::from_column_slice(q, 1, b.as_slice());
+    let mut quadrature = Quadrature::new(a, &cols, period, Weight::Unit, cells)?;
+    let phi = (a * period).exp();
+    finite(&phi, period)?;
+    let mut power = DMatrix::<f64>::identity(q, q);
+    for _ in 0..max_periods {
+        quadrature.advance_sample();
+        power = &phi * &power;
+        let s = quadrature.integral.column(0).into_owned();
+        let image = power.abs() * &s;
+        let ratio = image
+            .iter()
+            .zip(s.iter())
+            .map(|(&im, &sv)| {
+                if im == 0.0 {
+                    0.0
+                } else if sv > 0.0 {
+                    im / sv
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max);
+        if ratio <= tail_ratio {
+            return Ok(s.map(|v| v / (1.0 - ratio) * (1.0 + WORST_CASE_ROUNDING_MARGIN)));
+        }
+    }
+    Err(SampledBoundError::TooManySamples {
+        max_samples: max_periods,
+        ratio: f64::NAN,
+    })
 }
 
 /// Upper bounds of `int_0^T |e^(A u) b_c| W(u) du` for every column `b_c` of `cols`
