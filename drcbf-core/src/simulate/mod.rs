@@ -11,11 +11,15 @@
 //! and how the input was obtained.
 //!
 //! [`simulate`] runs the controller's own objective (`u_ref = 0`); [`simulate_filter`] runs
-//! it as a safety filter of any [`Policy`].
+//! it as a safety filter of any [`Policy`]; [`simulate_measured`] does either with the
+//! controller reading a [`Measurement`] of the state (e.g. [`UniformNoise`]) instead of
+//! the state itself.
 
+mod measure;
 mod record;
 mod signal;
 
+pub use measure::{Exact, Measurement, UniformNoise};
 pub use record::{Record, Sample};
 pub use signal::{DisturbanceSignal, NoDisturbance, Policy, Sinusoids};
 
@@ -169,7 +173,7 @@ pub fn simulate<Sys: System>(
     signal: &mut dyn DisturbanceSignal,
     settings: SimSettings,
 ) -> Result<Record, SimError> {
-    run(controller, None, x0, signal, settings)
+    run(controller, None, None, x0, signal, settings)
 }
 
 /// Runs the controller as a safety filter of `policy`: at every sample the input is the
@@ -182,12 +186,31 @@ pub fn simulate_filter<Sys: System>(
     signal: &mut dyn DisturbanceSignal,
     settings: SimSettings,
 ) -> Result<Record, SimError> {
-    run(controller, Some(policy), x0, signal, settings)
+    run(controller, Some(policy), None, x0, signal, settings)
+}
+
+/// As [`simulate`] (`policy` `None`) or [`simulate_filter`], with the controller reading
+/// `measurement` of the state at every sample instead of the state: the controller's
+/// step, the policy and the observers' channel states see the measured state (continuous
+/// observers hold the measurement error of the sample over it), the plant moves with the
+/// true one. The record keeps the true state, and the barrier values of the true state
+/// (the controller's own barrier values are those of the measurement). The controller is
+/// started at the measured initial state.
+pub fn simulate_measured<Sys: System>(
+    controller: &mut Controller<Sys>,
+    policy: Option<&mut dyn Policy>,
+    measurement: &mut dyn Measurement,
+    x0: &[f64],
+    signal: &mut dyn DisturbanceSignal,
+    settings: SimSettings,
+) -> Result<Record, SimError> {
+    run(controller, policy, Some(measurement), x0, signal, settings)
 }
 
 fn run<Sys: System>(
     controller: &mut Controller<Sys>,
     mut policy: Option<&mut dyn Policy>,
+    mut measurement: Option<&mut dyn Measurement>,
     x0: &[f64],
     signal: &mut dyn DisturbanceSignal,
     settings: SimSettings,
@@ -233,8 +256,13 @@ fn run<Sys: System>(
     let samples = (settings.horizon / sample_time).round() as usize;
     let orders = signal.orders().max(1);
     let t0 = settings.t0;
+    // The measured state and its error `measured - true` at the current sample.
+    let mut xm = x0.to_vec();
+    if let Some(m) = measurement.as_mut() {
+        m.measure(t0, x0, &mut xm);
+    }
     controller
-        .start(t0, x0)
+        .start(t0, &xm)
         .map_err(|source| SimError::Control { t: t0, source })?;
     let q = controller.estimator().continuous_dim();
     // Augmented state [x; xi].
@@ -245,6 +273,7 @@ fn run<Sys: System>(
         .continuous_state(&mut y[n..])
         .map_err(|source| SimError::Estimate { t: t0, source })?;
     let mut plant = Plant::new(n, q, channels, orders, model.input_entries.len());
+    let measured = measurement.is_some();
     let mut record = Record {
         states: model.states.to_vec(),
         inputs: model.inputs.to_vec(),
@@ -264,13 +293,28 @@ fn run<Sys: System>(
                 .set_continuous_state(&y[n..])
                 .map_err(|source| SimError::Estimate { t, source })?;
         }
+        match measurement.as_mut() {
+            Some(m) if k > 0 => m.measure(t, &y[..n], &mut xm),
+            Some(_) => {}
+            None => xm.copy_from_slice(&y[..n]),
+        }
+        for ((o, m), x) in plant.offset.iter_mut().zip(&xm).zip(&y[..n]) {
+            *o = m - x;
+        }
+        // With a measurement, the barriers of the true state (the controller's are of the
+        // measured one).
+        let true_barriers: Option<Vec<f64>> = measured.then(|| {
+            (0..model.barriers.len())
+                .map(|i| controller.system().barrier(i, &y[..n]))
+                .collect()
+        });
         let clock = Instant::now();
         let result = match policy.as_mut() {
             Some(policy) => {
-                policy.reference(t, &y[..n], &mut u_ref);
-                controller.step_with_reference(t, &y[..n], &u_ref)
+                policy.reference(t, &xm, &mut u_ref);
+                controller.step_with_reference(t, &xm, &u_ref)
             }
-            None => controller.step(t, &y[..n]),
+            None => controller.step(t, &xm),
         }
         .map_err(|source| SimError::Control { t, source })?;
         let step_time = clock.elapsed().as_secs_f64();
@@ -279,7 +323,11 @@ fn run<Sys: System>(
             StepStatus::Solved => (true, None),
             StepStatus::Fallback { rule, .. } => (false, Some(*rule)),
         };
-        let (slack, barriers) = (result.slack, result.barriers.iter().map(|b| b.b).collect());
+        let slack = result.slack;
+        let barriers = match true_barriers {
+            Some(b) => b,
+            None => result.barriers.iter().map(|b| b.b).collect(),
+        };
         let clf_value = result.clf.as_ref().map(|c| c.value);
         signal.evaluate(t, &mut dist);
         let assumption_violated = controller.estimator().assumption_violated();
@@ -333,6 +381,11 @@ struct Plant {
     gain: Vec<f64>,
     dist: Vec<f64>,
     orders: usize,
+    /// Measurement error of the current sample, `measured - true`: the observers read
+    /// `x + offset`.
+    offset: Vec<f64>,
+    /// `x + offset`.
+    seen: Vec<f64>,
 }
 
 impl Plant {
@@ -346,6 +399,8 @@ impl Plant {
             gain: vec![0.0; entries],
             dist: vec![0.0; channels * orders],
             orders,
+            offset: vec![0.0; n],
+            seen: vec![0.0; n],
         }
     }
 
@@ -367,9 +422,12 @@ impl Plant {
         if y.len() > n {
             // The observers see the nominal rate, without the disturbance.
             let (x, xi) = y.split_at(n);
+            for ((s, x), o) in self.seen.iter_mut().zip(x).zip(&self.offset) {
+                *s = x + o;
+            }
             controller
                 .estimator()
-                .continuous_rate(x, &self.rate, xi, &mut out[n..])
+                .continuous_rate(&self.seen, &self.rate, xi, &mut out[n..])
                 .map_err(|source| SimError::Estimate { t, source })?;
         }
         signal.evaluate(t, &mut self.dist);
