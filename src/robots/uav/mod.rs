@@ -282,6 +282,18 @@ pub fn controller(
     params: &Parameters,
     timing: &Timing,
 ) -> Result<Controller<Uav>, ScenarioError> {
+    controller_with_noise_bound(run, params, timing, None)
+}
+
+/// As [`controller`], with the observers' bounds raised by the measurement-noise term of
+/// [`crate::estimate::noise`] for noise `|n| <= nu_bar` on `p_x` and `p_y` (`None`: no
+/// term).
+pub fn controller_with_noise_bound(
+    run: Run,
+    params: &Parameters,
+    timing: &Timing,
+    nu_bar: Option<f64>,
+) -> Result<Controller<Uav>, ScenarioError> {
     let clf = PathFollowingClf::new(params.path, params.q, params.clf_rate, params.epsilon)?;
     let mut builder = Controller::builder(params.uav)
         .default_pole(params.cascade_poles[0])
@@ -297,9 +309,12 @@ pub fn controller(
         SourceKind::Observer => builder.observers(ObserverUpdate::Continuous),
     };
     for (channel, delta) in [Uav::WX, Uav::WY].into_iter().zip(&params.delta) {
-        let spec = ChannelSpec::bounds(delta)
+        let mut spec = ChannelSpec::bounds(delta)
             .gains(&params.observer_gains)
             .method(params.bound_method);
+        if let Some(nu_bar) = nu_bar {
+            spec = spec.measurement_noise(nu_bar);
+        }
         builder = builder.disturbance(channel, spec);
     }
     Ok(builder.build()?)
