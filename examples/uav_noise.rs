@@ -5,6 +5,31 @@
 //! estimates against the true wind, before the switch-off) and QP failures.
 //!
 //! `cargo run --release --example uav_noise -- [sample_time]` (default 2e-3).
+//!
+//! Measured at `T = h = 2 ms` (36 s, seed 7; margin > 0: Theorem 1 fails somewhere):
+//!
+//! | nu (m) | noise term | min b | violated | Theorem-1 margin | QP failures | alarm samples |
+//! |---|---|---|---|---|---|---|
+//! | 0    | no  | 0.023  | no  | -0.004 | 0 | 60 |
+//! | 0.01 | no  | -0.053 | yes | 7.175  | 0 | 17465 |
+//! | 0.01 | yes | 2.531  | no  | -1.250 | 0 | 1 |
+//! | 0.03 | no  | -0.138 | yes | 7.175  | 0 | 17943 |
+//! | 0.03 | yes | 6.563  | no  | -1.250 | 0 | 0 |
+//! | 0.1  | no  | 0.183  | no  | 12.920 | 0 | 17993 |
+//! | 0.1  | yes | 6.455  | no  | -0.500 | 1 | 0 |
+//! | 0.3  | no  | 8.368  | no  | 12.994 | 0 | 17999 |
+//! | 0.3  | yes | 10.000 | no  | -0.500 | 0 | 0 |
+//! | 1    | no  | 10.000 | no  | 12.994 | 0 | 18000 |
+//! | 1    | yes | 10.000 | no  | -0.500 | 0 | 0 |
+//!
+//! With gains `L = (100, 2400)` the term is about `2 nu (|L| + ...)`: already at
+//! `nu = 0.01` it exceeds `2 delta_1` on `d'`, so (13) caps the bound at `2 delta`, i.e.
+//! the worst-case information; the controller with the term is then as conservative as
+//! the robust one (min b grows, path following degrades) but Theorem 1 holds at every
+//! sample and no barrier is crossed. Without the term the noisy estimates break Theorem 1
+//! at every noise level tried and the barrier is crossed at 0.01 and 0.03 m; at larger
+//! noise the saturated estimates jump between `+-delta` and the run happens to stay
+//! inside. The barrier rows read the noisy state; no margin on `b` was added here.
 
 use drcbf::robots::uav::{Parameters, Run, Timing, Wind, controller_with_noise_bound, summarize};
 use drcbf::simulate::{SimSettings, UniformNoise, simulate_measured};
