@@ -22,7 +22,7 @@
 //! split into shards `K/N` (the runs with `i % N == K`) and the shards' summaries merged
 //! ([`CampaignSummary::merge`]) into the summary of the whole campaign: each summary
 //! keeps every run's outcome, and every statistic is computed from that list by one
-//! function. [`sweep`] repeats a campaign over control sample times.
+//! function. [`sweep()`] repeats a campaign over control sample times.
 //!
 //! Two scenarios ship here: [`uav::UavScenario`] (the UAV of Section IV under random
 //! winds) and [`slider::SliderScenario`] (a point mass behind a wall with a drift on
