@@ -851,21 +851,7 @@ impl QpSolver for DenseQp {
     }
 
     fn solve(&mut self, data: &QpData, z: &mut [f64]) -> Result<QpReport, QpError> {
-        let dims = |what, expected, found| {
-            if expected == found {
-                Ok(())
-            } else {
-                Err(QpError::DimensionMismatch {
-                    what,
-                    expected,
-                    found,
-                })
-            }
-        };
-        dims("QP variables", self.n, data.n_vars())?;
-        dims("QP rows", self.m, data.n_rows())?;
-        dims("z", self.n, z.len())?;
-        data.validate()?;
+        data.check_for_solver((self.n, self.m), z.len())?;
         self.classify_rows(data)?;
         self.factor(data)?;
         let dropped = self.start_from(data, self.warm);

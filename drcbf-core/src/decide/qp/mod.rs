@@ -541,6 +541,31 @@ impl QpData {
         self.b.get(row).is_some_and(|b| b.is_finite())
     }
 
+    /// What every back-end checks before a solve: the data has the solver's `dimensions`
+    /// `(n_vars, n_rows)`, the solution vector has `n_vars` entries (`z_len`), and the data
+    /// passes [`Self::validate`].
+    pub fn check_for_solver(
+        &self,
+        dimensions: (usize, usize),
+        z_len: usize,
+    ) -> Result<(), QpError> {
+        let (n, m) = dimensions;
+        for (what, expected, found) in [
+            ("QP variables", n, self.n_vars()),
+            ("QP rows", m, self.n_rows()),
+            ("z", n, z_len),
+        ] {
+            if expected != found {
+                return Err(QpError::DimensionMismatch {
+                    what,
+                    expected,
+                    found,
+                });
+            }
+        }
+        self.validate()
+    }
+
     /// Checks that the data is finite (`b` may be `+inf`) and `H` symmetric (to a relative
     /// `1e-12`).
     ///
