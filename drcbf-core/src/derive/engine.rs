@@ -66,6 +66,17 @@ pub(super) struct Engine {
     tables: Vec<f64>,
     /// Per variable: `eps`, then `-y_hat`.
     var_values: Vec<f64>,
+    /// Per pure error monomial `e^a`: `(e^a / v, v)`, a monomial of lower degree (the
+    /// constant or another error monomial) and the variable that completes it.
+    parents: Vec<(usize, usize, usize)>,
+    /// Per monomial at the last expansion: `eps^a` (1 for the constant, 0 for monomials with
+    /// an input), the weights of the Gamma sum (19).
+    pub(super) eps_weight: Vec<f64>,
+    /// Per monomial at the last expansion: `(-y_hat)^a` (1 for the constant, 0 with an
+    /// input): the polynomial at `e = -y_hat` is `alpha_i`.
+    pub(super) y_weight: Vec<f64>,
+    /// The monomials that carry an input, ascending.
+    pub(super) input_terms: Vec<usize>,
     /// Per barrier, per channel: the number of derivative orders it needs.
     pub(super) needs: Vec<Vec<usize>>,
     /// The monomial of each input in the ring, if the input is a variable.
@@ -191,6 +202,12 @@ impl Engine {
                 }
             });
         }
+        let parents = error_parents(&basis, &kinds);
+        let input_terms = (0..kinds.len())
+            .filter(|&a| matches!(kinds[a], Kind::Input(_) | Kind::Mixed { .. }))
+            .collect();
+        let mut unit_weight = vec![0.0; kinds.len()];
+        unit_weight[0] = 1.0;
         let input_monomial = input_var
             .iter()
             .map(|v| v.and_then(|v| basis.variable_monomial(v)))
@@ -215,6 +232,10 @@ impl Engine {
             width,
             tables,
             var_values: vec![0.0; 2 * nvars],
+            parents,
+            eps_weight: unit_weight.clone(),
+            y_weight: unit_weight,
+            input_terms,
             needs,
             input_monomial,
             f0: vec![0.0; n],
@@ -382,19 +403,13 @@ impl Engine {
                 self.var_values[nv + v] = -est.estimate(channel, order);
             }
         }
-        Ok(())
-    }
-
-    /// `(eps^a, (-y_hat)^a)` of the pure estimation-error monomial `Kind::Error(start, end)`
-    /// at the last expansion.
-    pub(super) fn error_powers(&self, start: usize, end: usize) -> (f64, f64) {
-        let nv = self.vars.len();
-        let (mut eps_pow, mut y_pow) = (1.0, 1.0);
-        for &(v, p) in &self.factors[start..end] {
-            eps_pow *= self.var_values[v].powi(p);
-            y_pow *= self.var_values[nv + v].powi(p);
+        // One product per monomial, shared by every barrier and order: the parents come
+        // first in the basis order (lower weighted degree).
+        for &(a, parent, v) in &self.parents {
+            self.eps_weight[a] = self.eps_weight[parent] * self.var_values[v];
+            self.y_weight[a] = self.y_weight[parent] * self.var_values[nv + v];
         }
-        (eps_pow, y_pow)
+        Ok(())
     }
 
     /// The coefficients of `b^(i)` of the barrier in `slot` at the last expansion, one
@@ -405,4 +420,28 @@ impl Engine {
         let start = slot * table_len + i * self.width;
         &self.tables[start..start + self.tape.basis().block_len(i)]
     }
+}
+
+/// `(a, e^a / v, v)` for every pure estimation-error monomial `e^a` of the basis, in basis
+/// order, with `v` its first variable: the product recurrence of the Gamma weights.
+fn error_parents(basis: &Basis, kinds: &[Kind]) -> Vec<(usize, usize, usize)> {
+    let index: std::collections::HashMap<&[u8], usize> = (0..basis.monomial_count())
+        .map(|a| (basis.exponents(a), a))
+        .collect();
+    let mut parents = Vec::new();
+    for (a, kind) in kinds.iter().enumerate() {
+        if !matches!(kind, Kind::Error(..)) {
+            continue;
+        }
+        let mut lower = basis.exponents(a).to_vec();
+        let Some(v) = lower.iter().position(|&p| p > 0) else {
+            continue;
+        };
+        lower[v] -= 1;
+        // Every divisor of a kept monomial has a lower weighted degree and is kept.
+        if let Some(&parent) = index.get(lower.as_slice()) {
+            parents.push((a, parent, v));
+        }
+    }
+    parents
 }

@@ -117,19 +117,19 @@ impl Split {
         self.beta_u.iter_mut().for_each(|v| *v = 0.0);
         let scale_r = max_abs(engine.row(slot, r));
         for i in 1..=r {
-            let (mut constant, mut alpha, mut gamma) = (0.0, 0.0, 0.0);
             let row = engine.row(slot, i);
-            for (a, &c) in row.iter().enumerate() {
+            // The constant term is monomial 0; `y_weight` and `eps_weight` vanish on the
+            // monomials with an input.
+            let constant = row[0];
+            let alpha: f64 = row.iter().zip(&engine.y_weight).map(|(c, w)| c * w).sum();
+            let gamma: f64 = row[1..]
+                .iter()
+                .zip(&engine.eps_weight[1..])
+                .map(|(c, w)| c.abs() * w)
+                .sum();
+            for &a in &engine.input_terms {
+                let Some(&c) = row.get(a) else { break };
                 match engine.kinds[a] {
-                    Kind::Constant => {
-                        constant += c;
-                        alpha += c;
-                    }
-                    Kind::Error(s, e) => {
-                        let (eps_pow, y_pow) = engine.error_powers(s, e);
-                        gamma += c.abs() * eps_pow;
-                        alpha += c * y_pow;
-                    }
                     // Below r the input terms cancel (exactly, or to rounding where r was
                     // raised above the structural order).
                     Kind::Input(j) | Kind::Mixed { input: j, .. }
@@ -156,7 +156,7 @@ impl Split {
                             derivative: order,
                         });
                     }
-                    Kind::Input(_) | Kind::Mixed { .. } => {}
+                    _ => {}
                 }
             }
             self.alpha[i] = alpha;

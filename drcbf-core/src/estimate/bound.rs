@@ -402,21 +402,28 @@ impl DiagonalizationBound {
         check_time(t)?;
         check_len("eps", self.q, eps.len())?;
         let q = self.q;
+        // `e^(lambda_k t)` and `(e^(Re lambda_k t) - 1) / Re lambda_k` depend on `k` only:
+        // computed once per pole (on the stack up to `CACHED` poles).
+        const CACHED: usize = 16;
+        let modes = |k: usize| {
+            let lam = self.lambda[k];
+            ((lam * t).exp(), (lam.re * t).exp_m1() / lam.re)
+        };
+        let mut cache = [(Complex::new(0.0, 0.0), 0.0); CACHED];
+        for (k, slot) in cache.iter_mut().enumerate().take(q) {
+            *slot = modes(k);
+        }
+        let mode = |k: usize| if k < CACHED { cache[k] } else { modes(k) };
         for (i, out) in eps.iter_mut().enumerate() {
             let mut free = 0.0;
             for (j, &dj) in self.delta_bar.iter().enumerate() {
                 let mut entry = Complex::new(0.0, 0.0);
-                for (k, &lam) in self.lambda.iter().enumerate() {
-                    entry += self.p[i * q + k] * (lam * t).exp() * self.p_inv[k * q + j];
+                for k in 0..q {
+                    entry += self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
                 }
                 free += entry.norm() * dj;
             }
-            let forced: f64 = self
-                .lambda
-                .iter()
-                .enumerate()
-                .map(|(k, lam)| self.forced[i * q + k] * (lam.re * t).exp_m1() / lam.re)
-                .sum();
+            let forced: f64 = (0..q).map(|k| self.forced[i * q + k] * mode(k).1).sum();
             *out = free + forced;
         }
         Ok(())
