@@ -27,7 +27,7 @@ use std::time::Instant;
 
 use clap::Parser;
 use drcbf::robots::uav::{Parameters, RUNS, Timing, simulate_run, summarize};
-use drcbf::simulate::Sample;
+use drcbf::simulate::{Sample, Values};
 
 /// The CPU time this thread has used (s), or `None` where the clock is unavailable.
 fn thread_cpu_time() -> Option<f64> {
@@ -83,13 +83,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for s in &record.samples {
             copy.push(Sample {
                 t: s.t,
-                x: s.x.to_vec(),
-                u: s.u.to_vec(),
+                x: s.x.clone(),
+                u: s.u.clone(),
                 slack: s.slack,
-                barriers: s.barriers.to_vec(),
-                disturbance: s.disturbance.to_vec(),
-                estimate: vec![0.0; s.estimate.len()],
-                bound: vec![0.0; s.bound.len()],
+                barriers: s.barriers.clone(),
+                disturbance: s.disturbance.clone(),
+                estimate: Values::from_elem(0.0, s.estimate.len()),
+                bound: Values::from_elem(0.0, s.bound.len()),
                 clf_value: s.clf_value,
                 solved: s.solved,
                 fallback: s.fallback,

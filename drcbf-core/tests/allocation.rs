@@ -6,7 +6,8 @@
 //! the first `start_subtimer` of the new child allocates). Everything of this crate on
 //! the step path (observers, bounds, derivative split, rows, QP data) allocates nothing;
 //! the test pins both facts. The dense active-set back-end allocates nothing at all per
-//! solve, feasible or infeasible, warm or cold.
+//! solve, feasible or infeasible, warm or cold. A simulation records its samples inline
+//! (`simulate::Values`): the allocations of a run do not grow with its length.
 
 mod common;
 
@@ -157,4 +158,30 @@ fn dense_qp_solves_allocate_nothing() {
         "{solved} solved, {infeasible} infeasible"
     );
     assert!(iterations > 0);
+}
+
+#[test]
+fn simulation_records_samples_without_allocating_per_sample() {
+    use drcbf_core::simulate::{SimSettings, Sinusoids, simulate};
+    // A record of a small system stores every sample inline: the allocations of a run
+    // do not grow with its length (the sample list is reserved up front).
+    let run = |horizon: f64| {
+        let mut c = controller("observer");
+        let mut wind = Sinusoids::new(&[(0.2, 1.0, 0.3)], 3);
+        allocations_during(|| {
+            let record = simulate(
+                &mut c,
+                &[0.0, 0.3],
+                &mut wind,
+                SimSettings::new(horizon).integrator_step(0.005),
+            )
+            .unwrap();
+            assert_eq!(record.samples.len(), (horizon / 0.01).round() as usize + 1);
+        })
+    };
+    let (short, long) = (run(0.5), run(5.0));
+    assert_eq!(
+        short, long,
+        "{short} allocations for 51 samples, {long} for 501"
+    );
 }

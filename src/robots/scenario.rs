@@ -261,18 +261,18 @@ pub fn assumption1_ratio(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simulate::{Sample, Sinusoids};
+    use crate::simulate::{Sample, Sinusoids, Values};
 
     fn sample(t: f64, b: [f64; 2], d: [f64; 2], est: [f64; 2], eps: [f64; 2]) -> Sample {
         Sample {
             t,
-            x: vec![t],
-            u: vec![0.0],
+            x: Values::from_slice(&[t]),
+            u: Values::from_slice(&[0.0]),
             slack: 0.0,
-            barriers: b.to_vec(),
-            disturbance: d.to_vec(),
-            estimate: est.to_vec(),
-            bound: eps.to_vec(),
+            barriers: Values::from_slice(&b),
+            disturbance: Values::from_slice(&d),
+            estimate: Values::from_slice(&est),
+            bound: Values::from_slice(&eps),
             clf_value: None,
             solved: t < 0.5,
             fallback: None,

@@ -407,7 +407,12 @@ impl DiagonalizationBound {
         const CACHED: usize = 16;
         let modes = |k: usize| {
             let lam = self.lambda[k];
-            ((lam * t).exp(), (lam.re * t).exp_m1() / lam.re)
+            let decay = if lam.im == 0.0 {
+                Complex::new((lam.re * t).exp(), 0.0)
+            } else {
+                (lam * t).exp()
+            };
+            (decay, (lam.re * t).exp_m1() / lam.re)
         };
         let mut cache = [(Complex::new(0.0, 0.0), 0.0); CACHED];
         for (k, slot) in cache.iter_mut().enumerate().take(q) {

@@ -20,7 +20,7 @@ mod record;
 mod signal;
 
 pub use measure::{Exact, Measurement, UniformNoise};
-pub use record::{Record, Sample};
+pub use record::{Record, Sample, Values};
 pub use signal::{DisturbanceSignal, NoDisturbance, Policy, Sinusoids};
 
 use crate::System;
@@ -303,7 +303,7 @@ fn run<Sys: System>(
         }
         // With a measurement, the barriers of the true state (the controller's are of the
         // measured one).
-        let true_barriers: Option<Vec<f64>> = measured.then(|| {
+        let true_barriers: Option<Values> = measured.then(|| {
             (0..model.barriers.len())
                 .map(|i| controller.system().barrier(i, &y[..n]))
                 .collect()
@@ -332,8 +332,8 @@ fn run<Sys: System>(
         signal.evaluate(t, &mut dist);
         let assumption_violated = controller.estimator().assumption_violated();
         let est = controller.estimator().estimates();
-        let mut estimate = vec![0.0; channels * orders];
-        let mut bound = vec![0.0; channels * orders];
+        let mut estimate = Values::from_elem(0.0, channels * orders);
+        let mut bound = estimate.clone();
         for c in 0..channels {
             for j in 0..orders {
                 estimate[c * orders + j] = est.estimate(c, j);
@@ -342,11 +342,11 @@ fn run<Sys: System>(
         }
         record.samples.push(Sample {
             t,
-            x: y[..n].to_vec(),
-            u: u.clone(),
+            x: Values::from_slice(&y[..n]),
+            u: Values::from_slice(&u),
             slack,
             barriers,
-            disturbance: dist.clone(),
+            disturbance: Values::from_slice(&dist),
             estimate,
             bound,
             clf_value,

@@ -2,8 +2,14 @@
 
 use std::io::Write;
 
+use smallvec::SmallVec;
+
 use super::SimError;
 use crate::decide::controller::Fallback;
+
+/// The numbers of one field of a [`Sample`]: a slice (it dereferences to `[f64]`) stored
+/// inline up to eight entries, so recording a sample of a small system allocates nothing.
+pub type Values = SmallVec<[f64; 8]>;
 
 /// One recorded sample.
 #[derive(Clone, Debug, PartialEq)]
@@ -11,19 +17,19 @@ pub struct Sample {
     /// Time.
     pub t: f64,
     /// State.
-    pub x: Vec<f64>,
+    pub x: Values,
     /// Applied input.
-    pub u: Vec<f64>,
+    pub u: Values,
     /// CLF slack.
     pub slack: f64,
     /// Barrier values.
-    pub barriers: Vec<f64>,
+    pub barriers: Values,
     /// True `d_c^(j)`, `c * orders + j`.
-    pub disturbance: Vec<f64>,
+    pub disturbance: Values,
     /// Estimates used by the barrier rows, `c * orders + j`.
-    pub estimate: Vec<f64>,
+    pub estimate: Values,
     /// Bounds used by the barrier rows, `c * orders + j`.
-    pub bound: Vec<f64>,
+    pub bound: Values,
     /// The CLF value `V`, if the QP has a CLF row.
     pub clf_value: Option<f64>,
     /// Whether the QP was solved.

@@ -488,6 +488,7 @@ mod tests {
     use drcbf::System;
     use drcbf::derive::Derivation;
     use drcbf::estimate::Estimates;
+    use drcbf::simulate::{Sample, Values};
 
     #[test]
     fn declared_uav_matches_the_hand_written_dynamics() {
@@ -605,15 +606,15 @@ mod tests {
             (0.0, [1.0, 0.5], [0.8, 0.0], [0.3, 0.6]),
             (1.0, [1.0, 0.5], [0.0, 0.0], [0.5, 0.1]),
         ] {
-            record.samples.push(drcbf::simulate::Sample {
+            record.samples.push(Sample {
                 t,
-                x: vec![0.0],
-                u: vec![],
+                x: Values::from_slice(&[0.0]),
+                u: Values::new(),
                 slack: 0.0,
-                barriers: vec![],
-                disturbance: d.to_vec(),
-                estimate: est.to_vec(),
-                bound: eps.to_vec(),
+                barriers: Values::new(),
+                disturbance: Values::from_slice(&d),
+                estimate: Values::from_slice(&est),
+                bound: Values::from_slice(&eps),
                 clf_value: None,
                 solved: true,
                 fallback: None,
