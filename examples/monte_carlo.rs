@@ -73,8 +73,12 @@ use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
 use drcbf::estimate::SourceKind;
+use drcbf::verify::acc::AccScenario;
+use drcbf::verify::flexible_joint::FlexibleJointScenario;
+use drcbf::verify::moving_obstacle::MovingObstacleScenario;
 use drcbf::verify::slider::SliderScenario;
 use drcbf::verify::uav::UavScenario;
+use drcbf::verify::unicycle::UnicycleScenario;
 use drcbf::verify::{
     Campaign, CampaignSummary, DEFAULT_PERIODS, Progress, Scenario, Shard, Sweep, sweep,
 };
@@ -148,6 +152,12 @@ struct RunArgs {
 enum System {
     Uav,
     Slider,
+    Unicycle,
+    #[value(name = "moving_obstacle")]
+    MovingObstacle,
+    Acc,
+    #[value(name = "flexible_joint")]
+    FlexibleJoint,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -180,9 +190,16 @@ fn run() -> Res {
         Some(Command::Merge { files, out, font }) => merge(&files, &out, font.as_deref()),
         None => {
             let a = args.run;
+            let source = a.source.into();
             match a.system {
-                System::Uav => campaign(&UavScenario::with_source(a.source.into()), &a),
-                System::Slider => campaign(&SliderScenario::with_source(a.source.into()), &a),
+                System::Uav => campaign(&UavScenario::with_source(source), &a),
+                System::Slider => campaign(&SliderScenario::with_source(source), &a),
+                System::Unicycle => campaign(&UnicycleScenario::with_source(source), &a),
+                System::MovingObstacle => {
+                    campaign(&MovingObstacleScenario::with_source(source), &a)
+                }
+                System::Acc => campaign(&AccScenario::with_source(source), &a),
+                System::FlexibleJoint => campaign(&FlexibleJointScenario::with_source(source), &a),
             }
         }
     }

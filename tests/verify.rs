@@ -1,10 +1,15 @@
 //! Verification campaigns: reproducibility across threads and shards, admissible
-//! disturbances, and a small UAV campaign without violations.
+//! disturbances, a small UAV campaign without violations, and small campaigns of the
+//! unicycle, the moving obstacle, the ACC and the flexible joint.
 
 use drcbf::estimate::SourceKind;
 use drcbf::simulate::DisturbanceSignal;
+use drcbf::verify::acc::AccScenario;
+use drcbf::verify::flexible_joint::FlexibleJointScenario;
+use drcbf::verify::moving_obstacle::MovingObstacleScenario;
 use drcbf::verify::slider::SliderScenario;
 use drcbf::verify::uav::UavScenario;
+use drcbf::verify::unicycle::UnicycleScenario;
 use drcbf::verify::{
     Campaign, CampaignSummary, CaseTiming, Rng, Scenario, Shard, SinusoidSum, VerifyError, sweep,
 };
@@ -268,4 +273,186 @@ fn settings_out_of_range_are_named() {
     broken.drift.frequency = (2.0, 1.0);
     let err = Campaign::new(2, 1).run(&broken, &quiet).unwrap_err();
     assert!(err.to_string().contains("`frequency`"), "{err}");
+}
+
+/// Checks `|d_c^(j)| <= delta_{c,j}` for every order `j = 0..=q` the bounds list, on a
+/// grid over `horizon`, and that each reported order is the derivative of the one
+/// below (central differences).
+fn assert_admissible_to_order(signal: &SinusoidSum, deltas: &[Vec<f64>], horizon: f64, what: &str) {
+    let h = 1e-4;
+    let steps = 1000;
+    for k in 0..=steps {
+        let t = horizon * f64::from(k) / f64::from(steps);
+        for (c, delta) in deltas.iter().enumerate() {
+            for (j, &bound) in delta.iter().enumerate() {
+                let d = signal.derivative(c, j, t);
+                assert!(
+                    d.abs() <= bound,
+                    "{what}: |d_{c}^({j})| = {d} > {bound} at t = {t}"
+                );
+                if j > 0 {
+                    let fd = (signal.derivative(c, j - 1, t + h)
+                        - signal.derivative(c, j - 1, t - h))
+                        / (2.0 * h);
+                    assert!(
+                        (fd - d).abs() <= 1e-6 * (1.0 + bound),
+                        "{what}: d_{c}^({j}) is not the derivative of the order below"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The drawn disturbances of the robot scenarios obey Assumption 1 up to the order the
+/// observers assume (`delta` has `q + 1` entries), and the signal reports the `q`
+/// orders the observers estimate.
+#[test]
+fn robot_scenario_disturbances_obey_their_bounds_up_to_the_observer_order() {
+    fn check<S: Scenario<Disturbance = SinusoidSum>>(s: &S, bounds: &[Vec<f64>]) {
+        let q = s.theorem1_orders();
+        assert!(bounds.iter().all(|d| d.len() == q + 1), "{}", s.name());
+        for i in 0..12 {
+            let d = s.draw_disturbance(&mut Rng::for_run(4, i));
+            assert_eq!(d.orders(), q, "{}", s.name());
+            assert_eq!(d.channels().len(), bounds.len(), "{}", s.name());
+            let what = format!("{} run {i}", s.name());
+            assert_admissible_to_order(&d, bounds, s.timing().horizon, &what);
+        }
+    }
+    let unicycle = UnicycleScenario::default();
+    check(&unicycle, &unicycle.bounds());
+    let moving = MovingObstacleScenario::default();
+    check(&moving, &moving.bounds());
+    let acc = AccScenario::default();
+    check(&acc, &acc.bounds());
+    let arm = FlexibleJointScenario::default();
+    check(&arm, &arm.bounds());
+    assert_eq!(
+        arm.bounds()[0].len(),
+        5,
+        "the order-4 observer bounds d to d^(4)"
+    );
+}
+
+/// A small campaign of `drcbf` and of `baseline` on the same cases.
+fn drcbf_and_baseline<S: Scenario>(
+    drcbf: &S,
+    baseline: &S,
+    runs: usize,
+    seed: u64,
+) -> (CampaignSummary, CampaignSummary) {
+    let run = |s: &S| Campaign::new(runs, seed).threads(2).run(s, &quiet).unwrap();
+    (run(drcbf), run(baseline))
+}
+
+/// The DRCBF summary: every run completed, none crossed, the Theorem-1 bounds held.
+fn assert_safe(summary: &CampaignSummary, runs: usize) {
+    assert_eq!((summary.completed, summary.failed), (runs, 0), "{summary}");
+    assert_eq!(summary.violations, 0, "{summary}");
+    assert!(summary.min_barrier.unwrap().min > 0.0, "{summary}");
+    let margin = summary.worst_theorem1_margin.unwrap();
+    assert!(margin <= 0.0, "Theorem 1: {margin}\n{summary}");
+}
+
+#[test]
+fn unicycle_campaign_drcbf_passes_the_obstacle_where_the_baseline_enters_it() {
+    let drcbf = UnicycleScenario::default();
+    let baseline = UnicycleScenario {
+        source: SourceKind::Nominal,
+        ..drcbf.clone()
+    };
+    let (safe, nominal) = drcbf_and_baseline(&drcbf, &baseline, 24, 21);
+    assert_safe(&safe, 24);
+    // The runs meet the obstacle: half come within 0.05 m^2 of b = 0.
+    assert!(safe.min_barrier.unwrap().p50 < 0.05, "{safe}");
+    assert!(nominal.violations > 0, "{nominal}");
+}
+
+#[test]
+fn moving_obstacle_campaign_has_no_violation_for_the_drcbf() {
+    let drcbf = MovingObstacleScenario::default();
+    let summary = Campaign::new(24, 22)
+        .threads(2)
+        .run(&drcbf, &quiet)
+        .unwrap();
+    assert_safe(&summary, 24);
+    assert_eq!(summary.qp_failures, 0, "{summary}");
+    // Half the runs pass within 0.1 m^2 (about 12 cm) of the obstacle's edge.
+    assert!(summary.min_barrier.unwrap().p50 < 0.1, "{summary}");
+}
+
+/// The module's bound on the obstacle's speed, `|ov_c(t)| <= |ov_c(0)| + 2 delta_{c,1}
+/// / w_min^2` per axis, is below the robot's speed and holds for the drawn cases.
+#[test]
+fn the_drawn_obstacle_stays_slower_than_the_robot() {
+    let s = MovingObstacleScenario::default();
+    let w_min = s.acceleration.frequency.0;
+    let bound = |c: usize, v0: f64| v0 + 2.0 * s.params.delta[c][1] / (w_min * w_min);
+    let limit = bound(0, s.start[5].1.max(-s.start[5].0)).hypot(bound(1, s.start[6].1));
+    assert!(limit < 0.211 && limit < s.params.robot.v, "{limit}");
+    let mut fastest = 0.0_f64;
+    for i in 0..200 {
+        let mut rng = Rng::for_run(5, i);
+        let a = s.draw_disturbance(&mut rng);
+        let x0 = s.draw_initial_state(&mut rng);
+        for k in 0..=1600 {
+            let t = 0.01 * f64::from(k);
+            // ov(t) = ov(0) + sum_k (a_k / w_k) (sin(w_k t + phi_k) - sin(phi_k)).
+            let v = |c: usize| {
+                x0[5 + c]
+                    + a.channels()[c]
+                        .iter()
+                        .map(|w| {
+                            w.amplitude / w.frequency
+                                * ((w.frequency * t + w.phase).sin() - w.phase.sin())
+                        })
+                        .sum::<f64>()
+            };
+            fastest = fastest.max(v(0).hypot(v(1)));
+        }
+    }
+    assert!(fastest <= limit, "{fastest} > {limit}");
+}
+
+#[test]
+fn acc_campaign_drcbf_keeps_the_headway_the_baseline_does_not() {
+    let drcbf = AccScenario::default();
+    let baseline = AccScenario {
+        source: SourceKind::Nominal,
+        ..drcbf.clone()
+    };
+    let (safe, nominal) = drcbf_and_baseline(&drcbf, &baseline, 24, 23);
+    assert_safe(&safe, 24);
+    assert!(safe.min_barrier.unwrap().p50 < 1.0, "{safe}");
+    assert!(nominal.violations >= 12, "{nominal}");
+}
+
+#[test]
+fn flexible_joint_campaign_drcbf_keeps_the_limit_the_baseline_does_not() {
+    let drcbf = FlexibleJointScenario::default();
+    let baseline = FlexibleJointScenario {
+        source: SourceKind::Nominal,
+        ..drcbf.clone()
+    };
+    let (safe, nominal) = drcbf_and_baseline(&drcbf, &baseline, 24, 24);
+    assert_safe(&safe, 24);
+    assert!(safe.min_barrier.unwrap().p50 < 0.1, "{safe}");
+    // The start box holds states that fail Theorem 2's start condition (module docs).
+    assert!(safe.redraws > 0, "{safe}");
+    assert!(nominal.violations >= 12, "{nominal}");
+}
+
+/// The module's account of its start box: an arm at rest in its static equilibrium
+/// passes Theorem 2's start condition below `q1 = 0.067 rad` and fails it (at level 3)
+/// above.
+#[test]
+fn flexible_joint_start_condition_bounds_the_rest_angle() {
+    let s = FlexibleJointScenario::default();
+    let mut ctl = s.controller(s.timing.sample_time).unwrap();
+    let rest = |q1: f64| [q1, 0.0, q1 + 0.1 * q1.sin(), 0.0];
+    assert!(ctl.start(0.0, &rest(0.06)).is_ok());
+    assert!(ctl.start(0.0, &rest(-0.5)).is_ok());
+    let err = ctl.start(0.0, &rest(0.075)).unwrap_err();
+    assert!(err.to_string().contains("at level 3"), "{err}");
 }

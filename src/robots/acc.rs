@@ -33,7 +33,7 @@
 
 use core::f64::consts::PI;
 
-use crate::decide::controller::{Controller, Fallback};
+use crate::decide::controller::{Controller, ControllerBuilder, Fallback};
 use crate::estimate::ChannelSpec;
 use crate::simulate::{SimSettings, Sinusoids, simulate_filter};
 
@@ -132,10 +132,11 @@ impl Parameters {
         c.f0 + c.f1 * v + c.f2 * v * v
     }
 
-    /// The safety filter of `run`.
-    pub fn controller(&self, run: Run) -> Result<Controller<Acc>, ScenarioError> {
+    /// The safety filter before its source of disturbance information is chosen
+    /// ([`Run::source`], or the builder's `nominal`, `worst_case`, `observers`).
+    pub fn builder(&self) -> ControllerBuilder<Acc> {
         let weight = self.vehicle.m * self.gravity;
-        let builder = Controller::builder(self.vehicle)
+        Controller::builder(self.vehicle)
             .barrier(Acc::HEADWAY, &[self.cascade_pole])
             .safety_filter()
             .input_bounds(
@@ -148,8 +149,12 @@ impl Parameters {
                 ChannelSpec::bounds(&self.delta).poles(&[self.observer_pole]),
             )
             .sample_time(self.sample_time)
-            .fallback(Fallback::Safest);
-        Ok(run.source(builder).build()?)
+            .fallback(Fallback::Safest)
+    }
+
+    /// The safety filter of `run`.
+    pub fn controller(&self, run: Run) -> Result<Controller<Acc>, ScenarioError> {
+        Ok(run.source(self.builder()).build()?)
     }
 
     /// Simulates `run` and summarises it (tracking: the final speed and the final gap

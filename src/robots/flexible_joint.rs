@@ -46,7 +46,7 @@
 
 use nalgebra::Complex;
 
-use crate::decide::controller::{Controller, Fallback};
+use crate::decide::controller::{Controller, ControllerBuilder, Fallback};
 use crate::estimate::{ChannelSpec, ObserverDesign};
 use crate::simulate::{SimSettings, Sinusoids, simulate_filter};
 
@@ -149,9 +149,10 @@ impl Parameters {
         hold - self.pd.0 * (x[2] - q2_ref) - self.pd.1 * x[3]
     }
 
-    /// The safety filter of `run`.
-    pub fn controller(&self, run: Run) -> Result<Controller<FlexibleJoint>, ScenarioError> {
-        let builder = Controller::builder(self.arm)
+    /// The safety filter before its source of disturbance information is chosen
+    /// ([`Run::source`], or the builder's `nominal`, `worst_case`, `observers`).
+    pub fn builder(&self) -> ControllerBuilder<FlexibleJoint> {
+        Controller::builder(self.arm)
             .barrier(FlexibleJoint::LIMIT, &self.cascade_poles)
             .safety_filter()
             .input_bounds(FlexibleJoint::TAU, -self.torque_max, self.torque_max)
@@ -161,8 +162,12 @@ impl Parameters {
                     .observer(ObserverDesign::ComplexPoles(self.observer_poles.to_vec())),
             )
             .sample_time(self.sample_time)
-            .fallback(Fallback::Safest);
-        Ok(run.source(builder).build()?)
+            .fallback(Fallback::Safest)
+    }
+
+    /// The safety filter of `run`.
+    pub fn controller(&self, run: Run) -> Result<Controller<FlexibleJoint>, ScenarioError> {
+        Ok(run.source(self.builder()).build()?)
     }
 
     /// Simulates `run` and summarises it (tracking: the final link-angle error).

@@ -57,7 +57,7 @@
 //! needs the fallback; the baseline enters the obstacle by 8.5 mm (`min b = -6.7e-3 m^2`,
 //! `b ~ 2 r` times the depth), the DRCBF keeps `min b = 5.9e-3 m^2`.
 
-use crate::decide::controller::{Controller, Fallback};
+use crate::decide::controller::{Controller, ControllerBuilder, Fallback};
 use crate::estimate::ChannelSpec;
 use crate::simulate::{SimSettings, Sinusoids, simulate_filter};
 
@@ -189,22 +189,27 @@ impl Parameters {
         Sinusoids::new(&self.drift, 3)
     }
 
-    /// The safety filter of `run`.
-    pub fn controller(&self, run: Run) -> Result<Controller<Unicycle>, ScenarioError> {
+    /// The safety filter before its source of disturbance information is chosen
+    /// ([`Run::source`], or the builder's `nominal`, `worst_case`, `observers`).
+    pub fn builder(&self) -> ControllerBuilder<Unicycle> {
         let mut builder = Controller::builder(self.robot)
             .barrier(Unicycle::OBSTACLE, &self.cascade_poles)
             .safety_filter()
             .input_bounds(Unicycle::OMEGA, -self.omega_max, self.omega_max)
             .sample_time(self.sample_time)
             .fallback(Fallback::Safest);
-        builder = run.source(builder);
         for (channel, delta) in [Unicycle::WX, Unicycle::WY].into_iter().zip(&self.delta) {
             builder = builder.disturbance(
                 channel,
                 ChannelSpec::bounds(delta).poles(&self.observer_poles),
             );
         }
-        Ok(builder.build()?)
+        builder
+    }
+
+    /// The safety filter of `run`.
+    pub fn controller(&self, run: Run) -> Result<Controller<Unicycle>, ScenarioError> {
+        Ok(run.source(self.builder()).build()?)
     }
 
     /// Simulates `run` and summarises it (tracking: the final distance to the goal).
@@ -294,15 +299,15 @@ impl MovingParameters {
         Sinusoids::new(&self.acceleration, 2)
     }
 
-    /// The safety filter of `run`.
-    pub fn controller(&self, run: Run) -> Result<Controller<MovingObstacle>, ScenarioError> {
+    /// The safety filter before its source of disturbance information is chosen
+    /// ([`Run::source`], or the builder's `nominal`, `worst_case`, `observers`).
+    pub fn builder(&self) -> ControllerBuilder<MovingObstacle> {
         let mut builder = Controller::builder(self.robot)
             .barrier(MovingObstacle::OBSTACLE, &self.cascade_poles)
             .safety_filter()
             .input_bounds(MovingObstacle::OMEGA, -self.omega_max, self.omega_max)
             .sample_time(self.sample_time)
             .fallback(Fallback::Safest);
-        builder = run.source(builder);
         for (channel, delta) in [MovingObstacle::AX, MovingObstacle::AY]
             .into_iter()
             .zip(&self.delta)
@@ -312,7 +317,12 @@ impl MovingParameters {
                 ChannelSpec::bounds(delta).poles(&[self.observer_pole]),
             );
         }
-        Ok(builder.build()?)
+        builder
+    }
+
+    /// The safety filter of `run`.
+    pub fn controller(&self, run: Run) -> Result<Controller<MovingObstacle>, ScenarioError> {
+        Ok(run.source(self.builder()).build()?)
     }
 
     /// Simulates `run` and summarises it (tracking: the final distance to the goal and

@@ -24,16 +24,33 @@
 //! keeps every run's outcome, and every statistic is computed from that list by one
 //! function. [`sweep()`] repeats a campaign over control sample times.
 //!
-//! Two scenarios ship here: [`uav::UavScenario`] (the UAV of Section IV under random
-//! winds) and [`slider::SliderScenario`] (a point mass behind a wall with a drift on
-//! its position, a disturbance the input does not match).
+//! The scenarios that ship here, each with the controller of its robot module and the
+//! three sources of disturbance information (`with_source`: observers for the DRCBF,
+//! nominal for the baseline, the worst case for the robust controller):
+//!
+//! | scenario | robot | disturbance (observer order) | barrier (`r`, `r_D`) |
+//! |---|---|---|---|
+//! | [`uav::UavScenario`] | the UAV of Section IV | wind on `p_x`, `p_y` (2) | four box sides (2, 1) |
+//! | [`slider::SliderScenario`] | a point mass behind a wall | drift on its position (2) | wall (2, 1) |
+//! | [`unicycle::UnicycleScenario`] | [`crate::robots::unicycle`], static obstacle | ground drift on `px`, `py` (2) | obstacle (6) (2, 1) |
+//! | [`moving_obstacle::MovingObstacleScenario`] | [`crate::robots::unicycle`], moving obstacle | obstacle acceleration (1) | obstacle (2, 2) |
+//! | [`acc::AccScenario`] | [`crate::robots::acc`] | lead-speed variation on the gap (1) | headway (1, 1) |
+//! | [`flexible_joint::FlexibleJointScenario`] | [`crate::robots::flexible_joint`] | link-velocity disturbance (4) | link limit (4, 1) |
+//!
+//! Every drawn disturbance is a [`SinusoidSum`] scaled to the robot's Assumption-1
+//! bounds up to the observer's order; the robot scenarios draw their initial states in
+//! boxes around their modules' starts and filter their modules' policies.
 
+pub mod acc;
 pub mod campaign;
+pub mod flexible_joint;
+pub mod moving_obstacle;
 pub mod rng;
 pub mod signal;
 pub mod slider;
 pub mod sweep;
 pub mod uav;
+pub mod unicycle;
 
 pub use campaign::{
     Campaign, CampaignSummary, FailedRun, MergeError, Performance, Progress, Quantiles, Shard,
@@ -47,7 +64,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::System;
 use crate::decide::cascade::BarrierError;
-use crate::decide::controller::{ControlError, Controller};
+use crate::decide::controller::{ControlError, Controller, ControllerBuilder};
+use crate::estimate::{ObserverUpdate, SourceKind};
 use crate::simulate::{
     DisturbanceSignal, Policy, Record, SimError, SimSettings, simulate, simulate_filter,
 };
@@ -397,6 +415,26 @@ impl<Sys: System, D: DisturbanceSignal> DisturbanceSignal for Watched<'_, Sys, D
             }
         }
     }
+}
+
+/// `builder` with the source of disturbance information `source`: nominal (the
+/// baseline), the Assumption-1 worst case (the robust controller) or observers (9)
+/// advanced in continuous time (the DRCBF), as [`crate::robots::Run::source`] does.
+pub fn with_source<Sys: System>(
+    builder: ControllerBuilder<Sys>,
+    source: SourceKind,
+) -> ControllerBuilder<Sys> {
+    match source {
+        SourceKind::Nominal => builder.nominal(),
+        SourceKind::WorstCase => builder.worst_case(),
+        SourceKind::Observer => builder.observers(ObserverUpdate::Continuous),
+    }
+}
+
+/// One uniform draw per entry of `ranges` (`[lo, hi)`, `lo` if empty), in order: an
+/// initial state from a box.
+pub fn draw_box(rng: &mut Rng, ranges: &[(f64, f64)]) -> Vec<f64> {
+    ranges.iter().map(|&(lo, hi)| rng.uniform(lo, hi)).collect()
 }
 
 /// The figures of a simulated case (see [`RunOutcome`]).

@@ -20,12 +20,12 @@
 //! the redraw path on purpose. Runs: 6 s at `T = h = 5 ms`.
 
 use crate::decide::controller::Controller;
-use crate::estimate::{ChannelSpec, ObserverUpdate, SourceKind};
+use crate::estimate::{ChannelSpec, SourceKind};
 use crate::simulate::Policy;
 
 use super::rng::Rng;
 use super::signal::{SinusoidSum, WaveSpec};
-use super::{CaseTiming, Scenario};
+use super::{CaseTiming, Scenario, with_source};
 
 drcbf::system! {
     /// A point mass on a rail with a drift on its position, kept behind a wall.
@@ -137,12 +137,7 @@ impl Scenario for SliderScenario {
             .disturbance(Slider::W, spec)
             .input_bounds(Slider::A, -self.a_max, self.a_max)
             .sample_time(sample_time);
-        let builder = match self.source {
-            SourceKind::Nominal => builder.nominal(),
-            SourceKind::WorstCase => builder.worst_case(),
-            SourceKind::Observer => builder.observers(ObserverUpdate::Continuous),
-        };
-        Ok(builder.build()?)
+        Ok(with_source(builder, self.source).build()?)
     }
 
     /// A drift within the bounds. [`Scenario::controller`] refuses an invalid
