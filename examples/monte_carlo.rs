@@ -1,19 +1,32 @@
 //! # Monte Carlo verification campaigns
 //!
 //! ```text
-//! cargo run --release --example monte_carlo -- --system uav|slider --runs N [--seed S]
+//! cargo run --release --example monte_carlo -- --system SYSTEM --runs N [--seed S]
 //!     [--source observer|worst-case|nominal] [--shard K/N] [--threads T]
 //!     [--horizon SECONDS] [--out DIR]
 //! cargo run --release --example monte_carlo -- --system uav --runs N --sweep [--periods MS,MS,...]
 //! cargo run --release --example monte_carlo -- merge a/summary.json b/summary.json ... --out DIR
 //! ```
 //!
-//! A campaign draws `N` cases of the scenario ([`drcbf::verify::uav::UavScenario`]: the
-//! UAV of Section IV under random winds within `delta_x = (4, 3, 2)`,
-//! `delta_y = (7, 4.5, 3)`; [`drcbf::verify::slider::SliderScenario`]: a point mass
-//! behind a wall with an unmatched drift), run `i` from a generator seeded by
-//! `(S, i)` only, runs them on `T` threads and writes into DIR (default
-//! `target/monte_carlo/<system>`):
+//! A campaign draws `N` cases of the scenario `SYSTEM` (default `uav`), run `i` from a
+//! generator seeded by `(S, i)` only, runs them on `T` threads and writes into DIR
+//! (default `target/monte_carlo/<system>`). The scenarios (module docs of
+//! [`drcbf::verify`]):
+//!
+//! - `uav` ([`drcbf::verify::uav::UavScenario`]): the UAV of Section IV under random
+//!   winds within `delta_x = (4, 3, 2)`, `delta_y = (7, 4.5, 3)`;
+//! - `slider` ([`drcbf::verify::slider::SliderScenario`]): a point mass behind a wall
+//!   with an unmatched drift;
+//! - `unicycle` ([`drcbf::verify::unicycle::UnicycleScenario`]): the ground robot
+//!   passing its round obstacle (barrier (6)) under random ground drift;
+//! - `moving_obstacle` ([`drcbf::verify::moving_obstacle::MovingObstacleScenario`]):
+//!   the same robot passing an obstacle of random unknown acceleration;
+//! - `acc` ([`drcbf::verify::acc::AccScenario`]): adaptive cruise control behind a lead
+//!   vehicle of random speed variation;
+//! - `flexible_joint` ([`drcbf::verify::flexible_joint::FlexibleJointScenario`]): the
+//!   flexible-joint arm (relative degree 4) under a random link-velocity disturbance.
+//!
+//! It writes:
 //!
 //! - `summary.json`: the [`drcbf::verify::CampaignSummary`] (violations, quantiles of
 //!   the minimum barrier, worst Theorem-1 margin, QP failures, redraws, wall time, runs
@@ -45,6 +58,35 @@
 //! (24 runs in 9.9 s on one thread). No drawn initial state of the UAV box failed the
 //! start check (0 redraws); in the slider's box 16 of the 36 initial states drawn by
 //! a 20-run campaign (seed 1, 4 runs affected) failed Theorem 2 and were redrawn.
+//!
+//! The robot scenarios, each at its module's horizon and step, seed 1, 2 threads
+//! (`--threads 2`), with the load average (1 min) seen during the campaign. The minimum
+//! barrier is in the barrier's unit: m^2 for the obstacles, m for the headway, rad for
+//! the link limit. For the baselines the Theorem-1 column compares the true disturbance
+//! with the nominal source's estimate 0 and bound 0, so it is the disturbance itself.
+//!
+//! | campaign | runs | violations | min barrier: min / 1 % / 5 % / 50 % | worst Theorem-1 margin | QP failures (runs) | redraws | wall time (runs/s) | load |
+//! |---|---|---|---|---|---|---|---|---|
+//! | `unicycle`, DRCBF, 16 s at `T = h = 10 ms` | 10 000 | 0 | 0.007402 / 0.011062 / 0.013382 / 0.021846 | -1.62e-8 | 73 (49) | 0 | 195.1 s (51.3) | 6.7 to 8.2 |
+//! | `unicycle`, baseline | 1000 | 216 | -0.05086 / -0.03599 / -0.02174 / 0.02436 | 5.43e-2 (bound 0) | 5 (3) | 0 | 7.0 s (142.5) | 7.5 |
+//! | `moving_obstacle`, DRCBF, 16 s at 10 ms | 1000 | 0 | 0.002666 / 0.006727 / 0.014826 / 0.058396 | -6.85e-7 | 0 | 0 | 14.5 s (68.8) | 6.8 |
+//! | `moving_obstacle`, baseline | 1000 | 0 | 0.001152 / 0.006381 / 0.014076 / 0.058229 | 1.67e-2 (bound 0) | 0 | 0 | 9.4 s (106.8) | 7.5 |
+//! | `acc`, DRCBF, 40 s at 10 ms | 1000 | 0 | 0.05393 / 0.07759 / 0.10402 / 0.16865 | -1.83e-2 | 0 | 0 | 11.4 s (88.1) | 6.9 |
+//! | `acc`, baseline | 1000 | 955 | -8.472 / -7.411 / -6.414 / -3.503 | 4.38 (bound 0) | 0 | 0 | 10.0 s (99.9) | 7.7 |
+//! | `flexible_joint`, DRCBF, 10 s at 2 ms | 1000 | 0 | 0.040385 / 0.040864 / 0.041194 / 0.042172 | -5.00e-6 | 0 | 130 | 54.4 s (18.4) | 6.9 to 7.7 |
+//! | `flexible_joint`, baseline | 1000 | 917 | -0.1959 / -0.1643 / -0.1342 / -0.0591 | 0.423 (bound 0) | 0 | 0 | 34.6 s (28.9) | 7.7 |
+//!
+//! The 10 000 unicycle runs took 104 s of processor time (10 ms a run) in 195 s: the
+//! campaign had about half of the two cores. Its failed QPs are the samples at which
+//! the robot heads straight at the obstacle's centre, where the turn rate does not reach
+//! `b''` (module docs of [`drcbf::verify::unicycle`]); the fallback turned the robot off
+//! that line and no run crossed. The worst Theorem-1 margin, -1.6e-8, is that of an
+//! estimate of `wy` whose error reached 99.6 % of its bound (3.7e-6 m/s) while `wy''`
+//! stayed above 99 % of `delta_2`: the bound is tight, not loose. The moving obstacle's baseline
+//! crosses in its module's hand-made case (`min b = -6.7e-3 m^2`) but not in these
+//! random ones, whose accelerations rarely point at the robot while it passes; the
+//! flexible joint's 130 redraws are starts that fail Theorem 2 at level 3 (module docs
+//! of [`drcbf::verify::flexible_joint`]), none for the baseline, whose `mu` is 0.
 //!
 //! Thread-count and shard reproducibility (`uav`, 24 runs, seed 7): the summaries on
 //! 1 and 2 threads are identical apart from `performance`, and so is the merge of the

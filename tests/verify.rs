@@ -2,6 +2,7 @@
 //! disturbances, a small UAV campaign without violations, and small campaigns of the
 //! unicycle, the moving obstacle, the ACC and the flexible joint.
 
+use drcbf::decide::controller::ControlError;
 use drcbf::estimate::SourceKind;
 use drcbf::simulate::DisturbanceSignal;
 use drcbf::verify::acc::AccScenario;
@@ -455,4 +456,20 @@ fn flexible_joint_start_condition_bounds_the_rest_angle() {
     assert!(ctl.start(0.0, &rest(-0.5)).is_ok());
     let err = ctl.start(0.0, &rest(0.075)).unwrap_err();
     assert!(err.to_string().contains("at level 3"), "{err}");
+}
+
+/// The module's account of the unicycle's failed QPs: heading straight at the
+/// obstacle's centre the turn rate does not reach `b''` (`beta_u = 0`) and an active row
+/// has no solution, 0.3 rad off it has.
+#[test]
+fn unicycle_rows_have_no_solution_heading_straight_at_the_obstacle() {
+    let s = UnicycleScenario::default();
+    let mut ctl = s.controller(s.timing.sample_time).unwrap();
+    // 0.9 m from the centre (b = 0.65 m^2), on the line through it.
+    let err = ctl.start(0.0, &[0.6, 0.0, 0.0]).unwrap_err();
+    assert!(
+        matches!(err, ControlError::InfeasibleAtStart { .. }),
+        "{err}"
+    );
+    assert!(ctl.start(0.0, &[0.6, 0.0, 0.3]).is_ok());
 }

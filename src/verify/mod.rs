@@ -25,7 +25,7 @@
 //! function. [`sweep()`] repeats a campaign over control sample times.
 //!
 //! The scenarios that ship here, each with the controller of its robot module and the
-//! three sources of disturbance information (`with_source`: observers for the DRCBF,
+//! three sources of disturbance information ([`with_source()`]: observers for the DRCBF,
 //! nominal for the baseline, the worst case for the robust controller):
 //!
 //! | scenario | robot | disturbance (observer order) | barrier (`r`, `r_D`) |

@@ -21,6 +21,20 @@
 //! 0.4 m, so every run has to turn around the obstacle. Runs: the module's 16 s at
 //! `T = h = 10 ms` (the robot covers 3.5 m and comes closest to the obstacle 6 s to 9 s
 //! after the start).
+//!
+//! ## Samples without a solution
+//!
+//! The input gain of (6), `beta_u = 2 v ((py - yo) cos th - (px - xo) sin th)`,
+//! vanishes when the robot heads straight at the obstacle's centre: there the turn rate
+//! does not reach `b''`, and with poles `(1, 1)` the row `b'' + 2 b' + b >= mu` fails
+//! once the centre is nearer than about 0.95 m (`2 v^2 - 4 v |p - o| + b < 0`), whatever
+//! the input. Goal and centre both lie on `y = 0`, so the go-to-goal policy steers the
+//! robot towards that line. Theorem 2's guarantee is for inputs that satisfy the rows;
+//! at these samples there is none, the safest-input fallback turns the robot off the
+//! line and the next samples solve. In the 10 000-run campaign
+//! (seed 1) 73 samples in 49 runs had no solution: at every one the heading was within
+//! 3.6 mrad of the bearing to the centre and `b >= 0.66 m^2` (0.5 m from the edge), a
+//! solution came back within three samples, and no run crossed.
 
 use crate::decide::controller::Controller;
 use crate::estimate::SourceKind;
