@@ -33,7 +33,8 @@
 //! `eta_3 = b''' + 9 b'' + 27 b' + 27 b` then holds for an arm at rest in its static
 //! equilibrium (`b' = b'' = b''' = 0`, `eta_3 = 27 (1 - q1)`) only below
 //! `q1 = 0.067 rad`, and a spring deflection of 0.01 rad beyond the static one moves
-//! `eta_3` by 9. States that fail are redrawn (about one draw in seven).
+//! `eta_3` by 9. States that fail are redrawn: 130 redraws in a 1000-run campaign
+//! (seed 1), about one draw in nine.
 
 use crate::decide::controller::Controller;
 use crate::estimate::SourceKind;

@@ -44,6 +44,12 @@
 //! (seed 2) crossed by up to 1.5e-3 m^2 after 11 and 47 samples without a solution,
 //! while their Theorem-1 margins stayed below -4e-5: the bounds held, the input could
 //! not.
+//!
+//! Within these settings the baseline rarely crosses: its missing term
+//! `-2 (p - o) . a` in `b''` is at most `2 r |a| = 0.015 m^2/s^2` at the edge, and a
+//! random acceleration seldom points at the robot while it passes, which the module's
+//! hand-made case arranges (`min b = -6.7e-3 m^2` there). In 1000 runs (seed 1) neither
+//! the DRCBF nor the baseline crossed; the smallest minima were 2.7e-3 and 1.2e-3 m^2.
 
 use crate::decide::controller::Controller;
 use crate::estimate::SourceKind;
