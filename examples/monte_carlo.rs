@@ -51,7 +51,8 @@
 //!
 //! | campaign | runs | violations | min barrier: min / 1 % / 5 % / 50 % (m) | worst Theorem-1 margin | QP failures | wall time |
 //! |---|---|---|---|---|---|---|
-//! | `uav`, DRCBF, seed 1, 20 s at `T = h = 2 ms` | 400 | 0 | 0.01615 / 0.01718 / 0.01842 / 0.02280 | -3.34e-3 | 0 | 243 s on 2 threads (1.64 runs/s); 438 s (0.91 runs/s) repeated under heavier load |
+//! | `uav`, DRCBF, seed 1, 20 s at `T = h = 2 ms` | 10 000 | 0 | 0.01542 / 0.01701 / 0.01856 / 0.02270 | -3.34e-3 | 0 | 413 s on 2 threads (24.2 runs/s), load average 5 to 7 from other builds |
+//! | `uav`, DRCBF, seed 1, 20 s at `T = h = 2 ms` | 400 | 0 | 0.01615 / 0.01718 / 0.01842 / 0.02280 | -3.34e-3 | 0 | 243 s on 2 threads (1.64 runs/s) with the QPs on Clarabel, before the dense back-end; 438 s (0.91 runs/s) repeated under heavier load |
 //! | `uav`, baseline (`--source nominal`), seed 1 | 100 | 93 | -2.963 / -2.963 / -2.273 / -0.986 | 6.86 (bound 0) | 0 | 104 s on 2 threads (0.96 runs/s) |
 //!
 //! One UAV run of 20 s (10 001 samples) takes 0.4 s of one core when the core is free
