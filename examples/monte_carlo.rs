@@ -55,8 +55,9 @@
 //! | `uav`, DRCBF, seed 1, 20 s at `T = h = 2 ms` | 400 | 0 | 0.01615 / 0.01718 / 0.01842 / 0.02280 | -3.34e-3 | 0 | 243 s on 2 threads (1.64 runs/s) with the QPs on Clarabel, before the dense back-end; 438 s (0.91 runs/s) repeated under heavier load |
 //! | `uav`, baseline (`--source nominal`), seed 1 | 100 | 93 | -2.963 / -2.963 / -2.273 / -0.986 | 6.86 (bound 0) | 0 | 104 s on 2 threads (0.96 runs/s) |
 //!
-//! One UAV run of 20 s (10 001 samples) takes 0.4 s of one core when the core is free
-//! (24 runs in 9.9 s on one thread). No drawn initial state of the UAV box failed the
+//! One UAV run of 20 s (10 001 samples) took 0.4 s of one core with the QPs on Clarabel
+//! (24 runs in 9.9 s on one thread) and takes 0.055 s with the dense back-end (8 runs in
+//! 0.44 s on one thread, 18.2 runs/s, the machine nearly idle). No drawn initial state of the UAV box failed the
 //! start check (0 redraws); in the slider's box 16 of the 36 initial states drawn by
 //! a 20-run campaign (seed 1, 4 runs affected) failed Theorem 2 and were redrawn.
 //!
