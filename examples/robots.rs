@@ -27,15 +27,18 @@
 //! | unicycle | -4.67e-2 m^2 | 1.05e-2 m^2 | -3.0e-7 | final distance to goal 0.28 / 0.25 m |
 //! | moving_obstacle | -6.73e-3 m^2 | 5.89e-3 m^2 | -7.5e-6 | final distance to goal 0.008 / 0.048 m |
 //! | acc | -7.10 m | 3.96e-2 m | -1.0e-2 | min gap 12.5 / 19.0 m |
-//! | quadrotor (floor) | -0.141 m | 1.72e-3 m | -6.3e-6 | final position error 0.26 / 0.26 m |
+//! | quadrotor (floor, wall) | floor -0.141 m, wall -0.190 m | 1.72e-3 m | -5.3e-6 | closest approach to the wall `min (y_max - y)` -0.168 / 0.024 m |
 //! | flexible_joint | -0.165 rad | 4.05e-2 rad | -2.1e-6 | final `|q1 - q_ref|` 1.17 / 0.002 rad |
 //!
 //! The whole set runs in about two seconds (`--release`). The figures are converged in
 //! the steps: halving and quartering every scenario's sample time (RK4 at the same
 //! step) changes no baseline minimum by more than 2.2 % and no DRCBF minimum by more
 //! than 3 % (ACC 3.96e-2 / 4.04e-2 / 4.08e-2 m, moving obstacle 5.89e-3 / 5.79e-3 /
-//! 5.74e-3 m^2, quadrotor 1.72e-3 / 1.71e-3 / 1.70e-3 m), every DRCBF run stays safe
-//! and none needs a fallback.
+//! 5.74e-3 m^2, quadrotor floor 1.72e-3 / 1.71e-3 / 1.71e-3 m) except the quadrotor's
+//! wall, 2.25e-3 / 1.89e-3 / 1.64e-3 m (the vehicle is held on the wall while its
+//! attitude oscillates, see [`drcbf::robots::quadrotor`], and the smallest value of that
+//! motion moves by 0.6 mm with the sample time); every DRCBF run stays safe and none
+//! needs a fallback.
 
 use std::error::Error;
 use std::fs::{self, File};

@@ -11,16 +11,26 @@
 //! | unicycle | -4.67e-2 | 1.05e-2 | -3.0e-7 | baseline `< -0.02`, drcbf `>= 0` |
 //! | moving_obstacle | -6.73e-3 | 5.89e-3 | -7.5e-6 | baseline `< -3e-3`, drcbf `>= 0` |
 //! | acc | -7.10 | 3.96e-2 | -1.0e-2 | baseline `< -3`, drcbf `>= 0` |
-//! | quadrotor (floor) | -1.41e-1 | 1.72e-3 | -6.3e-6 | baseline `< -0.05`, drcbf `>= 0` |
+//! | quadrotor (floor, wall) | -1.41e-1, -1.90e-1 | 1.72e-3 | -5.3e-6 | baseline `< -0.05` (floor), `< -0.1` (wall), drcbf `>= 0` |
 //! | flexible_joint | -1.65e-1 | 4.05e-2 | -2.1e-6 | baseline `< -0.05`, drcbf `>= 0` |
 //!
 //! "`>= 0`" allows `1e-9` for the integration error. No run needs the fallback rule.
-//! The minima change by at most 3 % when the sample time is halved or quartered (the
-//! study is in the docs of `examples/robots.rs`).
+//! The minima change by at most 3 % when the sample time is halved or quartered, except
+//! the quadrotor's DRCBF wall minimum (2.2e-3, 1.9e-3, 1.6e-3 m; the study is in the
+//! docs of `examples/robots.rs`).
+//!
+//! The quadrotor's wall is checked on the state too: the DRCBF keeps `y <= y_max` at
+//! every sample (closest approach 2.4 cm), the baseline crosses it by 16.8 cm. Its split
+//! (7) is checked against finite differences of simulated trajectories at three
+//! attitudes, level included (`tests/common/mod.rs`).
+
+mod common;
 
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
+use common::{Case, Expected, Wave, check};
+use drcbf::robots::quadrotor::{self, PlanarQuadrotor};
 use drcbf::robots::{Outcome, RUNS, Robot, Run};
 
 /// Every scenario's two runs, simulated once (two threads) and shared by the tests.
@@ -89,6 +99,7 @@ fn baseline_crosses_the_boundary_on_the_same_disturbance() {
         (Robot::Unicycle, "obstacle", -0.02),
         (Robot::Acc, "headway", -3.0),
         (Robot::Quadrotor, "floor", -0.05),
+        (Robot::Quadrotor, "wall", -0.1),
         (Robot::MovingObstacle, "obstacle", -3e-3),
         (Robot::FlexibleJoint, "limit", -0.05),
     ];
@@ -125,8 +136,7 @@ fn both_runs_see_the_same_disturbance_and_the_same_horizon() {
 fn inputs_stay_within_their_bounds() {
     let acc = drcbf::robots::acc::Parameters::default();
     let weight = acc.vehicle.m * acc.gravity;
-    let quad = drcbf::robots::quadrotor::Parameters::default();
-    let q_weight = quad.quad.m * quad.quad.g;
+    let quad = quadrotor::Parameters::default();
     let arm = drcbf::robots::flexible_joint::Parameters::default();
     let unicycle = drcbf::robots::unicycle::Parameters::default();
     let cases: [(Robot, Vec<(f64, f64)>); 4] = [
@@ -134,13 +144,7 @@ fn inputs_stay_within_their_bounds() {
             Robot::Acc,
             vec![(-acc.force_bounds.1 * weight, acc.force_bounds.0 * weight)],
         ),
-        (
-            Robot::Quadrotor,
-            vec![
-                (0.0, quad.thrust_to_weight * q_weight),
-                (-quad.arm * q_weight, quad.arm * q_weight),
-            ],
-        ),
+        (Robot::Quadrotor, quad.input_bounds().to_vec()),
         (
             Robot::FlexibleJoint,
             vec![(-arm.torque_max, arm.torque_max)],
@@ -183,7 +187,116 @@ fn the_tasks_are_done() {
     // The cruise controller ends close to the lead vehicle's speed (13.89 + w).
     let v = &outcome(Robot::Acc, Run::Drcbf).summary.tracking[0];
     assert!((8.0..18.0).contains(&v.value), "{}: {}", v.name, v.value);
-    // The wall is never approached in the quadrotor scenario: its row stays slack.
+    // The quadrotor is pushed against the wall: the DRCBF lets it within 2.5 cm (the
+    // level back-off is 2.4 cm) and its wall row binds.
     let q = outcome(Robot::Quadrotor, Run::Drcbf);
-    assert!(min_of(q, "wall") > 0.2);
+    let closest = &q.summary.tracking[1];
+    assert!(closest.value < 0.025, "{}: {}", closest.name, closest.value);
+    assert!(min_of(q, "wall") < 0.01);
+}
+
+/// The shaped wall barrier and the attitude barriers imply `y <= y_max`
+/// (`drcbf::robots::quadrotor`): the DRCBF keeps the vehicle off the wall at every
+/// sample, the baseline crosses it.
+#[test]
+fn the_quadrotor_drcbf_stays_off_the_wall_and_the_baseline_crosses_it() {
+    let y_max = quadrotor::Parameters::default().quad.y_max;
+    let max_y = |run| {
+        outcome(Robot::Quadrotor, run)
+            .record
+            .state("y")
+            .expect("state y")
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let (drcbf, baseline) = (max_y(Run::Drcbf), max_y(Run::Baseline));
+    assert!(
+        drcbf <= y_max && drcbf > y_max - 0.03,
+        "drcbf: max y = {drcbf}"
+    );
+    assert!(baseline > y_max + 0.1, "baseline: max y = {baseline}");
+    let q = outcome(Robot::Quadrotor, Run::Drcbf);
+    for barrier in ["floor", "wall", "tilt_pos", "tilt_neg"] {
+        assert!(min_of(q, barrier) >= -1e-9, "drcbf: {barrier}");
+    }
+    // Held on the wall, the attitude oscillates on the zero dynamics of the shaped
+    // barrier, th'' = -(g / c) th to first order: sqrt(g / c) = 14 rad/s, 13.4 upward
+    // zero crossings in 6 s (13 measured, amplitude 0.10 rad).
+    let th: Vec<f64> = q
+        .record
+        .samples
+        .iter()
+        .filter(|s| (2.0..=8.0).contains(&s.t))
+        .map(|s| s.x[PlanarQuadrotor::TH.index()])
+        .collect();
+    let amplitude = th.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    let crossings = th.windows(2).filter(|w| w[0] < 0.0 && w[1] >= 0.0).count();
+    assert!(amplitude < 0.11, "{amplitude}");
+    assert!((11..=15).contains(&crossings), "{crossings}");
+}
+
+/// The quadrotor's split (7) against finite differences at a tilt towards the wall,
+/// at level attitude (the plain wall's thrust gain vanishes there, the shaped wall's
+/// torque gain does not) and at a tilt away from it.
+#[test]
+fn quadrotor_split_matches_finite_differences() {
+    let expected = [
+        Expected {
+            name: "floor",
+            relative_degree: 2,
+            disturbance_relative_degree: Some(1),
+            disturbance_orders: &[0, 2],
+            inputs: &[0],
+            beta_degrees: &[1, 1],
+        },
+        Expected {
+            name: "wall",
+            relative_degree: 2,
+            disturbance_relative_degree: Some(1),
+            disturbance_orders: &[2, 0],
+            inputs: &[0, 1],
+            beta_degrees: &[1, 1],
+        },
+        Expected {
+            name: "tilt_pos",
+            relative_degree: 2,
+            disturbance_relative_degree: None,
+            disturbance_orders: &[0, 0],
+            inputs: &[1],
+            beta_degrees: &[0, 0],
+        },
+        Expected {
+            name: "tilt_neg",
+            relative_degree: 2,
+            disturbance_relative_degree: None,
+            disturbance_orders: &[0, 0],
+            inputs: &[1],
+            beta_degrees: &[0, 0],
+        },
+    ];
+    let waves = [
+        Wave::new(0.05, 0.15, 0.8, 0.4),
+        Wave::new(-0.1, 0.2, 1.1, 1.3),
+    ];
+    // The finite-difference route steps every input by 0.7 (`common::INPUT_STEP`): with
+    // the vehicle's I = 0.00383 kg m^2 a 0.7 N m torque step turns it by 2 rad within the
+    // stencil, and the route's own error (2.1e-8) exceeds its limit. The closed forms hold
+    // for any parameter values (the unit tests of `drcbf::robots::quadrotor` check them at
+    // the default ones), so this check runs with a ten times larger inertia. Measured
+    // agreement: 1.1e-12 relative or better at every order.
+    let sys = PlanarQuadrotor {
+        inertia: 0.0383,
+        ..PlanarQuadrotor::default()
+    };
+    for th in [-0.3, 0.0, 0.25] {
+        let x0 = [0.8, 0.6, th, 0.2, -0.3, 0.7];
+        let agreement = check(&Case {
+            sys,
+            x0: &x0,
+            u: &[5.2, 0.04],
+            waves: &waves,
+            expected: &expected,
+        });
+        assert_eq!(agreement.len(), 4);
+    }
 }

@@ -8,8 +8,9 @@
 //!   obstacle whose unknown acceleration is a disturbance with its own observer.
 //! - [`acc`]: adaptive cruise control with a time-headway barrier (relative degree 1)
 //!   and an unknown lead-vehicle speed on the gap channel, under wheel-force bounds.
-//! - [`quadrotor`]: a planar quadrotor in the wind with floor and wall barriers whose
-//!   input gain depends on the attitude.
+//! - [`quadrotor`]: a planar quadrotor in the wind between the floor and a wall, with a
+//!   lateral barrier shaped with the attitude and two attitude barriers, all with input
+//!   gains that depend on the attitude.
 //! - [`flexible_joint`]: a single-link flexible-joint arm with a link-angle limit of
 //!   relative degree 4 and the disturbance in the first channel (`r_D = 1`), observers of
 //!   order 4 with complex poles.
@@ -23,25 +24,31 @@
 //! | `unicycle` | obstacle (2, 1), `beta_2` quadratic in `d` | drift on `px`, `py` | 2 |
 //! | `moving_obstacle` | obstacle (2, 2) | obstacle acceleration on `ovx`, `ovy` | 1 |
 //! | `acc` | headway (1, 1) | lead-speed variation on the gap | 1 |
-//! | `quadrotor` | floor, wall (2, 1), `beta_u` attitude-dependent | wind drift on `y`, `z` | 2 |
+//! | `quadrotor` | floor, wall (2, 1); tilt_pos, tilt_neg (2, none); `beta_u` attitude-dependent | wind drift on `y`, `z` | 2 |
 //! | `flexible_joint` | link limit (4, 1) | velocity disturbance on `q1` | 4 (complex poles) |
 //!
-//! ## What these robots need that the library does not offer
+//! ## A barrier whose input gain vanishes at its relative degree
 //!
-//! - A barrier whose input gain vanishes at its structural relative degree. The
-//!   relative degree of a barrier is fixed at the first order at which any input
-//!   appears (§2.2 of the design notes). The quadrotor's wall `y_max - y` sees the
-//!   thrust at order 2 with gain `sin(th) / m`, zero at level attitude, and the torque
-//!   only at order 4; the library cannot use the order-4 row through the torque where
-//!   the order-2 gain vanishes. The [`quadrotor`] scenario keeps the wall away from the
-//!   mission for this reason. Measured with the wall in play (hover reference moved to
-//!   `(0.8, 0.5)`, 0.2 m from the wall, same wind): the DRCBF rows, which carry the
-//!   margin `mu`, are infeasible at 2360 of 2401 samples, and the safest-input fallback,
-//!   which only minimises the rows' violation, loses the vehicle (floor minimum
-//!   -249 m); with the reference at `(0.9, 0.5)` the baseline needs the fallback at 112
-//!   samples and crosses the wall by 1.3 cm. (A dynamic extension, thrust as a state driven by its
-//!   second derivative, would give both barriers relative degree 4 with a non-vanishing
-//!   gain, but it changes the inputs of the declared model.)
+//! The relative degree of a barrier is fixed at the first order at which any input
+//! appears (§2.2 of the design notes). The plain lateral barrier of the quadrotor,
+//! `y_max - y`, sees the thrust at order 2 with gain `sin(th) / m`, zero at level
+//! attitude, and the torque only at order 4; the library does not fall back on the
+//! order-4 row where the order-2 gain vanishes. It reports the loss instead: at such a
+//! state [`crate::derive::Split::input_authority`] is 0 and the step's
+//! [`crate::decide::controller::BarrierReport::authority_lost`] is set (the row then
+//! holds or fails whatever the input). With that barrier in place of the shaped wall
+//! and the attitude barriers, the DRCBF rows of the quadrotor's mission cannot be met at
+//! 2375 of 2401 samples and the safest-input fallback loses the vehicle (floor minimum
+//! -358 m).
+//!
+//! The [`quadrotor`] scenario therefore shapes the barrier with the attitude,
+//! `y_max - y - c (sin(th_max) - sin(th))`, so that the torque enters at order 2 with
+//! the gain `c cos(th) / I`, and adds the attitude barriers `th_max -/+ th` (torque gain
+//! `-/+ 1 / I`); together they imply `y <= y_max`, and on the attitude set every gain is
+//! bounded away from zero (the derivation is in the module docs of [`quadrotor`]). No
+//! change to the library is needed. (A dynamic extension, thrust as a state driven by
+//! its second derivative, would also give a non-vanishing gain, at relative degree 4, but
+//! it changes the inputs of the declared model.)
 
 pub mod acc;
 pub mod flexible_joint;
