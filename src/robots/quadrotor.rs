@@ -74,9 +74,20 @@
 //! wall and a downdraft `wz = -0.25 cos(0.4 t - 1.6)` m/s blow meanwhile, both
 //! strongest at `t = 4 s`. The controller is a safety filter of the PD under the input
 //! bounds `0 <= T <= 2 m g`, `|tau| <= tau_max`, with cascade poles `(2, 2)` for the
-//! floor and the wall and `(20, 20)` for the attitude. The PD has no integral action and
+//! floor and the wall and `(30, 30)` for the attitude. The PD has no integral action and
 //! its reference lies beyond the wall, so the final position error measures the wall's
 //! hold, not the tracking.
+//!
+//! The attitude poles are bounded on both sides. From above by the torque: on the
+//! boundary `eta_1 = 0` of `tilt_pos` (15), `om = p_1 (th_max - th)`, and its row (20)
+//! asks for `-tau / I >= p_1^2 (th_max - th) = p_1 om`, within `|tau| <= tau_max` while
+//! `om <= tau_max / (I p_1)` (10 rad/s at `p_1 = 30`; `tilt_neg` alike). From below by
+//! the wall: slow attitude poles brake a fast rotation long before the limit, while the
+//! wall's row, which counts the rotation in `wall' = ... + c cos(th) om`, needs the
+//! torque to keep tilting away from the wall. In the random campaign of
+//! [`crate::verify::quadrotor`] (500 runs, seed 2026) the poles `(15, 15)`, `(20, 20)`,
+//! `(25, 25)` leave QP failures (the safest-input fallback, no violation) in 7, 3 and 1
+//! runs, `(30, 30)` in none.
 //!
 //! ## Parameters
 //!
@@ -219,7 +230,7 @@ impl Default for Parameters {
             delta: wind.map(sinusoid_bounds::<3>),
             observer_poles: [-20.0, -30.0],
             cascade_poles: [2.0, 2.0],
-            tilt_poles: [20.0, 20.0],
+            tilt_poles: [30.0, 30.0],
             thrust_to_weight: 2.0,
             arm: 0.25,
             sample_time: 0.005,

@@ -27,8 +27,10 @@
 //! Two scenarios ship here: [`uav::UavScenario`] (the UAV of Section IV under random
 //! winds) and [`slider::SliderScenario`] (a point mass behind a wall with a drift on
 //! its position, a disturbance the input does not match).
+//! [`quadrotor::QuadrotorScenario`]: the planar quadrotor pressed against a wall and the floor.
 
 pub mod campaign;
+pub mod quadrotor;
 pub mod rng;
 pub mod signal;
 pub mod slider;
