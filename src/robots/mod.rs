@@ -44,11 +44,11 @@
 //! The [`quadrotor`] scenario therefore shapes the barrier with the attitude,
 //! `y_max - y - c (sin(th_max) - sin(th))`, so that the torque enters at order 2 with
 //! the gain `c cos(th) / I`, and adds the attitude barriers `th_max -/+ th` (torque gain
-//! `-/+ 1 / I`); together they imply `y <= y_max`, and on the attitude set every gain is
-//! bounded away from zero (the derivation is in the module docs of [`quadrotor`]). No
-//! change to the library is needed. (A dynamic extension, thrust as a state driven by
-//! its second derivative, would also give a non-vanishing gain, at relative degree 4, but
-//! it changes the inputs of the declared model.)
+//! `-/+ 1 / I`); together they imply `y <= y_max`, and on the attitude set every barrier
+//! keeps a gain bounded away from zero (the derivation is in the module docs of
+//! [`quadrotor`]). No change to the library is needed. (A dynamic extension, thrust as a
+//! state driven by its second derivative, would also give a non-vanishing gain, at
+//! relative degree 4, but it changes the inputs of the declared model.)
 
 pub mod acc;
 pub mod flexible_joint;

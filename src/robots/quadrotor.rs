@@ -39,9 +39,10 @@
 //! Every barrier has relative degree 2. The wall and the floor have `r_D = 1`
 //! (`beta_1 = -wy`, `beta_2 = -wy'` and `wz`, `wz'`); no disturbance reaches the
 //! attitude barriers. The torque gains of the wall and of the attitude barriers are
-//! nonzero at level attitude, and on the attitude set `|th| <= th_max` every gain is
-//! bounded away from zero: the floor's `cos(th) / m >= cos(th_max) / m`, the wall's
-//! `c cos(th) / I >= c cos(th_max) / I`.
+//! nonzero at level attitude, and on the attitude set `|th| <= th_max` every barrier
+//! keeps one gain bounded away from zero: the floor's thrust gain
+//! `cos(th) / m >= cos(th_max) / m`, the wall's torque gain
+//! `c cos(th) / I >= c cos(th_max) / I`, the attitude barriers' `1 / I`.
 //!
 //! **The implication.** `sin` is increasing on `[-pi/2, pi/2]`, so `tilt_pos >= 0` and
 //! `tilt_neg >= 0` give `sin(th) <= sin(th_max)`, and then `wall >= 0` gives
@@ -53,8 +54,8 @@
 //!
 //! The back-off `c (sin(th_max) - sin(th))` is `0` at full tilt away from the wall,
 //! `c sin(th_max)` level and `2 c sin(th_max)` at full tilt towards it (0, 2.4 cm and
-//! 4.8 cm with the defaults). Without the attitude barriers the implication fails: a
-//! vehicle tilted beyond `th_max` away from the wall has `wall >= 0` beyond it.
+//! 4.8 cm with the defaults). Without the attitude barriers the implication fails: tilted
+//! beyond `th_max` away from the wall, the vehicle can have `wall >= 0` at `y > y_max`.
 //!
 //! The sign of the lever is not free. While the wall row holds the vehicle on the
 //! boundary, `wall''` is fixed and the attitude moves on the remaining (zero) dynamics;
