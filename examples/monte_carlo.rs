@@ -24,7 +24,10 @@
 //! - `acc` ([`drcbf::verify::acc::AccScenario`]): adaptive cruise control behind a lead
 //!   vehicle of random speed variation;
 //! - `flexible_joint` ([`drcbf::verify::flexible_joint::FlexibleJointScenario`]): the
-//!   flexible-joint arm (relative degree 4) under a random link-velocity disturbance.
+//!   flexible-joint arm (relative degree 4) under a random link-velocity disturbance;
+//! - `quadrotor` ([`drcbf::verify::quadrotor::QuadrotorScenario`]): the planar
+//!   quadrotor pressed against a wall (its lateral barrier shaped with the attitude) and
+//!   the floor under random winds.
 //!
 //! It writes:
 //!
@@ -120,6 +123,7 @@ use drcbf::estimate::SourceKind;
 use drcbf::verify::acc::AccScenario;
 use drcbf::verify::flexible_joint::FlexibleJointScenario;
 use drcbf::verify::moving_obstacle::MovingObstacleScenario;
+use drcbf::verify::quadrotor::QuadrotorScenario;
 use drcbf::verify::slider::SliderScenario;
 use drcbf::verify::uav::UavScenario;
 use drcbf::verify::unicycle::UnicycleScenario;
@@ -202,6 +206,7 @@ enum System {
     Acc,
     #[value(name = "flexible_joint")]
     FlexibleJoint,
+    Quadrotor,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -244,6 +249,7 @@ fn run() -> Res {
                 }
                 System::Acc => campaign(&AccScenario::with_source(source), &a),
                 System::FlexibleJoint => campaign(&FlexibleJointScenario::with_source(source), &a),
+                System::Quadrotor => campaign(&QuadrotorScenario::with_source(source), &a),
             }
         }
     }

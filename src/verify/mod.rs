@@ -36,6 +36,7 @@
 //! | [`moving_obstacle::MovingObstacleScenario`] | [`crate::robots::unicycle`], moving obstacle | obstacle acceleration (1) | obstacle (2, 2) |
 //! | [`acc::AccScenario`] | [`crate::robots::acc`] | lead-speed variation on the gap (1) | headway (1, 1) |
 //! | [`flexible_joint::FlexibleJointScenario`] | [`crate::robots::flexible_joint`] | link-velocity disturbance (4) | link limit (4, 1) |
+//! | [`quadrotor::QuadrotorScenario`] | [`crate::robots::quadrotor`], pressed against a wall and the floor | wind on `y`, `z` (2) | floor, shaped wall (2, 1); two attitude limits (2, -) |
 //!
 //! Every drawn disturbance is a [`SinusoidSum`] scaled to the robot's Assumption-1
 //! bounds up to the observer's order; the robot scenarios draw their initial states in
@@ -45,6 +46,7 @@ pub mod acc;
 pub mod campaign;
 pub mod flexible_joint;
 pub mod moving_obstacle;
+pub mod quadrotor;
 pub mod rng;
 pub mod signal;
 pub mod slider;
