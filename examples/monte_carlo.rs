@@ -80,6 +80,8 @@
 //! | `acc`, baseline | 1000 | 955 | -8.472 / -7.411 / -6.414 / -3.503 | 4.38 (bound 0) | 0 | 0 | 10.0 s (99.9) | 7.7 |
 //! | `flexible_joint`, DRCBF, 10 s at 2 ms | 1000 | 0 | 0.040385 / 0.040864 / 0.041194 / 0.042172 | -5.00e-6 | 0 | 130 | 54.4 s (18.4) | 6.9 to 7.7 |
 //! | `flexible_joint`, baseline | 1000 | 917 | -0.1959 / -0.1643 / -0.1342 / -0.0591 | 0.423 (bound 0) | 0 | 0 | 34.6 s (28.9) | 7.7 |
+//! | `quadrotor`, DRCBF, 6 s at 5 ms | 1000 | 0 | 0.006512 / 0.007651 / 0.008892 / 0.011012 | -2.04e-5 | 0 | 43 | 12.4 s (80.7) | 4.4 to 5 |
+//! | `quadrotor`, baseline | 1000 | 920 | -0.1675 / -0.1418 / -0.1171 / -0.0513 | 0.284 (bound 0) | 0 | 5 | 4.4 s (226.3) | 4.4 |
 //!
 //! The 10 000 unicycle runs took 104 s of processor time (10 ms a run) in 195 s: the
 //! campaign had about half of the two cores. Its failed QPs are the samples at which
