@@ -22,7 +22,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use drcbf::decide::qp::clarabel::ClarabelQp;
 use drcbf::decide::qp::dense::DenseQp;
-use drcbf::decide::qp::{QpData, QpSettings, QpSolver};
+use drcbf::decide::qp::{QpData, QpSettings, QpSolver, RowSet};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -124,7 +124,7 @@ fn bench(c: &mut Criterion) {
 
     let mut dense = DenseQp::new(3, 5, settings).expect("dense back-end");
     let report = dense.solve(&data, &mut z).expect("the QP is feasible");
-    assert_eq!(report.active.bits(), 0b10001, "{report:?}");
+    assert_eq!(report.active, RowSet::from_rows(&[0, 4]), "{report:?}");
     c.bench_function("qp/uav_dense_warm", |b| {
         b.iter(|| black_box(dense.solve(black_box(&data), &mut z).map(|r| r.iterations)))
     });

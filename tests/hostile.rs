@@ -212,7 +212,7 @@ fn many_inputs_and_barriers_work_and_too_many_rows_are_refused() {
     let step = ctl.step_with_reference(0.0, &[0.5; 8], &[10.0; 8]).unwrap();
     assert!(step.status.is_solved());
     assert!(step.u.iter().all(|u| *u < 10.0));
-    // Bounds on all 8 inputs: 16 + 16 rows; more than 64 rows would be refused with a
+    // Bounds on all 8 inputs: 16 + 16 rows; more than 256 rows would be refused with a
     // typed error, never a panic.
     let mut builder = Controller::builder(Wide);
     for input in Input::<Wide>::all() {

@@ -118,7 +118,11 @@ fn check(solver: &mut ClarabelQp, p: &Dense, feasible: bool, tally: &mut Tally) 
         match outcome {
             Err(QpError::PrimalInfeasible { rows }) => {
                 assert!(!rows.is_empty());
-                assert!(rows.bits() >> p.m == 0, "rows {rows} beyond {}", p.m);
+                assert!(
+                    rows.is_subset(RowSet::first(p.m)),
+                    "rows {rows} beyond {}",
+                    p.m
+                );
                 // plausible: the reported rows alone are infeasible (with margin)
                 let sub = p.restricted(rows);
                 assert!(
@@ -252,7 +256,7 @@ fn disabled_rows_are_ignored_and_zero_rows_checked() {
         (z[0] - 1.0).abs() < 1e-12 && (z[1] - 4.0).abs() < 1e-12,
         "{z:?}"
     );
-    assert_eq!(r.active, RowSet::from_bits(0b011));
+    assert_eq!(r.active, RowSet::from_rows(&[0, 1]));
     assert_eq!(solver.multipliers()[2], 0.0);
     // an enabled zero row with b >= 0 holds trivially
     d.set_row(2, &[0.0, 0.0], 0.0).unwrap();
@@ -264,7 +268,7 @@ fn disabled_rows_are_ignored_and_zero_rows_checked() {
     assert_eq!(
         solver.solve(&d, &mut z),
         Err(QpError::PrimalInfeasible {
-            rows: RowSet::from_bits(0b100)
+            rows: RowSet::single(2)
         })
     );
     assert_eq!(z, before, "z changed on error");
@@ -273,7 +277,7 @@ fn disabled_rows_are_ignored_and_zero_rows_checked() {
     assert_eq!(
         solver.solve(&d, &mut z),
         Err(QpError::PrimalInfeasible {
-            rows: RowSet::from_bits(0b101)
+            rows: RowSet::from_rows(&[0, 2])
         })
     );
     d.disable_row(2).unwrap();
@@ -320,7 +324,7 @@ fn data_errors_are_reported_with_their_location() {
         })
     );
     assert!(ClarabelQp::new(0, 1, QpSettings::default()).is_err());
-    assert!(ClarabelQp::new(1, 65, QpSettings::default()).is_err());
+    assert!(ClarabelQp::new(1, 257, QpSettings::default()).is_err());
     let bad = QpSettings {
         check_tolerance: 0.0,
         ..QpSettings::default()

@@ -252,7 +252,11 @@ fn check_with(p: &Dense, feasible: bool, tol: f64, clarabel_cost: Option<f64>) {
     } else {
         match outcome {
             Err(QpError::PrimalInfeasible { rows }) => {
-                assert!(rows.bits() >> p.m == 0, "rows {rows} beyond {}", p.m);
+                assert!(
+                    rows.is_subset(RowSet::first(p.m)),
+                    "rows {rows} beyond {}",
+                    p.m
+                );
                 assert!(
                     is_irreducible_infeasible(p, rows),
                     "rows {rows} are not an irreducible infeasible subsystem of {p:?}"
@@ -484,7 +488,8 @@ fn any_warm_start_guess_gives_the_cold_solution() {
         let mut z_cold = vec![0.0; p.n];
         cold.solve(&data, &mut z_cold).unwrap();
         let mut guessed = DenseQp::new(p.n, p.m, QpSettings::default()).unwrap();
-        let guess = RowSet::from_bits(rng.next_u64());
+        let bits = rng.next_u64();
+        let guess: RowSet = (0..64).filter(|i| bits >> i & 1 == 1).collect();
         guessed.set_warm_start(guess);
         assert_eq!(guessed.warm_start(), guess.intersection(RowSet::first(p.m)));
         let mut z = vec![0.0; p.n];
@@ -523,7 +528,7 @@ fn disabled_rows_are_ignored_and_zero_rows_checked() {
         (z[0] - 1.0).abs() < 1e-14 && (z[1] - 4.0).abs() < 1e-14,
         "{z:?}"
     );
-    assert_eq!(r.active, RowSet::from_bits(0b011));
+    assert_eq!(r.active, RowSet::from_rows(&[0, 1]));
     assert_eq!(solver.multipliers()[2], 0.0);
     d.set_row(2, &[0.0, 0.0], 0.0).unwrap();
     solver.solve(&d, &mut z).unwrap();
@@ -534,7 +539,7 @@ fn disabled_rows_are_ignored_and_zero_rows_checked() {
     assert_eq!(
         solver.solve(&d, &mut z),
         Err(QpError::PrimalInfeasible {
-            rows: RowSet::from_bits(0b100)
+            rows: RowSet::single(2)
         })
     );
     assert_eq!(z, before, "z changed on error");
@@ -543,7 +548,7 @@ fn disabled_rows_are_ignored_and_zero_rows_checked() {
     assert_eq!(
         solver.solve(&d, &mut z),
         Err(QpError::PrimalInfeasible {
-            rows: RowSet::from_bits(0b101)
+            rows: RowSet::from_rows(&[0, 2])
         })
     );
     d.disable_row(2).unwrap();
@@ -598,7 +603,7 @@ fn data_errors_are_reported_with_their_location() {
         })
     );
     assert!(DenseQp::new(0, 1, QpSettings::default()).is_err());
-    assert!(DenseQp::new(1, 65, QpSettings::default()).is_err());
+    assert!(DenseQp::new(1, 257, QpSettings::default()).is_err());
     let bad = QpSettings {
         feasibility_tolerance: 2.0,
         ..QpSettings::default()
@@ -684,12 +689,34 @@ fn make_solver_builds_the_chosen_back_end() {
         }
     }
     assert_eq!(QpBackend::Auto.resolve(8, 64), QpBackend::Dense);
+    assert_eq!(QpBackend::Auto.resolve(8, 256), QpBackend::Dense);
     assert_eq!(QpBackend::Auto.resolve(9, 1), QpBackend::Clarabel);
     assert_eq!(QpBackend::Dense.resolve(20, 1), QpBackend::Dense);
-    assert!(matches!(
-        make_solver(QpBackend::Clarabel, 1, 65, QpSettings::default()),
-        Err(QpError::UnsupportedSize { .. })
-    ));
+    for backend in [QpBackend::Auto, QpBackend::Dense, QpBackend::Clarabel] {
+        assert_eq!(
+            make_solver(backend, 2, 256, QpSettings::default())
+                .unwrap()
+                .dimensions(),
+            (2, 256)
+        );
+        for n_vars in [2, 9] {
+            let error = make_solver(backend, n_vars, 257, QpSettings::default())
+                .err()
+                .expect("257 rows are refused");
+            assert_eq!(
+                error,
+                QpError::UnsupportedSize {
+                    n_vars,
+                    n_rows: 257
+                }
+            );
+            assert!(
+                error
+                    .to_string()
+                    .contains("257 rows (need >= 1 variable, <= 256 rows)")
+            );
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------

@@ -365,7 +365,7 @@ pub fn enumerate(p: &Dense, tol: f64) -> Option<Reference> {
                 z,
                 lambda,
                 objective,
-                active: RowSet::from_bits(mask),
+                active: RowSet::from_rows(&rows),
             });
         }
     }

@@ -162,6 +162,8 @@ pub struct ClarabelQp {
     // certificate workspace
     certificate: Vec<f64>,
     cert_basis: Vec<f64>,
+    /// The certificate restricted to a support and projected, by row.
+    projected: Vec<f64>,
 }
 
 impl ClarabelQp {
@@ -241,6 +243,7 @@ impl ClarabelQp {
             lambda_polish: vec![0.0; m],
             certificate: vec![0.0; m],
             cert_basis: vec![0.0; n * m],
+            projected: vec![0.0; m],
         })
     }
 
@@ -269,7 +272,7 @@ impl ClarabelQp {
             if zero_row {
                 if bi < 0.0 {
                     return Err(QpError::PrimalInfeasible {
-                        rows: RowSet::from_bits(1 << i),
+                        rows: RowSet::single(i),
                     });
                 }
                 continue;
@@ -796,7 +799,8 @@ impl ClarabelQp {
                 }
             }
             // y_p = y_S - Q Q^T y_S, twice
-            let mut y_p = [0.0f64; super::MAX_ROWS];
+            let y_p = &mut self.projected;
+            y_p.fill(0.0);
             for i in support {
                 y_p[i] = self.certificate[i];
             }
@@ -817,7 +821,7 @@ impl ClarabelQp {
             }
             let dropped: RowSet = support.iter().filter(|&i| y_p[i] <= 0.0).collect();
             if !dropped.is_empty() {
-                support = RowSet::from_bits(support.bits() & !dropped.bits());
+                support = support.difference(dropped);
                 continue;
             }
             // b_S^T y < 0 beyond rounding, A_S^T y = 0 to rounding

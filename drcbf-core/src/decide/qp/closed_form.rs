@@ -128,7 +128,7 @@ pub fn solve_barrier_clf(
     let safety_gain_zero = g11 == 0.0;
     if safety_gain_zero && b1 > 0.0 {
         return Err(QpError::PrimalInfeasible {
-            rows: RowSet::from_bits(1),
+            rows: RowSet::single(0),
         });
     }
     let scale = b1.abs().max(b2.abs());
@@ -456,7 +456,7 @@ mod tests {
         assert_eq!(
             e,
             QpError::PrimalInfeasible {
-                rows: RowSet::from_bits(1)
+                rows: RowSet::single(0)
             }
         );
         assert_eq!(u, [7.0; 2], "u written on error");
@@ -472,7 +472,7 @@ mod tests {
         assert_eq!(
             solver.solve(&qp, &mut [0.0; 3]),
             Err(QpError::PrimalInfeasible {
-                rows: RowSet::from_bits(1)
+                rows: RowSet::single(0)
             })
         );
     }
@@ -553,7 +553,7 @@ mod tests {
             let general = solver.solve(&qp, &mut z);
             match closed {
                 Err(e) => {
-                    prop_assert_eq!(&e, &QpError::PrimalInfeasible { rows: RowSet::from_bits(1) });
+                    prop_assert_eq!(&e, &QpError::PrimalInfeasible { rows: RowSet::single(0) });
                     prop_assert_eq!(general, Err(e));
                 }
                 Ok(sol) => {

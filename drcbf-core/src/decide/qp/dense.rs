@@ -9,8 +9,8 @@
 //!
 //! with `H` symmetric positive definite (anything else is refused with
 //! [`QpError::HessianNotPositiveDefinite`]), rows with `b_i = +inf` switched off, and a few
-//! variables and tens of rows (the DRCBF QP has `n = inputs + 1` and one row per barrier,
-//! CLF and input bound).
+//! variables and up to [`MAX_ROWS`] rows (the DRCBF QP has `n = inputs + 1` and one row per
+//! barrier, CLF and input bound).
 //!
 //! # Method
 //!
@@ -117,7 +117,7 @@
 //! let report = solver.solve(&data, &mut z)?;
 //! // both rows bind: u = 1, delta = 4, multipliers (1.04, 0.04)
 //! assert!((z[0] - 1.0).abs() < 1e-12 && (z[1] - 4.0).abs() < 1e-12);
-//! assert_eq!(report.active, RowSet::from_bits(0b011));
+//! assert_eq!(report.active, RowSet::from_rows(&[0, 1]));
 //! assert!((solver.multipliers()[0] - 1.04).abs() < 1e-12);
 //! // the next solve starts from rows {0, 1}: still optimal, no active-set change
 //! data.bounds_mut()[0] = -1.1;
@@ -126,7 +126,7 @@
 //! data.set_row(2, &[1.0, 0.0], 0.5)?;
 //! assert_eq!(
 //!     solver.solve(&data, &mut z),
-//!     Err(QpError::PrimalInfeasible { rows: RowSet::from_bits(0b101) })
+//!     Err(QpError::PrimalInfeasible { rows: RowSet::from_rows(&[0, 2]) })
 //! );
 //! # Ok::<(), QpError>(())
 //! ```
@@ -190,6 +190,8 @@ pub struct DenseQp {
     lambda_unrefined: Vec<f64>,
     /// Multipliers of the last successful solve.
     multipliers: Vec<f64>,
+    /// Certificate weights by row, for the choice of its support.
+    weights: Vec<f64>,
 }
 
 impl DenseQp {
@@ -229,6 +231,7 @@ impl DenseQp {
             dz: vec![0.0; n],
             lambda_unrefined: vec![0.0; m],
             multipliers: vec![0.0; m],
+            weights: vec![0.0; m],
         })
     }
 
@@ -271,7 +274,7 @@ impl DenseQp {
             {
                 if bi < 0.0 {
                     return Err(QpError::PrimalInfeasible {
-                        rows: RowSet::from_bits(1 << i),
+                        rows: RowSet::single(i),
                     });
                 }
                 continue;
@@ -424,10 +427,7 @@ impl DenseQp {
             .collect::<RowSet>()
             .union(skip);
         let mut best: Option<(usize, f64)> = None;
-        for i in self.enabled {
-            if in_work.contains(i) {
-                continue;
-            }
+        for i in self.enabled.difference(in_work) {
             let row = &a[i * n..(i + 1) * n];
             let (mut az, mut size) = (0.0, 0.0);
             for (aj, zj) in row.iter().zip(&self.z) {
@@ -531,7 +531,7 @@ impl DenseQp {
                             match self.certify_dependent(data, p) {
                                 e @ QpError::PrimalInfeasible { .. } => return Err(e),
                                 _ => {
-                                    for i in working.union(RowSet::from_bits(1 << p)) {
+                                    for i in working.union(RowSet::single(p)) {
                                         self.transform_row(data, i);
                                     }
                                 }
@@ -631,7 +631,7 @@ impl DenseQp {
         let n = self.n;
         // normalised rows in the caller's units (the transformed rows are not needed again)
         let a = data.constraints();
-        for j in candidates.union(RowSet::from_bits(1 << p)) {
+        for j in candidates.union(RowSet::single(p)) {
             let row = &mut self.rows[j * n..(j + 1) * n];
             row.copy_from_slice(&a[j * n..(j + 1) * n]);
             let norm = norm2(row);
@@ -657,17 +657,17 @@ impl DenseQp {
     /// `p` and `candidates` (just computed) below the fractions [`SUPPORT_TOLS`] of the
     /// largest.
     fn smallest_support(&mut self, data: &QpData, p: usize, candidates: RowSet) -> QpError {
-        let mut weights = [0.0f64; MAX_ROWS];
+        self.weights.fill(0.0);
         let mut largest = 1.0f64;
         for t in 0..self.k {
-            weights[self.work[t]] = -self.dual_step[t];
+            self.weights[self.work[t]] = -self.dual_step[t];
             largest = largest.max(-self.dual_step[t]);
         }
         let mut tried: Option<RowSet> = None;
         for threshold in SUPPORT_TOLS {
             let support: RowSet = candidates
                 .iter()
-                .filter(|&j| weights[j] > threshold * largest)
+                .filter(|&j| self.weights[j] > threshold * largest)
                 .collect();
             if tried == Some(support) {
                 continue;
@@ -675,7 +675,7 @@ impl DenseQp {
             tried = Some(support);
             if self.certificate_on(data, p, support) == Ok(true) {
                 return QpError::PrimalInfeasible {
-                    rows: support.union(RowSet::from_bits(1 << p)),
+                    rows: support.union(RowSet::single(p)),
                 };
             }
         }
@@ -1042,9 +1042,9 @@ mod tests {
         assert_eq!(s.multipliers()[0], 0.0);
         assert!((s.multipliers()[1] - 1.25).abs() < 1e-14);
         assert_eq!(s.multipliers()[2], 0.0);
-        assert_eq!(r.active, RowSet::from_bits(0b010));
+        assert_eq!(r.active, RowSet::single(1));
         // warm-started from the duplicates, the tight row is found again
-        s.set_warm_start(RowSet::from_bits(0b101));
+        s.set_warm_start(RowSet::from_rows(&[0, 2]));
         let r = s.solve(&d, &mut z).unwrap();
         assert!((z[0] - 0.5).abs() < 1e-15);
         assert!(r.iterations >= 1);
@@ -1053,7 +1053,7 @@ mod tests {
     #[test]
     fn warm_start_sets_are_clipped_to_the_rows() {
         let mut s = DenseQp::new(2, 3, QpSettings::default()).unwrap();
-        s.set_warm_start(RowSet::from_bits(u64::MAX));
+        s.set_warm_start(RowSet::first(MAX_ROWS));
         assert_eq!(s.warm_start(), RowSet::first(3));
         s.reset_warm_start();
         assert!(s.warm_start().is_empty());
@@ -1100,7 +1100,7 @@ mod tests {
         assert_eq!(
             s.certify_multipliers(&d),
             Some(QpError::PrimalInfeasible {
-                rows: RowSet::from_bits(0b101)
+                rows: RowSet::from_rows(&[0, 2])
             })
         );
         // multipliers that are no certificate are not reported as one
@@ -1110,7 +1110,7 @@ mod tests {
         assert_eq!(
             s.solve(&d, &mut z),
             Err(QpError::PrimalInfeasible {
-                rows: RowSet::from_bits(0b101)
+                rows: RowSet::from_rows(&[0, 2])
             })
         );
     }

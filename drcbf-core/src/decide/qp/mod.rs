@@ -61,10 +61,19 @@ pub mod dense;
 
 use core::fmt;
 
-/// The most rows a problem may have: a [`RowSet`] is a 64-bit set.
-pub const MAX_ROWS: usize = 64;
+/// The most rows a problem may have: a [`RowSet`] holds the rows `0..MAX_ROWS`.
+///
+/// Every back-end reports the active rows of a solution and the rows of an infeasible
+/// subsystem as a [`RowSet`] (a fixed-size `Copy` bitset of 32 bytes, so that a solve
+/// allocates nothing), so this is the most rows [`QpData`] and every back-end accept; a
+/// larger problem is refused with [`QpError::UnsupportedSize`].
+pub const MAX_ROWS: usize = 256;
 
-/// A set of constraint rows (a bitset over at most [`MAX_ROWS`] rows; no allocation).
+/// The 64-bit words of a [`RowSet`].
+const WORDS: usize = MAX_ROWS / 64;
+
+/// A set of constraint rows: a bitset over the rows `0..MAX_ROWS` ([`MAX_ROWS`] is 256),
+/// `Copy`, no allocation.
 ///
 /// Used for the rows that are active at a solution and for the rows of an infeasible
 /// subsystem.
@@ -77,82 +86,158 @@ pub const MAX_ROWS: usize = 64;
 /// assert!(rows.contains(3) && !rows.contains(1));
 /// assert_eq!(rows.iter().collect::<Vec<_>>(), vec![0, 3]);
 /// assert_eq!(rows.to_string(), "{0, 3}");
+/// assert_eq!(rows, RowSet::from_rows(&[3, 0]));
+/// assert_eq!(RowSet::single(200).union(rows).to_string(), "{0, 3, 200}");
+/// assert!(!rows.insert(256));
 /// ```
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub struct RowSet(u64);
+pub struct RowSet([u64; WORDS]);
 
 impl RowSet {
     /// The set with no rows.
     pub const fn empty() -> Self {
-        Self(0)
+        Self([0; WORDS])
+    }
+
+    /// The set with the one row `row` (empty if `row >= MAX_ROWS`, which no set can hold).
+    pub const fn single(row: usize) -> Self {
+        let mut set = Self::empty();
+        set.insert(row);
+        set
+    }
+
+    /// The set of `rows` (in any order; duplicates count once, rows `>= MAX_ROWS` are
+    /// dropped).
+    pub const fn from_rows(rows: &[usize]) -> Self {
+        let mut set = Self::empty();
+        let mut k = 0;
+        while k < rows.len() {
+            set.insert(rows[k]);
+            k += 1;
+        }
+        set
     }
 
     /// The set with the rows `0..rows` (all rows if `rows >= MAX_ROWS`).
     pub const fn first(rows: usize) -> Self {
-        if rows >= MAX_ROWS {
-            Self(u64::MAX)
-        } else {
-            Self((1u64 << rows) - 1)
+        let mut words = [0; WORDS];
+        let mut w = 0;
+        while w < WORDS {
+            let low = 64 * w;
+            words[w] = if rows >= low + 64 {
+                u64::MAX
+            } else if rows > low {
+                (1u64 << (rows - low)) - 1
+            } else {
+                0
+            };
+            w += 1;
         }
-    }
-
-    /// The set whose bit `i` is the membership of row `i`.
-    pub const fn from_bits(bits: u64) -> Self {
-        Self(bits)
-    }
-
-    /// The membership bits (bit `i` for row `i`).
-    pub const fn bits(self) -> u64 {
-        self.0
+        Self(words)
     }
 
     /// Adds `row`; returns whether it was newly added (`false` if already present or if
     /// `row >= MAX_ROWS`, which no set can hold).
-    pub fn insert(&mut self, row: usize) -> bool {
-        if row >= MAX_ROWS || self.contains(row) {
+    pub const fn insert(&mut self, row: usize) -> bool {
+        if row >= MAX_ROWS {
             return false;
         }
-        self.0 |= 1u64 << row;
-        true
+        let (word, bit) = (row / 64, 1u64 << (row % 64));
+        let added = self.0[word] & bit == 0;
+        self.0[word] |= bit;
+        added
     }
 
     /// Removes `row`; returns whether it was present.
-    pub fn remove(&mut self, row: usize) -> bool {
-        if !self.contains(row) {
+    pub const fn remove(&mut self, row: usize) -> bool {
+        if row >= MAX_ROWS {
             return false;
         }
-        self.0 &= !(1u64 << row);
-        true
+        let (word, bit) = (row / 64, 1u64 << (row % 64));
+        let present = self.0[word] & bit != 0;
+        self.0[word] &= !bit;
+        present
     }
 
     /// Whether `row` is in the set.
     pub const fn contains(self, row: usize) -> bool {
-        row < MAX_ROWS && (self.0 >> row) & 1 == 1
+        row < MAX_ROWS && (self.0[row / 64] >> (row % 64)) & 1 == 1
     }
 
     /// The number of rows in the set.
     pub const fn len(self) -> usize {
-        self.0.count_ones() as usize
+        let mut count = 0;
+        let mut w = 0;
+        while w < WORDS {
+            count += self.0[w].count_ones() as usize;
+            w += 1;
+        }
+        count
     }
 
     /// Whether the set has no rows.
     pub const fn is_empty(self) -> bool {
-        self.0 == 0
+        let mut w = 0;
+        while w < WORDS {
+            if self.0[w] != 0 {
+                return false;
+            }
+            w += 1;
+        }
+        true
     }
 
     /// The rows in both sets.
     pub const fn intersection(self, other: Self) -> Self {
-        Self(self.0 & other.0)
+        let mut words = self.0;
+        let mut w = 0;
+        while w < WORDS {
+            words[w] &= other.0[w];
+            w += 1;
+        }
+        Self(words)
     }
 
     /// The rows in either set.
     pub const fn union(self, other: Self) -> Self {
-        Self(self.0 | other.0)
+        let mut words = self.0;
+        let mut w = 0;
+        while w < WORDS {
+            words[w] |= other.0[w];
+            w += 1;
+        }
+        Self(words)
+    }
+
+    /// The rows of `self` that are not in `other`.
+    pub const fn difference(self, other: Self) -> Self {
+        let mut words = self.0;
+        let mut w = 0;
+        while w < WORDS {
+            words[w] &= !other.0[w];
+            w += 1;
+        }
+        Self(words)
+    }
+
+    /// Whether every row of `self` is in `other`.
+    pub const fn is_subset(self, other: Self) -> bool {
+        self.difference(other).is_empty()
     }
 
     /// The rows in ascending order.
-    pub fn iter(self) -> RowSetIter {
-        RowSetIter(self.0)
+    pub const fn iter(self) -> RowSetIter {
+        let mut rest = [0; WORDS - 1];
+        let mut w = 1;
+        while w < WORDS {
+            rest[w - 1] = self.0[w];
+            w += 1;
+        }
+        RowSetIter {
+            bits: self.0[0],
+            base: 0,
+            rest,
+        }
     }
 }
 
@@ -194,21 +279,55 @@ impl FromIterator<usize> for RowSet {
     }
 }
 
-/// Iterator over the rows of a [`RowSet`] in ascending order.
+/// Iterator over the rows of a [`RowSet`] in ascending order (zero words are skipped).
+///
+/// The words are only ever indexed by constants (the word being returned is `bits`, the
+/// ones after it `rest`, shifted down as the iteration moves on) and the iteration ends as
+/// soon as the words left are all zero, so the compiler can keep the iterator of a loop in
+/// registers and a set of rows below 64 costs one word.
 #[derive(Clone, Debug)]
-pub struct RowSetIter(u64);
+pub struct RowSetIter {
+    /// The rows not yet returned of the current word.
+    bits: u64,
+    /// The first row of the current word.
+    base: usize,
+    /// The words after the current one, in order.
+    rest: [u64; WORDS - 1],
+}
 
 impl Iterator for RowSetIter {
     type Item = usize;
     fn next(&mut self) -> Option<usize> {
-        if self.0 == 0 {
-            return None;
+        while self.bits == 0 {
+            let mut any = 0;
+            for w in self.rest {
+                any |= w;
+            }
+            if any == 0 {
+                return None;
+            }
+            self.bits = self.rest[0];
+            self.rest.copy_within(1.., 0);
+            self.rest[WORDS - 2] = 0;
+            self.base += 64;
         }
-        let row = self.0.trailing_zeros() as usize;
-        self.0 &= self.0 - 1;
+        let row = self.base + self.bits.trailing_zeros() as usize;
+        self.bits &= self.bits - 1;
         Some(row)
     }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let mut left = self.bits.count_ones() as usize;
+        for w in self.rest {
+            left += w.count_ones() as usize;
+        }
+        (left, Some(left))
+    }
 }
+
+impl ExactSizeIterator for RowSetIter {}
+
+impl core::iter::FusedIterator for RowSetIter {}
 
 /// Which part of the problem data an entry belongs to (for error messages).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -306,7 +425,8 @@ pub enum QpError {
     },
     /// A problem must have at least one variable and at most [`MAX_ROWS`] rows.
     #[error(
-        "unsupported problem size: {n_vars} variables, {n_rows} rows (need >= 1 variable, <= 64 rows)"
+        "unsupported problem size: {n_vars} variables, {n_rows} rows (need >= 1 variable, <= {max_rows} rows)",
+        max_rows = MAX_ROWS
     )]
     UnsupportedSize {
         /// Number of variables requested.
@@ -812,11 +932,13 @@ pub trait QpSolver {
 /// [`QpBackend::DENSE_MAX_VARS`] variables and [`QpBackend::DENSE_MAX_ROWS`] rows, which
 /// covers every DRCBF controller with up to 7 inputs, and [`QpBackend::Clarabel`] beyond.
 /// The dense back-end requires a positive definite `H` (the DRCBF cost is); choose
-/// `Clarabel` explicitly for a semidefinite one.
+/// `Clarabel` explicitly for a semidefinite one. No back-end takes more than [`MAX_ROWS`]
+/// rows (the size of a [`RowSet`]).
 ///
 /// ```
 /// use drcbf_core::decide::qp::QpBackend;
 /// assert_eq!(QpBackend::default().resolve(3, 5), QpBackend::Dense);
+/// assert_eq!(QpBackend::Auto.resolve(2, 68), QpBackend::Dense);
 /// assert_eq!(QpBackend::Auto.resolve(9, 5), QpBackend::Clarabel);
 /// assert_eq!(QpBackend::Clarabel.resolve(3, 5), QpBackend::Clarabel);
 /// ```
@@ -834,7 +956,9 @@ pub enum QpBackend {
 impl QpBackend {
     /// The most variables for which `Auto` picks the dense back-end.
     pub const DENSE_MAX_VARS: usize = 8;
-    /// The most rows for which `Auto` picks the dense back-end.
+    /// The most rows for which `Auto` picks the dense back-end: all that a problem may have
+    /// ([`MAX_ROWS`]). Its cost grows linearly in the rows (each active-set iteration scans
+    /// them), and with a few variables it stays far below Clarabel's at every size allowed.
     pub const DENSE_MAX_ROWS: usize = MAX_ROWS;
 
     /// The concrete back-end for a problem of `n_vars` variables and `n_rows` rows: `Auto`
@@ -1129,28 +1253,168 @@ mod tests {
         assert!(s.is_empty());
         assert!(s.insert(63));
         assert!(!s.insert(63));
-        assert!(!s.insert(64));
         assert!(s.insert(5));
         assert_eq!(s.len(), 2);
         assert_eq!(s.iter().collect::<Vec<_>>(), vec![5, 63]);
         assert!(s.remove(63));
         assert!(!s.remove(63));
-        assert_eq!(s, RowSet::from_bits(1 << 5));
-        assert_eq!(RowSet::first(3).bits(), 0b111);
-        assert_eq!(RowSet::first(64).len(), 64);
+        assert_eq!(s, RowSet::single(5));
+        assert_eq!(RowSet::first(3), RowSet::from_rows(&[0, 1, 2]));
         assert_eq!(
-            [1usize, 2, 99].into_iter().collect::<RowSet>().to_string(),
-            "{1, 2}"
+            [1usize, 2, 99, 300]
+                .into_iter()
+                .collect::<RowSet>()
+                .to_string(),
+            "{1, 2, 99}"
         );
+        assert_eq!(RowSet::first(2).union(RowSet::single(2)), RowSet::first(3));
         assert_eq!(
-            RowSet::first(2).union(RowSet::from_bits(4)),
-            RowSet::first(3)
-        );
-        assert_eq!(
-            RowSet::first(2).intersection(RowSet::from_bits(6)),
-            RowSet::from_bits(2)
+            RowSet::first(2).intersection(RowSet::from_rows(&[1, 2])),
+            RowSet::single(1)
         );
         assert_eq!(format!("{:?}", RowSet::empty()), "RowSet{}");
+        assert_eq!(format!("{:?}", RowSet::from_rows(&[3, 0])), "RowSet{0, 3}");
+    }
+
+    #[test]
+    fn row_set_spans_four_words() {
+        // the first and last row of every 64-bit word, and the ends of the range
+        let edges = [0, 63, 64, 127, 128, 191, 192, 255];
+        let mut s = RowSet::empty();
+        for (k, &row) in edges.iter().enumerate() {
+            assert!(!s.contains(row));
+            assert!(s.insert(row), "row {row}");
+            assert!(s.contains(row));
+            assert_eq!(s.len(), k + 1);
+            assert_eq!(RowSet::single(row).iter().collect::<Vec<_>>(), vec![row]);
+        }
+        assert_eq!(s.iter().collect::<Vec<_>>(), edges);
+        assert_eq!(s.iter().len(), edges.len());
+        assert_eq!(
+            s,
+            RowSet::from_rows(&[255, 0, 128, 63, 191, 64, 192, 127, 0])
+        );
+        assert_eq!(s.to_string(), "{0, 63, 64, 127, 128, 191, 192, 255}");
+        // beyond the range: refused, never held
+        for row in [256, 257, 1000, usize::MAX] {
+            assert!(!s.insert(row));
+            assert!(!s.contains(row));
+            assert!(!s.remove(row));
+            assert!(RowSet::single(row).is_empty());
+        }
+        assert_eq!(s.len(), edges.len());
+        assert_eq!(RowSet::from_rows(&[256, 300]), RowSet::empty());
+        // removing the only row of a word leaves the others in order
+        assert!(s.remove(64) && s.remove(127));
+        assert_eq!(
+            s.iter().collect::<Vec<_>>(),
+            vec![0, 63, 128, 191, 192, 255]
+        );
+        // first(k) at and around the word boundaries
+        for k in [0, 1, 63, 64, 65, 127, 128, 200, 255, 256, 257, usize::MAX] {
+            let f = RowSet::first(k);
+            assert_eq!(f.len(), k.min(MAX_ROWS), "first({k})");
+            assert_eq!(
+                f.iter().collect::<Vec<_>>(),
+                (0..k.min(MAX_ROWS)).collect::<Vec<_>>()
+            );
+        }
+        assert!(RowSet::first(0).is_empty());
+        // set operations across words
+        let a = RowSet::from_rows(&[1, 63, 64, 130, 255]);
+        let b = RowSet::from_rows(&[63, 65, 130, 200]);
+        assert_eq!(
+            a.union(b),
+            RowSet::from_rows(&[1, 63, 64, 65, 130, 200, 255])
+        );
+        assert_eq!(a.intersection(b), RowSet::from_rows(&[63, 130]));
+        assert_eq!(a.difference(b), RowSet::from_rows(&[1, 64, 255]));
+        assert!(a.intersection(b).is_subset(a) && !a.is_subset(b));
+        assert!(RowSet::empty().is_subset(b));
+        assert!(RowSet::first(MAX_ROWS).is_subset(RowSet::first(usize::MAX)));
+        // const construction
+        const SET: RowSet = RowSet::from_rows(&[2, 70]);
+        const { assert!(SET.contains(70) && SET.len() == 2 && !SET.contains(256)) };
+    }
+
+    #[test]
+    fn row_set_iteration_is_fused_and_exact() {
+        let mut it = RowSet::from_rows(&[5, 64, 250]).iter();
+        assert_eq!(it.size_hint(), (3, Some(3)));
+        assert_eq!(it.next(), Some(5));
+        assert_eq!(it.len(), 2);
+        assert_eq!(it.next(), Some(64));
+        assert_eq!(it.next(), Some(250));
+        assert_eq!(it.len(), 0);
+        assert_eq!(it.next(), None);
+        assert_eq!(it.next(), None);
+        assert_eq!(RowSet::empty().iter().next(), None);
+    }
+
+    mod row_set_model {
+        use super::super::{MAX_ROWS, RowSet};
+        use proptest::prelude::*;
+        use std::collections::BTreeSet;
+
+        /// Rows mostly within the range, some beyond it.
+        fn rows() -> impl Strategy<Value = Vec<usize>> {
+            prop::collection::vec(
+                prop_oneof![8 => 0..MAX_ROWS, 1 => MAX_ROWS..MAX_ROWS + 40],
+                0..80,
+            )
+        }
+
+        fn model(rows: &[usize]) -> BTreeSet<usize> {
+            rows.iter().copied().filter(|&r| r < MAX_ROWS).collect()
+        }
+
+        fn same(set: RowSet, model: &BTreeSet<usize>) -> Result<(), TestCaseError> {
+            prop_assert_eq!(
+                set.iter().collect::<Vec<_>>(),
+                model.iter().copied().collect::<Vec<_>>()
+            );
+            prop_assert_eq!(set.len(), model.len());
+            prop_assert_eq!(set.is_empty(), model.is_empty());
+            Ok(())
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(500))]
+
+            #[test]
+            fn matches_a_btree_set(
+                a in rows(),
+                b in rows(),
+                removed in rows(),
+                probes in rows(),
+            ) {
+                // insert and remove one by one, with their return values
+                let mut set = RowSet::empty();
+                let mut reference = BTreeSet::new();
+                for &r in &a {
+                    prop_assert_eq!(set.insert(r), r < MAX_ROWS && reference.insert(r));
+                }
+                for &r in &removed {
+                    prop_assert_eq!(set.remove(r), reference.remove(&r));
+                }
+                same(set, &reference)?;
+                for &r in &probes {
+                    prop_assert_eq!(set.contains(r), reference.contains(&r));
+                }
+                // the binary operations
+                let (sa, sb) = (RowSet::from_rows(&a), b.iter().copied().collect::<RowSet>());
+                let (ma, mb) = (model(&a), model(&b));
+                same(sa, &ma)?;
+                same(sb, &mb)?;
+                same(sa.union(sb), &ma.union(&mb).copied().collect())?;
+                same(sa.intersection(sb), &ma.intersection(&mb).copied().collect())?;
+                same(sa.difference(sb), &ma.difference(&mb).copied().collect())?;
+                prop_assert_eq!(sa.is_subset(sb), ma.is_subset(&mb));
+                prop_assert_eq!(sa == sb, ma == mb);
+                let shown = ma.iter().map(|r| r.to_string()).collect::<Vec<_>>().join(", ");
+                prop_assert_eq!(sa.to_string(), format!("{{{shown}}}"));
+            }
+        }
     }
 
     #[test]
@@ -1206,7 +1470,19 @@ mod tests {
                 n_rows: 1
             })
         );
-        assert!(QpData::new(1, 65).is_err());
+        assert!(QpData::new(1, MAX_ROWS).is_ok());
+        let too_many = QpData::new(1, MAX_ROWS + 1).unwrap_err();
+        assert_eq!(
+            too_many,
+            QpError::UnsupportedSize {
+                n_vars: 1,
+                n_rows: 257
+            }
+        );
+        assert_eq!(
+            too_many.to_string(),
+            "unsupported problem size: 1 variables, 257 rows (need >= 1 variable, <= 256 rows)"
+        );
         assert_eq!(
             qp.set_row(3, &[1.0, 1.0], 0.0),
             Err(QpError::RowOutOfRange { row: 3, rows: 3 })
@@ -1232,7 +1508,7 @@ mod tests {
         assert!(r.within(1e-15), "{r:?}");
         assert_eq!(
             qp.active_rows(&[1.0, 1.0], 1e-9).unwrap(),
-            RowSet::from_bits(1)
+            RowSet::single(0)
         );
         assert_eq!(qp.objective(&[1.0, 1.0]).unwrap(), 1.0);
         // wrong multiplier: stationarity fails; infeasible point: primal fails
