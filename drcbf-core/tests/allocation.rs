@@ -161,6 +161,61 @@ fn dense_qp_solves_allocate_nothing() {
 }
 
 #[test]
+fn dense_qp_solves_beyond_64_rows_allocate_nothing() {
+    use drcbf_core::decide::qp::dense::DenseQp;
+    use drcbf_core::decide::qp::{QpData, QpError, QpSettings, QpSolver};
+    // 3 variables, 200 rows: the polytope a_k z <= 1 with unit normals spread over the
+    // sphere, the reference moving around outside it, and every seventh solve row 199 set
+    // to z_0 >= 2, which the polytope excludes (the conflict is beyond the first 64 rows)
+    let m = 200;
+    let mut data = QpData::new(3, m).unwrap();
+    data.set_hessian_diagonal(&[1.0, 1.0, 1.0]).unwrap();
+    for k in 0..m {
+        let height = 1.0 - 2.0 * (k as f64 + 0.5) / m as f64;
+        let radius = (1.0 - height * height).sqrt();
+        let angle = 2.399_963_229_728_653 * k as f64;
+        let row = [radius * angle.cos(), radius * angle.sin(), height];
+        data.set_row(k, &row, 1.0).unwrap();
+    }
+    let mut solver = DenseQp::new(3, m, QpSettings::default()).unwrap();
+    let mut z = [0.0; 3];
+    let fill = |data: &mut QpData, k: usize| {
+        let t = 0.1 * k as f64;
+        data.linear_mut()
+            .copy_from_slice(&[-3.0 * t.cos(), -3.0 * t.sin(), -1.0]);
+        if k % 7 == 3 {
+            data.set_row(m - 1, &[-1.0, 0.0, 0.0], -2.0).unwrap();
+        } else {
+            data.disable_row(m - 1).unwrap();
+        }
+    };
+    fill(&mut data, 0);
+    solver.solve(&data, &mut z).unwrap();
+    let (mut solved, mut infeasible) = (0, 0);
+    let n = allocations_during(|| {
+        for k in 1..300 {
+            fill(&mut data, k);
+            if k % 5 == 0 {
+                solver.reset_warm_start();
+            }
+            match solver.solve(&data, &mut z) {
+                Ok(report) => {
+                    solved += 1;
+                    assert!(!report.active.is_empty());
+                }
+                Err(QpError::PrimalInfeasible { rows }) => {
+                    infeasible += 1;
+                    assert!(rows.contains(m - 1), "{rows}");
+                }
+                Err(e) => panic!("step {k}: {e:?}"),
+            }
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 299 solves");
+    assert_eq!((solved, infeasible), (256, 43));
+}
+
+#[test]
 fn simulation_records_samples_without_allocating_per_sample() {
     use drcbf_core::simulate::{SimSettings, Sinusoids, simulate};
     // A record of a small system stores every sample inline: the allocations of a run

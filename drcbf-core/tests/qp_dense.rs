@@ -9,7 +9,9 @@
 //! `1e-9 .. 1e-4`), infeasible by construction (a planted Farkas certificate), and
 //! controller-shaped (two inputs, a slack of weight 0.01, four barrier rows, the CLF row
 //! and optional input bounds). Feasibility is decided by the enumeration on tightened and
-//! loosened bounds; ambiguous problems are skipped.
+//! loosened bounds; ambiguous problems are skipped. Problems of 65 to 256 rows, too many
+//! for the enumeration, have a planted minimiser or a planted conflict whose answer is
+//! known by construction.
 
 // Dense linear algebra on row-major buffers reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
@@ -503,6 +505,200 @@ fn any_warm_start_guess_gives_the_cold_solution() {
         }
         // the final working set, reused on the same data, is optimal at once
         assert_eq!(guessed.solve(&data, &mut z).unwrap().iterations, 0);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// more rows than one 64-bit word
+
+/// `n` variables and `m` rows with a known minimiser `v`: the rows `binding` (independent,
+/// at most `n`) pass through `v` with multipliers in `[0.5, 2]`, every other row holds at
+/// `v` with a margin in `[0.1, 10]`, `H` is positive definite and `c = -(H v + A^T lambda)`.
+/// Returns the problem, `v` and the multipliers.
+fn planted_minimiser(
+    rng: &mut Rng,
+    n: usize,
+    m: usize,
+    binding: &[usize],
+) -> (Dense, Vec<f64>, Vec<f64>) {
+    let h = random_hessian(rng, n);
+    let v: Vec<f64> = (0..n).map(|_| rng.uniform(-3.0, 3.0)).collect();
+    let (mut a, mut b, mut lambda) = (vec![0.0; m * n], vec![0.0; m], vec![0.0; m]);
+    for i in 0..m {
+        for j in 0..n {
+            a[i * n + j] = rng.uniform(-1.0, 1.0);
+        }
+        let av: f64 = (0..n).map(|j| a[i * n + j] * v[j]).sum();
+        if binding.contains(&i) {
+            b[i] = av;
+            lambda[i] = rng.uniform(0.5, 2.0);
+        } else {
+            b[i] = av + rng.uniform(0.1, 10.0);
+        }
+    }
+    let c = (0..n)
+        .map(|j| {
+            -(0..n).map(|k| h[j * n + k] * v[k]).sum::<f64>()
+                - (0..m).map(|i| lambda[i] * a[i * n + j]).sum::<f64>()
+        })
+        .collect();
+    (Dense { n, m, h, c, a, b }, v, lambda)
+}
+
+#[test]
+fn planted_minimisers_beyond_64_rows() {
+    let mut rng = Rng(64);
+    let cases: [(usize, usize, &[usize]); 5] = [
+        (2, 65, &[64]),
+        (3, 100, &[2, 64, 99]),
+        (3, 100, &[70, 71]),
+        (4, 200, &[0, 63, 128, 199]),
+        (4, 256, &[64, 127, 191, 255]),
+    ];
+    for (n, m, binding) in cases {
+        for _ in 0..10 {
+            let (p, v, lambda) = planted_minimiser(&mut rng, n, m, binding);
+            let data = p.to_data();
+            let expected = RowSet::from_rows(binding);
+            let mut dense = DenseQp::new(n, m, QpSettings::default()).unwrap();
+            let mut z = vec![0.0; n];
+            let report = dense.solve(&data, &mut z).unwrap();
+            for j in 0..n {
+                assert!(
+                    (z[j] - v[j]).abs() <= 1e-10 * max_abs(&v).max(1.0),
+                    "{z:?} vs {v:?}"
+                );
+            }
+            for i in 0..m {
+                let got = dense.multipliers()[i];
+                assert!(
+                    (got - lambda[i]).abs() <= 1e-9,
+                    "row {i}: {got} vs {}",
+                    lambda[i]
+                );
+            }
+            assert_eq!(report.active, expected, "{n} x {m}");
+            assert_eq!(dense.warm_start(), expected);
+            // warm-started from its own working set the solve takes no iteration
+            assert_eq!(dense.solve(&data, &mut z).unwrap().iterations, 0);
+            let mut clarabel = ClarabelQp::new(n, m, QpSettings::default()).unwrap();
+            let mut zc = vec![0.0; n];
+            let clarabel_report = clarabel.solve(&data, &mut zc).unwrap();
+            for j in 0..n {
+                assert!(
+                    (zc[j] - v[j]).abs() <= 1e-8 * max_abs(&v).max(1.0),
+                    "{zc:?} vs {v:?}"
+                );
+            }
+            assert_eq!(clarabel_report.active, expected, "Clarabel, {n} x {m}");
+        }
+    }
+}
+
+/// Three variables and `m` rows with one planted conflict on the rows `[p, q, r]`: random
+/// orthogonal unit normals `a_p`, `a_q` with bounds in `[0.5, 1.5]`, and
+/// `a_r = -(alpha a_p + beta a_q)`, `b_r = -(alpha b_p + beta b_q) - gap`, so that
+/// `y = (alpha, beta, 1)` is a Farkas certificate; every other row `a_i z <= 10 |a_i|` holds
+/// on the ball of radius 10, which contains a point of the problem without any one of
+/// `p`, `q`, `r`. The conflict is thus the only irreducible infeasible subsystem. Returns
+/// the problem and the certificate (by row).
+fn planted_conflict(rng: &mut Rng, m: usize, [p, q, r]: [usize; 3]) -> (Dense, Vec<f64>) {
+    let n = 3;
+    let unit = |rng: &mut Rng, against: Option<&[f64]>| loop {
+        let mut v: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        if let Some(w) = against {
+            let d: f64 = v.iter().zip(w).map(|(x, y)| x * y).sum();
+            v.iter_mut().zip(w).for_each(|(x, y)| *x -= d * y);
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 0.1 {
+            return v.into_iter().map(|x| x / norm).collect::<Vec<f64>>();
+        }
+    };
+    let mut a = vec![0.0; m * n];
+    let mut b = vec![0.0; m];
+    for i in 0..m {
+        let row: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        b[i] = 10.0 * row.iter().map(|x| x * x).sum::<f64>().sqrt();
+        a[i * n..(i + 1) * n].copy_from_slice(&row);
+    }
+    let ap = unit(rng, None);
+    let aq = unit(rng, Some(&ap));
+    let (alpha, beta) = (rng.uniform(0.5, 2.0), rng.uniform(0.5, 2.0));
+    a[p * n..(p + 1) * n].copy_from_slice(&ap);
+    a[q * n..(q + 1) * n].copy_from_slice(&aq);
+    for j in 0..n {
+        a[r * n + j] = -(alpha * ap[j] + beta * aq[j]);
+    }
+    b[p] = rng.uniform(0.5, 1.5);
+    b[q] = rng.uniform(0.5, 1.5);
+    b[r] = -(alpha * b[p] + beta * b[q]) - rng.uniform(0.1, 1.0);
+    let mut y = vec![0.0; m];
+    (y[p], y[q], y[r]) = (alpha, beta, 1.0);
+    let h = random_hessian(rng, n);
+    let c = (0..n).map(|_| rng.uniform(-5.0, 5.0)).collect();
+    (Dense { n, m, h, c, a, b }, y)
+}
+
+#[test]
+fn planted_conflicts_beyond_64_rows_are_named() {
+    let mut rng = Rng(100);
+    let cases: [(usize, [usize; 3]); 4] = [
+        (100, [5, 66, 99]),
+        (100, [64, 65, 3]),
+        (200, [63, 64, 190]),
+        (256, [0, 130, 255]),
+    ];
+    for (m, conflict) in cases {
+        let expected = RowSet::from_rows(&conflict);
+        for _ in 0..10 {
+            let (p, y) = planted_conflict(&mut rng, m, conflict);
+            // the planted certificate: y >= 0, A^T y = 0, b^T y < 0, supported on the conflict
+            let support: RowSet = (0..m).filter(|&i| y[i] > 0.0).collect();
+            assert_eq!(support, expected);
+            for j in 0..p.n {
+                let aty: f64 = (0..m).map(|i| p.a[i * p.n + j] * y[i]).sum();
+                assert!(aty.abs() < 1e-12, "A^T y = {aty}");
+            }
+            assert!((0..m).map(|i| p.b[i] * y[i]).sum::<f64>() < -0.05);
+            assert!(is_irreducible_infeasible(&p, expected));
+            let mut data = p.to_data();
+            let mut dense = DenseQp::new(p.n, m, QpSettings::default()).unwrap();
+            let mut clarabel = ClarabelQp::new(p.n, m, QpSettings::default()).unwrap();
+            let mut z = vec![0.0; p.n];
+            // the dense back-end names exactly the conflict; Clarabel's certificate is
+            // verified but not reduced, so it names an infeasible subsystem: one that holds
+            // the conflict (on these problems, every row)
+            assert_eq!(
+                dense.solve(&data, &mut z),
+                Err(QpError::PrimalInfeasible { rows: expected }),
+                "dense, {m} rows"
+            );
+            match clarabel.solve(&data, &mut z) {
+                Err(QpError::PrimalInfeasible { rows }) => {
+                    assert!(expected.is_subset(rows), "Clarabel: {rows}");
+                    assert!(rows.is_subset(RowSet::first(m)), "Clarabel: {rows}");
+                }
+                other => panic!("Clarabel, {m} rows: {other:?}"),
+            }
+            assert!(z.iter().all(|v| *v == 0.0), "z written on error");
+            // without any one row of the conflict the problem is feasible, and both
+            // back-ends find the same minimiser
+            for &i in &conflict {
+                let (row, bound) = (p.row(i).to_vec(), p.b[i]);
+                data.disable_row(i).unwrap();
+                let (mut zd, mut zc) = (vec![0.0; p.n], vec![0.0; p.n]);
+                let rd = dense.solve(&data, &mut zd).unwrap();
+                let rc = clarabel.solve(&data, &mut zc).unwrap();
+                let dz: Vec<f64> = zd.iter().zip(&zc).map(|(x, y)| x - y).collect();
+                assert!(
+                    max_abs(&dz) <= 1e-8 * max_abs(&zd).max(1.0),
+                    "{zd:?} vs {zc:?}"
+                );
+                assert!(!rd.active.contains(i) && !rc.active.contains(i));
+                data.set_row(i, &row, bound).unwrap();
+            }
+        }
     }
 }
 
