@@ -9,20 +9,15 @@
 //! safety filter of an outward reference. `step_vs_barriers/bounded_<backend>/N` has the
 //! input bounds `|a_x|, |a_y| <= 8` (N + 4 rows), `step_vs_barriers/unbounded_<backend>/N`
 //! has none (N rows), and `step_vs_barriers/bounded_clarabel_forced/N` forces Clarabel for
-//! comparison. The back-end `Auto` picks is in the name. Every back-end holds at most 64
-//! rows (`QpData`, `RowSet`), so the 68-row controllers of 64 bounded barriers are not
-//! built: the bench prints the build error and skips them.
+//! comparison. The back-end `Auto` picks is in the name (the dense one at every size here,
+//! up to the 68 rows of 64 bounded barriers). The robot is in `tests/polygon`, shared with
+//! `tests/many_barriers.rs`.
 //!
 //! Timed by the benchmarking thread's CPU clock (`benches/common`), not the wall clock.
-
-// The polygons' coefficients are cosines and sines written out to 12 digits; some are
-// 1/sqrt(2).
-#![allow(clippy::approx_constant)]
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use drcbf::System;
 use drcbf::decide::clf::{Clf, ClfRow};
-use drcbf::decide::controller::{BuildError, Controller};
 use drcbf::decide::qp::clarabel::ClarabelQp;
 use drcbf::decide::qp::dense::DenseQp;
 use drcbf::decide::qp::{QpBackend, QpData, QpSettings, QpSolver};
@@ -31,179 +26,15 @@ use drcbf::estimate::Estimates;
 use drcbf::estimate::SourceKind;
 use drcbf::estimate::bound::{BoundMethod, ChannelEstimator};
 use drcbf::estimate::observer::{DisturbanceObserver, ObserverGains};
-use drcbf::estimate::{ChannelSpec, ObserverUpdate};
-use drcbf::model::{Barrier, Input};
 use drcbf::robots::uav::{Parameters, Run, Timing};
 use std::hint::black_box;
 
 mod common;
 use common::ThreadCpuTime;
 
-/// Declares a point robot with the listed half-plane barriers.
-macro_rules! point_robot {
-    ($(#[$doc:meta])* $name:ident { $($barriers:tt)* }) => {
-        drcbf::system! {
-            $(#[$doc])*
-            #[derive(Copy)]
-            pub struct $name {
-                states { px, py, vx, vy }
-                inputs { ax, ay }
-                disturbances { wx -> px, wy -> py }
-                dynamics {
-                    dot(px) = vx + wx;
-                    dot(py) = vy + wy;
-                    dot(vx) = ax;
-                    dot(vy) = ay;
-                }
-                barriers { $($barriers)* }
-            }
-        }
-    };
-}
-
-point_robot! {
-    /// A point robot kept in one half-plane barrier `10 - p_x >= 0`.
-    Polygon1 {
-        h00 = 10.0 - (1.0 * px + 0.0 * py);
-    }
-}
-point_robot! {
-    /// A point robot kept in the regular 4-gon of inradius 10 (one half-plane barrier per side).
-    Polygon4 {
-        h00 = 10.0 - (1.0 * px + 0.0 * py);
-        h01 = 10.0 - (0.0 * px + 1.0 * py);
-        h02 = 10.0 - (-1.0 * px + 0.0 * py);
-        h03 = 10.0 - (0.0 * px + -1.0 * py);
-    }
-}
-point_robot! {
-    /// A point robot kept in the regular 16-gon of inradius 10 (one half-plane barrier per side).
-    Polygon16 {
-        h00 = 10.0 - (1.0 * px + 0.0 * py);
-        h01 = 10.0 - (0.923879532511 * px + 0.382683432365 * py);
-        h02 = 10.0 - (0.707106781187 * px + 0.707106781187 * py);
-        h03 = 10.0 - (0.382683432365 * px + 0.923879532511 * py);
-        h04 = 10.0 - (0.0 * px + 1.0 * py);
-        h05 = 10.0 - (-0.382683432365 * px + 0.923879532511 * py);
-        h06 = 10.0 - (-0.707106781187 * px + 0.707106781187 * py);
-        h07 = 10.0 - (-0.923879532511 * px + 0.382683432365 * py);
-        h08 = 10.0 - (-1.0 * px + 0.0 * py);
-        h09 = 10.0 - (-0.923879532511 * px + -0.382683432365 * py);
-        h10 = 10.0 - (-0.707106781187 * px + -0.707106781187 * py);
-        h11 = 10.0 - (-0.382683432365 * px + -0.923879532511 * py);
-        h12 = 10.0 - (0.0 * px + -1.0 * py);
-        h13 = 10.0 - (0.382683432365 * px + -0.923879532511 * py);
-        h14 = 10.0 - (0.707106781187 * px + -0.707106781187 * py);
-        h15 = 10.0 - (0.923879532511 * px + -0.382683432365 * py);
-    }
-}
-point_robot! {
-    /// A point robot kept in the regular 64-gon of inradius 10 (one half-plane barrier per side).
-    Polygon64 {
-        h00 = 10.0 - (1.0 * px + 0.0 * py);
-        h01 = 10.0 - (0.995184726672 * px + 0.09801714033 * py);
-        h02 = 10.0 - (0.980785280403 * px + 0.195090322016 * py);
-        h03 = 10.0 - (0.956940335732 * px + 0.290284677254 * py);
-        h04 = 10.0 - (0.923879532511 * px + 0.382683432365 * py);
-        h05 = 10.0 - (0.881921264348 * px + 0.471396736826 * py);
-        h06 = 10.0 - (0.831469612303 * px + 0.55557023302 * py);
-        h07 = 10.0 - (0.773010453363 * px + 0.634393284164 * py);
-        h08 = 10.0 - (0.707106781187 * px + 0.707106781187 * py);
-        h09 = 10.0 - (0.634393284164 * px + 0.773010453363 * py);
-        h10 = 10.0 - (0.55557023302 * px + 0.831469612303 * py);
-        h11 = 10.0 - (0.471396736826 * px + 0.881921264348 * py);
-        h12 = 10.0 - (0.382683432365 * px + 0.923879532511 * py);
-        h13 = 10.0 - (0.290284677254 * px + 0.956940335732 * py);
-        h14 = 10.0 - (0.195090322016 * px + 0.980785280403 * py);
-        h15 = 10.0 - (0.09801714033 * px + 0.995184726672 * py);
-        h16 = 10.0 - (0.0 * px + 1.0 * py);
-        h17 = 10.0 - (-0.09801714033 * px + 0.995184726672 * py);
-        h18 = 10.0 - (-0.195090322016 * px + 0.980785280403 * py);
-        h19 = 10.0 - (-0.290284677254 * px + 0.956940335732 * py);
-        h20 = 10.0 - (-0.382683432365 * px + 0.923879532511 * py);
-        h21 = 10.0 - (-0.471396736826 * px + 0.881921264348 * py);
-        h22 = 10.0 - (-0.55557023302 * px + 0.831469612303 * py);
-        h23 = 10.0 - (-0.634393284164 * px + 0.773010453363 * py);
-        h24 = 10.0 - (-0.707106781187 * px + 0.707106781187 * py);
-        h25 = 10.0 - (-0.773010453363 * px + 0.634393284164 * py);
-        h26 = 10.0 - (-0.831469612303 * px + 0.55557023302 * py);
-        h27 = 10.0 - (-0.881921264348 * px + 0.471396736826 * py);
-        h28 = 10.0 - (-0.923879532511 * px + 0.382683432365 * py);
-        h29 = 10.0 - (-0.956940335732 * px + 0.290284677254 * py);
-        h30 = 10.0 - (-0.980785280403 * px + 0.195090322016 * py);
-        h31 = 10.0 - (-0.995184726672 * px + 0.09801714033 * py);
-        h32 = 10.0 - (-1.0 * px + 0.0 * py);
-        h33 = 10.0 - (-0.995184726672 * px + -0.09801714033 * py);
-        h34 = 10.0 - (-0.980785280403 * px + -0.195090322016 * py);
-        h35 = 10.0 - (-0.956940335732 * px + -0.290284677254 * py);
-        h36 = 10.0 - (-0.923879532511 * px + -0.382683432365 * py);
-        h37 = 10.0 - (-0.881921264348 * px + -0.471396736826 * py);
-        h38 = 10.0 - (-0.831469612303 * px + -0.55557023302 * py);
-        h39 = 10.0 - (-0.773010453363 * px + -0.634393284164 * py);
-        h40 = 10.0 - (-0.707106781187 * px + -0.707106781187 * py);
-        h41 = 10.0 - (-0.634393284164 * px + -0.773010453363 * py);
-        h42 = 10.0 - (-0.55557023302 * px + -0.831469612303 * py);
-        h43 = 10.0 - (-0.471396736826 * px + -0.881921264348 * py);
-        h44 = 10.0 - (-0.382683432365 * px + -0.923879532511 * py);
-        h45 = 10.0 - (-0.290284677254 * px + -0.956940335732 * py);
-        h46 = 10.0 - (-0.195090322016 * px + -0.980785280403 * py);
-        h47 = 10.0 - (-0.09801714033 * px + -0.995184726672 * py);
-        h48 = 10.0 - (0.0 * px + -1.0 * py);
-        h49 = 10.0 - (0.09801714033 * px + -0.995184726672 * py);
-        h50 = 10.0 - (0.195090322016 * px + -0.980785280403 * py);
-        h51 = 10.0 - (0.290284677254 * px + -0.956940335732 * py);
-        h52 = 10.0 - (0.382683432365 * px + -0.923879532511 * py);
-        h53 = 10.0 - (0.471396736826 * px + -0.881921264348 * py);
-        h54 = 10.0 - (0.55557023302 * px + -0.831469612303 * py);
-        h55 = 10.0 - (0.634393284164 * px + -0.773010453363 * py);
-        h56 = 10.0 - (0.707106781187 * px + -0.707106781187 * py);
-        h57 = 10.0 - (0.773010453363 * px + -0.634393284164 * py);
-        h58 = 10.0 - (0.831469612303 * px + -0.55557023302 * py);
-        h59 = 10.0 - (0.881921264348 * px + -0.471396736826 * py);
-        h60 = 10.0 - (0.923879532511 * px + -0.382683432365 * py);
-        h61 = 10.0 - (0.956940335732 * px + -0.290284677254 * py);
-        h62 = 10.0 - (0.980785280403 * px + -0.195090322016 * py);
-        h63 = 10.0 - (0.995184726672 * px + -0.09801714033 * py);
-    }
-}
-
-/// The point robot's state: 1 from the side `p_x <= 10`, moving outwards, so the
-/// reference below violates the nearest barrier rows.
-const ROBOT_X: [f64; 4] = [9.0, 2.0, 0.5, 0.25];
-/// The outward reference input.
-const ROBOT_REF: [f64; 2] = [5.0, 2.0];
-
-/// A safety filter of `sys` with every barrier (cascade poles 2, 2), two observers and,
-/// if `bounded`, the input bounds `|a| <= 8`, on `backend`; the build's error if it has
-/// none (every back-end holds at most 64 rows).
-fn robot_controller<Sys: System + Copy + 'static>(
-    sys: Sys,
-    bounded: bool,
-    backend: QpBackend,
-) -> Result<Controller<Sys>, BuildError> {
-    let mut builder = Controller::builder(sys)
-        .safety_filter()
-        .observers(ObserverUpdate::Continuous)
-        .qp_backend(backend)
-        .sample_time(1e-3);
-    for barrier in Barrier::<Sys>::all() {
-        builder = builder.barrier(barrier, &[2.0, 2.0]);
-    }
-    for name in ["wx", "wy"] {
-        let channel = drcbf::model::Channel::<Sys>::named(name).expect("declared");
-        let spec = ChannelSpec::bounds(&[0.5, 0.5, 0.5]).poles(&[-20.0, -30.0]);
-        builder = builder.disturbance(channel, spec);
-    }
-    if bounded {
-        for name in ["ax", "ay"] {
-            let input = Input::<Sys>::named(name).expect("declared");
-            builder = builder.input_bounds(input, -8.0, 8.0);
-        }
-    }
-    let mut ctl = builder.build()?;
-    ctl.start(0.0, &ROBOT_X).expect("feasible at the start");
-    Ok(ctl)
-}
+#[path = "../tests/polygon/mod.rs"]
+mod polygon;
+use polygon::{Polygon1, Polygon4, Polygon16, Polygon64, ROBOT_REF, ROBOT_X, robot_filter};
 
 /// Times one step of the point robot with `sys`'s barriers, bounded and unbounded.
 fn bench_robot<Sys: System + Copy + 'static>(c: &mut Criterion<ThreadCpuTime>, sys: Sys) {
@@ -225,13 +56,10 @@ fn bench_robot<Sys: System + Copy + 'static>(c: &mut Criterion<ThreadCpuTime>, s
         } else {
             label.to_string()
         };
-        let mut ctl = match robot_controller(sys, bounded, backend) {
-            Ok(ctl) => ctl,
-            Err(error) => {
-                eprintln!("step_vs_barriers/{name}/{n}: {rows} rows, not built: {error}");
-                continue;
-            }
-        };
+        let mut ctl = robot_filter(sys, bounded, backend)
+            .build()
+            .unwrap_or_else(|e| panic!("step_vs_barriers/{name}/{n}: {rows} rows: {e}"));
+        ctl.start(0.0, &ROBOT_X).expect("feasible at the start");
         let mut t = 0.0;
         let first = ctl
             .step_with_reference(t, &ROBOT_X, &ROBOT_REF)
