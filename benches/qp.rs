@@ -10,10 +10,10 @@
 //! validation, the KKT check and the report).
 //!
 //! And both back-ends against the number of rows (`qp_vs_rows/{dense,clarabel}/N`): the
-//! safety-filter QP `min 1/2 |u - u_ref|^2` over `u` in the plane, with `N = 4, 16, 64` rows
-//! `(cos a_k, sin a_k) u <= 1` (`a_k = 2 pi k / N`, a regular polygon of inradius 1) and
-//! `u_ref = (3, 1)` outside it (one or two rows bind); the dense one warm-started; timed
-//! by the thread's CPU clock.
+//! safety-filter QP `min 1/2 |u - u_ref|^2` over `u` in the plane, with `N = 4, 16, 64, 256`
+//! rows `(cos a_k, sin a_k) u <= 1` (`a_k = 2 pi k / N`, a regular polygon of inradius 1)
+//! and `u_ref = (3, 1)` outside it (one or two rows bind); the dense one warm-started; timed
+//! by the thread's CPU clock. 256 rows is the most a problem may have (`MAX_ROWS`).
 //!
 //! Each of the UAV QPs is timed twice: by the wall clock (`qp/...`), and by the thread's CPU clock
 //! (`qp_cpu/...`, `CLOCK_THREAD_CPUTIME_ID`), which leaves out the time the thread waits
@@ -83,7 +83,7 @@ fn polygon_qp(n: usize) -> QpData {
 fn bench_rows(c: &mut Criterion) {
     let settings = QpSettings::default();
     let mut group = c.benchmark_group("qp_vs_rows");
-    for n in [4, 16, 64] {
+    for n in [4, 16, 64, 256] {
         let data = polygon_qp(n);
         let (mut z, mut zc) = ([0.0; 2], [0.0; 2]);
         let mut dense = DenseQp::new(2, n, settings).expect("dense back-end");
