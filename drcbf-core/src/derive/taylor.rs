@@ -34,7 +34,9 @@
 //!
 //! Jets are handles into a [`Tape`]: an arena of coefficient blocks that is made current
 //! for the duration of [`Tape::record`] and reused between evaluations, so evaluating
-//! allocates nothing once the arena has grown to its working size.
+//! allocates nothing once the arena has grown to its working size. Each jet records how
+//! many of its blocks `t^0, t^1, ..` are written (the rest read as zero), so a new jet
+//! is never zero-filled and an operation touches only the blocks up to the active order.
 
 // Series recurrences read neighbouring coefficients: index loops are clearer.
 #![allow(clippy::needless_range_loop)]
@@ -258,10 +260,18 @@ fn enumerate(
 }
 
 /// The arena behind a set of jets: coefficients of every recorded value.
+///
+/// Jet `id` owns `slots[id * stride..(id + 1) * stride]`, of which only the first
+/// `live[id]` blocks are written: the blocks above read as zero. Storage is kept between
+/// recordings and never zero-filled on allocation, so an operation writes exactly the
+/// blocks it computes and reads an operand's blocks only below its `live` count.
 #[derive(Debug, Default)]
 struct Arena {
     basis: Basis,
+    /// Coefficient storage: its length is the high-water mark (a multiple of the stride).
     slots: Vec<f64>,
+    /// Per jet: the number of written blocks `t^0..`; the number of jets is its length.
+    live: Vec<u8>,
     scratch: [Vec<f64>; 3],
     /// Highest block computed by operations (`<= basis.order`).
     active: usize,
@@ -285,6 +295,7 @@ impl Arena {
                 times_variable: Vec::new(),
             },
             slots: Vec::new(),
+            live: Vec::new(),
             scratch: [Vec::new(), Vec::new(), Vec::new()],
             active: 0,
             poisoned: false,
@@ -296,15 +307,24 @@ impl Arena {
     }
 
     fn len(&self) -> u32 {
-        let s = self.stride();
-        self.slots.len().checked_div(s).unwrap_or(0) as u32
+        self.live.len() as u32
     }
 
-    fn alloc(&mut self) -> u32 {
-        let id = self.len();
+    /// A new jet with no written block, or `None` without a basis (outside a recording,
+    /// where the arena must stay empty).
+    fn alloc(&mut self) -> Option<u32> {
         let s = self.stride();
-        self.slots.resize(self.slots.len() + s, 0.0);
-        id
+        if s == 0 {
+            self.poisoned = true;
+            return None;
+        }
+        let id = self.live.len();
+        let need = (id + 1) * s;
+        if self.slots.len() < need {
+            self.slots.resize(need, 0.0);
+        }
+        self.live.push(0);
+        Some(id as u32)
     }
 
     fn valid(&mut self, id: u32) -> bool {
@@ -315,49 +335,80 @@ impl Arena {
         ok
     }
 
-    fn range(&self, id: u32) -> core::ops::Range<usize> {
-        let s = self.stride();
-        id as usize * s..(id as usize + 1) * s
+    fn start(&self, id: u32) -> usize {
+        id as usize * self.stride()
     }
 
-    /// Allocates a jet whose coefficients are computed by `op(out, arena)` reading the
-    /// (older) operands through `inputs`.
-    fn constant(&mut self, value: f64) -> u32 {
-        let id = self.alloc();
-        let r = self.range(id);
-        // Outside a recording the arena has no basis (stride 0): the handle is invalid and
-        // reads as 0, and the arena is poisoned.
-        match self.slots.get_mut(r.start) {
-            Some(slot) => *slot = value,
-            None => self.poisoned = true,
+    /// Number of coefficients in the blocks `0..blocks`.
+    fn width(&self, blocks: usize) -> usize {
+        self.basis.offsets[blocks]
+    }
+
+    /// Makes blocks `0..=k` of jet `id` (valid) written, zero-filling the new ones.
+    fn grow(&mut self, id: u32, k: usize) {
+        let live = self.live[id as usize] as usize;
+        if live <= k {
+            let start = self.start(id);
+            let (lo, hi) = (self.width(live), self.width(k + 1));
+            self.slots[start + lo..start + hi].fill(0.0);
+            self.live[id as usize] = (k + 1) as u8;
         }
-        id
     }
 
+    /// A jet holding `value` in its constant term (no block above is written).
+    fn constant(&mut self, value: f64) -> u32 {
+        match self.alloc() {
+            Some(id) => {
+                let start = self.start(id);
+                self.slots[start] = value;
+                self.live[id as usize] = 1;
+                id
+            }
+            None => u32::MAX,
+        }
+    }
+
+    /// `sa a + sb b` over blocks `0..=active`.
     fn linear(&mut self, a: u32, b: u32, sa: f64, sb: f64) -> u32 {
         if !(self.valid(a) && self.valid(b)) {
             return self.nan();
         }
-        let id = self.alloc();
-        let n = self.basis.offset(self.active + 1);
-        let (ra, rb, ro) = (self.range(a), self.range(b), self.range(id));
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let blocks = self.active + 1;
+        let (la, lb) = (
+            self.width((self.live[a as usize] as usize).min(blocks)),
+            self.width((self.live[b as usize] as usize).min(blocks)),
+        );
+        let n = self.width(blocks);
+        let (sa0, sb0, so) = (self.start(a), self.start(b), self.start(id));
         for k in 0..n {
-            self.slots[ro.start + k] =
-                sa * self.slots[ra.start + k] + sb * self.slots[rb.start + k];
+            let x = if k < la { self.slots[sa0 + k] } else { 0.0 };
+            let y = if k < lb { self.slots[sb0 + k] } else { 0.0 };
+            self.slots[so + k] = sa * x + sb * y;
         }
+        self.live[id as usize] = blocks as u8;
         id
     }
 
+    /// `s a` over blocks `0..=active`.
     fn scale(&mut self, a: u32, s: f64) -> u32 {
         if !self.valid(a) {
             return self.nan();
         }
-        let id = self.alloc();
-        let n = self.basis.offset(self.active + 1);
-        let (ra, ro) = (self.range(a), self.range(id));
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let blocks = self.active + 1;
+        let n = self.width(blocks);
+        let la = self.width((self.live[a as usize] as usize).min(blocks));
+        let (sa0, so) = (self.start(a), self.start(id));
         for k in 0..n {
-            self.slots[ro.start + k] = s * self.slots[ra.start + k];
+            let x = if k < la { self.slots[sa0 + k] } else { 0.0 };
+            self.slots[so + k] = s * x;
         }
+        self.live[id as usize] = blocks as u8;
         id
     }
 
@@ -370,16 +421,30 @@ impl Arena {
         if !(self.valid(a) && self.valid(b)) {
             return self.nan();
         }
-        let id = self.alloc();
-        let (ra, rb, ro) = (self.range(a), self.range(b), self.range(id));
-        let (old, new) = self.slots.split_at_mut(ro.start);
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let blocks = self.active + 1;
+        let (la, lb) = (
+            self.live[a as usize] as usize,
+            self.live[b as usize] as usize,
+        );
+        let n = self.width(blocks);
+        let (sa0, sb0, so) = (self.start(a), self.start(b), self.start(id));
+        let s = self.stride();
+        let (old, new) = self.slots.split_at_mut(so);
+        let out = &mut new[..n];
+        out.fill(0.0);
         mul_into(
             &self.basis,
             self.active,
-            &old[ra],
-            &old[rb],
-            &mut new[..ro.len()],
+            &old[sa0..sa0 + s],
+            la,
+            &old[sb0..sb0 + s],
+            lb,
+            out,
         );
+        self.live[id as usize] = blocks as u8;
         id
     }
 
@@ -388,39 +453,54 @@ impl Arena {
         if !self.valid(a) {
             return self.nan();
         }
-        let s = self.stride();
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let blocks = self.active + 1;
+        let n = self.width(blocks);
         let k_max = self.active.min(coef.len().saturating_sub(1));
-        let ra = self.range(a);
-        let [n, r, t] = &mut self.scratch;
-        n.clear();
-        n.extend_from_slice(&self.slots[ra]);
-        n[0] = 0.0;
+        let la = (self.live[a as usize] as usize).min(blocks);
+        let sa0 = self.start(a);
+        let [nil, r, t] = &mut self.scratch;
+        nil.clear();
+        nil.extend_from_slice(&self.slots[sa0..sa0 + self.basis.offsets[la]]);
+        nil.resize(n, 0.0);
+        nil[0] = 0.0;
         r.clear();
-        r.resize(s, 0.0);
+        r.resize(n, 0.0);
         t.clear();
-        t.resize(s, 0.0);
+        t.resize(n, 0.0);
         r[0] = coef[k_max];
         for k in (0..k_max).rev() {
-            t.iter_mut().for_each(|v| *v = 0.0);
-            mul_into(&self.basis, self.active, n, r, t);
+            t.fill(0.0);
+            mul_into(&self.basis, self.active, nil, blocks, r, blocks, t);
             t[0] += coef[k];
             core::mem::swap(r, t);
         }
-        let id = self.alloc();
-        let ro = self.range(id);
-        self.slots[ro].copy_from_slice(&self.scratch[1]);
+        let so = self.start(id);
+        self.slots[so..so + n].copy_from_slice(&self.scratch[1]);
+        self.live[id as usize] = blocks as u8;
         id
     }
 }
 
-/// `out += a * b` over blocks `0..=active` (out must be zero or an accumulator).
+/// `out += a * b` over blocks `0..=active`, where `a` has `la` written blocks and `b` has
+/// `lb` (the blocks above are zero); `out` covers at least the blocks `0..=active`.
 ///
 /// Zero coefficients of `a` are skipped, so pass the sparser factor first.
-fn mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
+fn mul_into(
+    basis: &Basis,
+    active: usize,
+    a: &[f64],
+    la: usize,
+    b: &[f64],
+    lb: usize,
+    out: &mut [f64],
+) {
     let n1 = basis.order + 1;
-    for i in 0..=active {
+    for i in 0..la.min(active + 1) {
         let a_blk = &a[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
-        for j in 0..=(active - i) {
+        for j in 0..lb.min(active + 1 - i) {
             let b_blk = &b[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
             let oc = basis.offsets[i + j];
             let out_blk = &mut out[oc..oc + basis.prefix[i + j]];
@@ -475,15 +555,17 @@ impl Jet {
             if self.id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
                 return 0.0;
             }
-            let off = ar.range(self.id).start + ar.basis.offset(k) + a;
-            ar.slots[off]
+            if k >= ar.live[self.id as usize] as usize {
+                return 0.0;
+            }
+            ar.slots[ar.start(self.id) + ar.basis.offset(k) + a]
         })
     }
 
     fn unary(self, phi: impl FnOnce(f64, usize, &mut [f64; MAX_ORDER + 1])) -> Jet {
         with_arena(|ar| {
             let c = if self.id < ar.len() {
-                ar.slots[ar.range(self.id).start]
+                ar.slots[ar.start(self.id)]
             } else {
                 f64::NAN
             };
@@ -761,7 +843,7 @@ impl Tape {
     /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// ```
     pub fn record<R>(&mut self, f: impl FnOnce(&mut Recorder) -> R) -> Result<R, TapeError> {
-        self.arena.slots.clear();
+        self.arena.live.clear();
         self.arena.active = self.arena.basis.order;
         self.arena.poisoned = false;
         let swapped = ARENA.with(|cell| match cell.try_borrow_mut() {
@@ -810,8 +892,9 @@ impl Recorder {
     pub fn time(&mut self, value: f64, rate: f64) -> Jet {
         let id = with_arena(|ar| {
             let id = ar.constant(value);
-            if ar.basis.order >= 1 {
-                let start = ar.range(id).start + ar.basis.offset(1);
+            if id < ar.len() && ar.basis.order >= 1 {
+                ar.grow(id, 1);
+                let start = ar.start(id) + ar.basis.offset(1);
                 ar.slots[start] = rate;
             }
             id
@@ -836,10 +919,7 @@ impl Recorder {
 
     /// Drops every jet recorded after the first `len` (their handles become invalid).
     pub fn truncate(&mut self, len: u32) {
-        with_arena(|ar| {
-            let s = ar.stride();
-            ar.slots.truncate(len as usize * s);
-        });
+        with_arena(|ar| ar.live.truncate(len as usize));
     }
 
     /// Whether an operation met an invalid handle (its results are NaN).
@@ -865,9 +945,13 @@ impl Recorder {
             if k + shift > order || !ar.valid(dst.id) || !ar.valid(src.id) {
                 return;
             }
+            if k >= ar.live[src.id as usize] as usize {
+                return;
+            }
+            ar.grow(dst.id, k + shift);
             let count = ar.basis.monomial_count();
-            let src_off = ar.range(src.id).start + ar.basis.offset(k);
-            let dst_off = ar.range(dst.id).start + ar.basis.offset(k + shift);
+            let src_off = ar.start(src.id) + ar.basis.offset(k);
+            let dst_off = ar.start(dst.id) + ar.basis.offset(k + shift);
             let limit = ar.basis.block_len(k + shift);
             for a in 0..ar.basis.block_len(k) {
                 let target = match variable {
@@ -897,13 +981,14 @@ impl Recorder {
             if !ar.valid(jet.id) || out.len() < (order + 1) * width {
                 return;
             }
-            let base = ar.range(jet.id).start;
+            let base = ar.start(jet.id);
+            let live = ar.live[jet.id as usize] as usize;
             let mut fact = 1.0;
             for k in 0..=order {
                 if k > 0 {
                     fact *= k as f64;
                 }
-                let len = ar.basis.block_len(k);
+                let len = if k < live { ar.basis.block_len(k) } else { 0 };
                 let src = &ar.slots[base + ar.basis.offset(k)..base + ar.basis.offset(k) + len];
                 let dst = &mut out[k * width..(k + 1) * width];
                 for (d, s) in dst.iter_mut().zip(src) {
@@ -918,7 +1003,8 @@ impl Recorder {
     pub fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
         with_arena(|ar| {
             if k <= ar.basis.order && a < ar.basis.block_len(k) && ar.valid(dst.id) {
-                let off = ar.range(dst.id).start + ar.basis.offset(k) + a;
+                ar.grow(dst.id, k);
+                let off = ar.start(dst.id) + ar.basis.offset(k) + a;
                 ar.slots[off] += value;
             }
         });
@@ -1075,6 +1161,58 @@ mod tests {
         )
         .unwrap();
         m < basis.monomial_count() && basis.exponents(m) == want
+    }
+
+    #[test]
+    fn blocks_above_the_active_order_read_zero_and_storage_never_leaks() {
+        // Storage is reused without zero fill: a second recording must not see the
+        // coefficients of the first, and blocks above the active order read as zero.
+        let basis = Basis::new(
+            3,
+            &[Variable {
+                weight: 1,
+                linear: false,
+            }],
+        )
+        .unwrap();
+        let e = basis.variable_monomial(0).unwrap();
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let x = rec.time(0.7, 1.3);
+            rec.add_coefficient(x, 2, e, 0.9);
+            let y = (x * x).exp() + x.sin() * x - x.constant(2.0);
+            assert!(y.coefficient(3, 0) != 0.0);
+        })
+        .unwrap();
+        tape.record(|rec| {
+            rec.set_active_order(1);
+            let x = rec.time(0.7, 1.3);
+            let y = (x * x).exp() + x.sin() * x - x.constant(2.0);
+            let z = x * x;
+            rec.set_active_order(3);
+            let w = y * x + z;
+            for k in 2..=3 {
+                for m in 0..3 {
+                    assert_eq!(y.coefficient(k, m), 0.0, "y block {k}");
+                    assert_eq!(z.coefficient(k, m), 0.0, "z block {k}");
+                }
+            }
+            // w = y x + z with y, z truncated at t^1: y_0 x_1 + y_1 x_0 + z_1 at t^1,
+            // y_1 x_1 at t^2, nothing at t^3.
+            assert_eq!(w.coefficient(3, 0), 0.0);
+            assert_eq!(w.coefficient(2, 0), y.coefficient(1, 0) * 1.3);
+            // add_coefficient on a block above the written ones zero-fills the gap.
+            rec.add_coefficient(x, 3, e, 1.0);
+            assert_eq!(x.coefficient(2, 0), 0.0);
+            assert_eq!(x.coefficient(2, e), 0.0);
+            assert_eq!(x.coefficient(3, e), 1.0);
+            assert_eq!(x.coefficient(3, 0), 0.0);
+            let mut table = vec![f64::NAN; 4 * 4];
+            rec.derivative_table(z, &mut table);
+            assert_eq!(&table[4..8], &[2.0 * 0.7 * 1.3, 0.0, 0.0, 0.0][..]);
+            assert!(table[8..].iter().all(|&v| v == 0.0));
+        })
+        .unwrap();
     }
 
     #[test]
