@@ -42,7 +42,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::Scalar;
-use core::cell::RefCell;
+use core::cell::{Cell, RefCell};
 use core::fmt;
 use core::ops::{Add, Div, Mul, Neg, Sub};
 use std::collections::HashMap;
@@ -368,56 +368,72 @@ impl Arena {
         }
     }
 
+    /// The slot of a jet to write into; `None` (and the arena poisoned) for an invalid
+    /// handle or an inline constant, which has no slot.
+    fn target(&mut self, jet: Jet) -> Option<u32> {
+        match jet.0 {
+            Repr::Slot(id) if self.valid(id) => Some(id),
+            _ => {
+                self.poisoned = true;
+                None
+            }
+        }
+    }
+
+    /// Number of written blocks of jet `id` (valid) at the active order.
+    fn live_blocks(&self, id: u32) -> usize {
+        (self.live[id as usize] as usize).min(self.active + 1)
+    }
+
     /// `sa a + sb b` over blocks `0..=active`.
-    fn linear(&mut self, a: u32, b: u32, sa: f64, sb: f64) -> u32 {
+    fn linear(&mut self, a: u32, b: u32, sa: f64, sb: f64) -> Jet {
         if !(self.valid(a) && self.valid(b)) {
             return self.nan();
         }
         let Some(id) = self.alloc() else {
             return self.nan();
         };
-        let blocks = self.active + 1;
-        let (la, lb) = (
-            self.width((self.live[a as usize] as usize).min(blocks)),
-            self.width((self.live[b as usize] as usize).min(blocks)),
-        );
-        let n = self.width(blocks);
+        let (la, lb) = (self.live_blocks(a), self.live_blocks(b));
+        let (na, nb) = (self.width(la), self.width(lb));
         let (sa0, sb0, so) = (self.start(a), self.start(b), self.start(id));
-        for k in 0..n {
-            let x = if k < la { self.slots[sa0 + k] } else { 0.0 };
-            let y = if k < lb { self.slots[sb0 + k] } else { 0.0 };
-            self.slots[so + k] = sa * x + sb * y;
+        for k in 0..na.min(nb) {
+            self.slots[so + k] = sa * self.slots[sa0 + k] + sb * self.slots[sb0 + k];
         }
-        self.live[id as usize] = blocks as u8;
-        id
+        for k in nb..na {
+            self.slots[so + k] = sa * self.slots[sa0 + k] + sb * 0.0;
+        }
+        for k in na..nb {
+            self.slots[so + k] = sa * 0.0 + sb * self.slots[sb0 + k];
+        }
+        self.live[id as usize] = la.max(lb) as u8;
+        Jet::slot(id)
     }
 
-    /// `s a` over blocks `0..=active`.
-    fn scale(&mut self, a: u32, s: f64) -> u32 {
+    /// `s a + c` over blocks `0..=active` (`c` added to the constant term).
+    fn affine(&mut self, a: u32, s: f64, c: f64) -> Jet {
         if !self.valid(a) {
             return self.nan();
         }
         let Some(id) = self.alloc() else {
             return self.nan();
         };
-        let blocks = self.active + 1;
-        let n = self.width(blocks);
-        let la = self.width((self.live[a as usize] as usize).min(blocks));
+        let la = self.live_blocks(a);
         let (sa0, so) = (self.start(a), self.start(id));
-        for k in 0..n {
-            let x = if k < la { self.slots[sa0 + k] } else { 0.0 };
-            self.slots[so + k] = s * x;
+        for k in 0..self.width(la) {
+            self.slots[so + k] = s * self.slots[sa0 + k];
         }
-        self.live[id as usize] = blocks as u8;
-        id
+        self.slots[so] += c;
+        self.live[id as usize] = la as u8;
+        Jet::slot(id)
     }
 
-    fn nan(&mut self) -> u32 {
+    /// Poisons the arena and returns NaN.
+    fn nan(&mut self) -> Jet {
         self.poisoned = true;
-        self.constant(f64::NAN)
+        Jet::constant_value(f64::NAN)
     }
 
-    fn mul(&mut self, a: u32, b: u32) -> u32 {
+    fn mul(&mut self, a: u32, b: u32) -> Jet {
         if !(self.valid(a) && self.valid(b)) {
             return self.nan();
         }
@@ -445,11 +461,11 @@ impl Arena {
             out,
         );
         self.live[id as usize] = blocks as u8;
-        id
+        Jet::slot(id)
     }
 
     /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!`.
-    fn series(&mut self, a: u32, coef: &[f64]) -> u32 {
+    fn series(&mut self, a: u32, coef: &[f64]) -> Jet {
         if !self.valid(a) {
             return self.nan();
         }
@@ -480,7 +496,7 @@ impl Arena {
         let so = self.start(id);
         self.slots[so..so + n].copy_from_slice(&self.scratch[1]);
         self.live[id as usize] = blocks as u8;
-        id
+        Jet::slot(id)
     }
 }
 
@@ -526,55 +542,93 @@ fn with_arena<R>(f: impl FnOnce(&mut Arena) -> R) -> R {
     ARENA.with(|cell| f(&mut cell.borrow_mut()))
 }
 
-/// A value of the jet ring: a handle into the [`Tape`] being recorded.
+thread_local! {
+    /// Whether a [`Tape::record`] is running on this thread.
+    static RECORDING: Cell<bool> = const { Cell::new(false) };
+}
+
+/// A value of the jet ring: a handle into the [`Tape`] being recorded, or a constant held
+/// inline.
 ///
 /// Jets exist only inside [`Tape::record`]; they implement [`Scalar`], so every function
-/// of a declared system evaluates on them.
-#[derive(Clone, Copy, PartialEq, Eq)]
-pub struct Jet {
-    id: u32,
+/// of a declared system evaluates on them. A constant lifted with [`Scalar::constant`]
+/// takes no block of the tape: it is a plain number until it meets a recorded jet, and
+/// `c * a`, `c + a`, `a - c`, `a / c` are a scaling or a copy of `a` (constants combine
+/// among themselves as plain numbers, by the same formulas as in the ring). Outside a
+/// recording [`Scalar::constant`] yields NaN.
+#[derive(Clone, Copy)]
+pub struct Jet(Repr);
+
+#[derive(Clone, Copy, Debug)]
+enum Repr {
+    /// A jet of the arena (`u32::MAX`: an invalid handle).
+    Slot(u32),
+    /// A constant: only its `t^0` coefficient is nonzero.
+    Constant(f64),
 }
 
 impl Default for Jet {
     /// An invalid handle: operations on it yield NaN.
     fn default() -> Self {
-        Jet { id: u32::MAX }
+        Jet::slot(u32::MAX)
     }
 }
 
 impl fmt::Debug for Jet {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "Jet({}: {})", self.id, self.value())
+        match self.0 {
+            Repr::Slot(id) => write!(f, "Jet({id}: {})", self.value()),
+            Repr::Constant(c) => write!(f, "Jet(constant: {c})"),
+        }
     }
 }
 
 impl Jet {
+    const fn slot(id: u32) -> Jet {
+        Jet(Repr::Slot(id))
+    }
+
+    const fn constant_value(c: f64) -> Jet {
+        Jet(Repr::Constant(c))
+    }
+
     /// Coefficient of monomial `a` in the `t^k` block.
     pub fn coefficient(self, k: usize, a: usize) -> f64 {
+        let id = match self.0 {
+            Repr::Constant(c) => return if k == 0 && a == 0 { c } else { 0.0 },
+            Repr::Slot(id) => id,
+        };
         with_arena(|ar| {
-            if self.id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
+            if id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
                 return 0.0;
             }
-            if k >= ar.live[self.id as usize] as usize {
+            if k >= ar.live[id as usize] as usize {
                 return 0.0;
             }
-            ar.slots[ar.start(self.id) + ar.basis.offset(k) + a]
+            ar.slots[ar.start(id) + ar.basis.offset(k) + a]
         })
     }
 
+    /// `phi(self)` from `phi(c, k, coef)`, which writes `coef[j] = phi^(j)(c) / j!` for
+    /// `j = 0..=k`; a constant maps to the constant `coef[0]`.
     fn unary(self, phi: impl FnOnce(f64, usize, &mut [f64; MAX_ORDER + 1])) -> Jet {
+        let mut coef = [0.0; MAX_ORDER + 1];
+        let id = match self.0 {
+            Repr::Constant(c) => {
+                phi(c, 0, &mut coef);
+                return Jet::constant_value(coef[0]);
+            }
+            Repr::Slot(id) => id,
+        };
         with_arena(|ar| {
-            let c = if self.id < ar.len() {
-                ar.slots[ar.start(self.id)]
+            let c = if id < ar.len() {
+                ar.slots[ar.start(id)]
             } else {
                 f64::NAN
             };
-            let mut coef = [0.0; MAX_ORDER + 1];
             let k = ar.active.min(MAX_ORDER);
             phi(c, k, &mut coef);
-            Jet {
-                id: ar.series(self.id, &coef[..=k]),
-            }
+            ar.series(id, &coef[..=k])
         })
     }
 }
@@ -582,29 +636,36 @@ impl Jet {
 /// The highest order of the jet ring (relative degrees up to this are supported).
 pub const MAX_ORDER: usize = 12;
 
+/// `sa a + sb b`, as the ring computes it coefficient by coefficient.
+fn linear(a: Jet, b: Jet, sa: f64, sb: f64) -> Jet {
+    match (a.0, b.0) {
+        (Repr::Constant(x), Repr::Constant(y)) => Jet::constant_value(sa * x + sb * y),
+        (Repr::Slot(a), Repr::Constant(y)) => with_arena(|ar| ar.affine(a, sa, sb * y)),
+        (Repr::Constant(x), Repr::Slot(b)) => with_arena(|ar| ar.affine(b, sb, sa * x)),
+        (Repr::Slot(a), Repr::Slot(b)) => with_arena(|ar| ar.linear(a, b, sa, sb)),
+    }
+}
+
 impl Add for Jet {
     type Output = Jet;
     fn add(self, rhs: Jet) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.linear(self.id, rhs.id, 1.0, 1.0)),
-        }
+        linear(self, rhs, 1.0, 1.0)
     }
 }
 
 impl Sub for Jet {
     type Output = Jet;
     fn sub(self, rhs: Jet) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.linear(self.id, rhs.id, 1.0, -1.0)),
-        }
+        linear(self, rhs, 1.0, -1.0)
     }
 }
 
 impl Neg for Jet {
     type Output = Jet;
     fn neg(self) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.scale(self.id, -1.0)),
+        match self.0 {
+            Repr::Constant(c) => Jet::constant_value(-c),
+            Repr::Slot(a) => with_arena(|ar| ar.affine(a, -1.0, 0.0)),
         }
     }
 }
@@ -612,8 +673,12 @@ impl Neg for Jet {
 impl Mul for Jet {
     type Output = Jet;
     fn mul(self, rhs: Jet) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.mul(self.id, rhs.id)),
+        match (self.0, rhs.0) {
+            (Repr::Constant(x), Repr::Constant(y)) => Jet::constant_value(x * y),
+            (Repr::Slot(a), Repr::Constant(c)) | (Repr::Constant(c), Repr::Slot(a)) => {
+                with_arena(|ar| ar.affine(a, c, 0.0))
+            }
+            (Repr::Slot(a), Repr::Slot(b)) => with_arena(|ar| ar.mul(a, b)),
         }
     }
 }
@@ -649,8 +714,10 @@ impl Jet {
 
 impl Scalar for Jet {
     fn constant(self, value: f64) -> Self {
-        Jet {
-            id: with_arena(|ar| ar.constant(value)),
+        if RECORDING.with(Cell::get) {
+            Jet::constant_value(value)
+        } else {
+            Jet::constant_value(f64::NAN)
         }
     }
 
@@ -860,6 +927,7 @@ impl Tape {
         struct Restore<'a>(&'a mut Arena);
         impl Drop for Restore<'_> {
             fn drop(&mut self) {
+                RECORDING.with(|r| r.set(false));
                 ARENA.with(|cell| {
                     if let Ok(mut current) = cell.try_borrow_mut() {
                         core::mem::swap(&mut *current, self.0);
@@ -868,6 +936,7 @@ impl Tape {
             }
         }
         let _restore = Restore(&mut self.arena);
+        RECORDING.with(|r| r.set(true));
         let mut recorder = Recorder { _private: () };
         let out = f(&mut recorder);
         Ok(out)
@@ -882,10 +951,12 @@ pub struct Recorder {
 
 impl Recorder {
     /// A constant jet.
+    ///
+    /// Unlike [`Scalar::constant`], the jet takes a block of the tape, so its
+    /// coefficients can be set with [`Recorder::add_coefficient`] and
+    /// [`Recorder::accumulate_shifted`].
     pub fn constant(&mut self, value: f64) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.constant(value)),
-        }
+        Jet::slot(with_arena(|ar| ar.constant(value)))
     }
 
     /// The jet `value + rate t` (a time-like variable).
@@ -899,7 +970,7 @@ impl Recorder {
             }
             id
         });
-        Jet { id }
+        Jet::slot(id)
     }
 
     /// Limits operations to the blocks `t^0..t^k` (the rest is left zero).
@@ -942,27 +1013,46 @@ impl Recorder {
     ) {
         with_arena(|ar| {
             let order = ar.basis.order;
-            if k + shift > order || !ar.valid(dst.id) || !ar.valid(src.id) {
+            if k + shift > order {
                 return;
             }
-            if k >= ar.live[src.id as usize] as usize {
+            let Some(dst) = ar.target(dst) else {
+                return;
+            };
+            let src = match src.0 {
+                // A constant has only the coefficient 1 of block 0.
+                Repr::Constant(c) => {
+                    if k == 0 {
+                        let target = match variable {
+                            None => 0,
+                            Some(v) => ar.basis.variable_monomial(v).unwrap_or(usize::MAX),
+                        };
+                        if target < ar.basis.block_len(shift) {
+                            ar.grow(dst, shift);
+                            let off = ar.start(dst) + ar.basis.offset(shift) + target;
+                            ar.slots[off] += scale * c;
+                        }
+                    }
+                    return;
+                }
+                Repr::Slot(id) if ar.valid(id) => id,
+                Repr::Slot(_) => return,
+            };
+            if k >= ar.live[src as usize] as usize {
                 return;
             }
-            ar.grow(dst.id, k + shift);
+            ar.grow(dst, k + shift);
             let count = ar.basis.monomial_count();
-            let src_off = ar.start(src.id) + ar.basis.offset(k);
-            let dst_off = ar.start(dst.id) + ar.basis.offset(k + shift);
+            let src_off = ar.start(src) + ar.basis.offset(k);
+            let dst_off = ar.start(dst) + ar.basis.offset(k + shift);
             let limit = ar.basis.block_len(k + shift);
             for a in 0..ar.basis.block_len(k) {
                 let target = match variable {
                     None => a,
-                    Some(v) => {
-                        let t = ar.basis.times_variable[v * count + a];
-                        if t == u32::MAX {
-                            continue;
-                        }
-                        t as usize
-                    }
+                    Some(v) => match ar.basis.times_variable.get(v * count + a) {
+                        Some(&t) if t != u32::MAX => t as usize,
+                        _ => continue,
+                    },
                 };
                 if target < limit {
                     let val = ar.slots[src_off + a];
@@ -978,11 +1068,20 @@ impl Recorder {
         with_arena(|ar| {
             let order = ar.basis.order;
             let width = ar.basis.block_len(order);
-            if !ar.valid(jet.id) || out.len() < (order + 1) * width {
+            if out.len() < (order + 1) * width {
                 return;
             }
-            let base = ar.start(jet.id);
-            let live = ar.live[jet.id as usize] as usize;
+            let id = match jet.0 {
+                Repr::Constant(c) => {
+                    out.fill(0.0);
+                    out[0] = c;
+                    return;
+                }
+                Repr::Slot(id) if ar.valid(id) => id,
+                Repr::Slot(_) => return,
+            };
+            let base = ar.start(id);
+            let live = ar.live[id as usize] as usize;
             let mut fact = 1.0;
             for k in 0..=order {
                 if k > 0 {
@@ -1002,9 +1101,12 @@ impl Recorder {
     /// Adds `value` to coefficient `a` of block `k` of `dst`.
     pub fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
         with_arena(|ar| {
-            if k <= ar.basis.order && a < ar.basis.block_len(k) && ar.valid(dst.id) {
-                ar.grow(dst.id, k);
-                let off = ar.start(dst.id) + ar.basis.offset(k) + a;
+            if k > ar.basis.order || a >= ar.basis.block_len(k) {
+                return;
+            }
+            if let Some(dst) = ar.target(dst) {
+                ar.grow(dst, k);
+                let off = ar.start(dst) + ar.basis.offset(k) + a;
                 ar.slots[off] += value;
             }
         });
@@ -1213,6 +1315,204 @@ mod tests {
             assert!(table[8..].iter().all(|&v| v == 0.0));
         })
         .unwrap();
+    }
+
+    /// The ring of the comparisons below: two errors (weights 1 and 2) and an input.
+    fn mixed_basis(order: usize) -> Basis {
+        Basis::new(
+            order,
+            &[
+                Variable {
+                    weight: 1,
+                    linear: false,
+                },
+                Variable {
+                    weight: 2,
+                    linear: false,
+                },
+                Variable {
+                    weight: 1,
+                    linear: true,
+                },
+            ],
+        )
+        .unwrap()
+    }
+
+    /// A jet with every coefficient set: `x0 + sum c_(k,m) m t^k`.
+    fn dense_jet(rec: &mut Recorder, basis: &Basis, x0: f64, seed: u64) -> Jet {
+        let x = rec.constant(x0);
+        let mut s = seed | 1;
+        for k in 1..=basis.order() {
+            for m in 0..basis.block_len(k) {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                let v = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                rec.add_coefficient(x, k, m, v);
+            }
+        }
+        x
+    }
+
+    /// One step of [`run_program`]: `(kind, function, constant)`.
+    type Step = (u8, u8, f64);
+
+    fn unary_fn(f: u8, a: Jet) -> Jet {
+        match f % 14 {
+            0 => a.exp(),
+            1 => a.ln(),
+            2 => a.sin(),
+            3 => a.cos(),
+            4 => a.tan(),
+            5 => a.atan(),
+            6 => a.sinh(),
+            7 => a.cosh(),
+            8 => a.tanh(),
+            9 => a.sqrt(),
+            10 => a.powf(1.7),
+            11 => a.powi(3),
+            12 => a.powi(-2),
+            _ => a.recip(),
+        }
+    }
+
+    fn binary_fn(f: u8, a: Jet, b: Jet) -> Jet {
+        match f % 7 {
+            0 => a + b,
+            1 => a - b,
+            2 => a * b,
+            3 => a / b,
+            4 => a.atan2(b),
+            5 => a.hypot(b),
+            _ => -a,
+        }
+    }
+
+    /// Runs `steps` on the dense jet `x`, lifting each constant with `lift`; returns
+    /// every coefficient of the result and whether the tape was poisoned.
+    fn run_program(
+        order: usize,
+        steps: &[Step],
+        lift: impl Fn(&mut Recorder, Jet, f64) -> Jet,
+    ) -> (Vec<f64>, bool) {
+        let basis = mixed_basis(order);
+        let mut tape = Tape::new(basis.clone());
+        tape.record(|rec| {
+            let x = dense_jet(rec, &basis, 0.6, 0x9e37_79b9_7f4a_7c15);
+            let mut acc = x;
+            for &(kind, f, c) in steps {
+                let cj = lift(rec, x, c);
+                acc = match kind % 5 {
+                    0 => binary_fn(f, acc, cj),
+                    1 => binary_fn(f, cj, acc),
+                    2 => binary_fn(f, acc, x),
+                    3 => unary_fn(f, acc),
+                    // A subexpression of constants only, combined with the accumulator.
+                    _ => binary_fn(f / 16, acc, unary_fn(f, cj * cj + cj)),
+                };
+            }
+            let mut out = Vec::new();
+            for k in 0..=order {
+                for m in 0..basis.block_len(k) {
+                    out.push(acc.coefficient(k, m));
+                }
+            }
+            (out, rec.poisoned())
+        })
+        .unwrap()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+        /// Inline constants give the coefficients of the same constants held in blocks of
+        /// the tape (the general path of the ring), in every operation and function.
+        #[test]
+        fn inline_constants_equal_constants_in_the_tape(
+            steps in proptest::collection::vec((0u8..5, 0u8..112, -2.0..2.0f64), 1..7),
+            order in 1usize..5,
+        ) {
+            let (inline, p1) = run_program(order, &steps, |_, x, c| x.constant(c));
+            let (tape, p2) = run_program(order, &steps, |rec, _, c| rec.constant(c));
+            proptest::prop_assert!(!p1 && !p2);
+            for (i, (a, b)) in inline.iter().zip(&tape).enumerate() {
+                if b.is_finite() {
+                    proptest::prop_assert!(a == b, "coefficient {}: {} vs {}", i, a, b);
+                } else {
+                    proptest::prop_assert!(!a.is_finite() || b.is_nan(), "{}: {} vs {}", i, a, b);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn inline_constants_in_the_recorder_operations() {
+        let basis = mixed_basis(3);
+        let u = basis.variable_monomial(2).unwrap();
+        let width = basis.block_len(3);
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let x = rec.constant(0.5);
+            let c = x.constant(2.5);
+            assert_eq!((c.value(), c.coefficient(0, 0)), (2.5, 2.5));
+            assert_eq!((c.coefficient(1, 0), c.coefficient(0, 1)), (0.0, 0.0));
+            // block 0 of a constant, times the input, into block 1 of x
+            rec.accumulate_shifted(x, c, 0, 1, Some(2), 2.0);
+            assert_eq!(x.coefficient(1, u), 5.0);
+            rec.accumulate_shifted(x, c, 0, 1, None, 1.0);
+            assert_eq!(x.coefficient(1, 0), 2.5);
+            // blocks above 0 of a constant are zero: nothing to add
+            rec.accumulate_shifted(x, c, 1, 1, None, 1.0);
+            assert_eq!(x.coefficient(2, 0), 0.0);
+            let mut table = vec![f64::NAN; 4 * width];
+            rec.derivative_table(c, &mut table);
+            assert_eq!(table[0], 2.5);
+            assert!(table[1..].iter().all(|&v| v == 0.0));
+            assert!(!rec.poisoned());
+            // a constant has no block to write into
+            rec.add_coefficient(c, 1, 0, 1.0);
+            assert!(rec.poisoned());
+        })
+        .unwrap();
+        tape.record(|rec| {
+            let c = Jet::default().constant(1.5);
+            rec.accumulate_shifted(c, c, 0, 1, None, 1.0);
+            assert!(rec.poisoned());
+            assert_eq!(c.value(), 1.5);
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn constants_outside_a_recording_are_nan_and_never_panic() {
+        let a = Jet::default();
+        let c = a.constant(2.0);
+        assert!(c.value().is_nan());
+        for f in 0..14 {
+            assert!(unary_fn(f, c).value().is_nan(), "function {f}");
+            let v = unary_fn(f, a).value();
+            assert!(v.is_nan() || v == 0.0, "function {f}");
+            for g in 0..7 {
+                for (l, r) in [(a, c), (c, a), (c, c), (a, a)] {
+                    let v = binary_fn(g, l, r).value();
+                    assert!(v.is_nan() || v == 0.0, "function {g}");
+                }
+            }
+        }
+        // Constants kept from a recording stay numbers; with an invalid handle, NaN.
+        let mut tape = Tape::new(Basis::new(2, &[]).unwrap());
+        let kept = tape.record(|rec| rec.constant(1.0).constant(3.0)).unwrap();
+        assert_eq!((kept * kept).value(), 9.0);
+        assert!((kept * a).value().is_nan());
+        // A tape without a basis records nothing: its jets are poisoned NaN.
+        let mut empty = Tape::default();
+        let (v, poisoned) = empty
+            .record(|rec| {
+                let x = rec.time(1.0, 1.0);
+                ((x + x.constant(1.0)).sin().value(), rec.poisoned())
+            })
+            .unwrap();
+        assert!(v.is_nan() && poisoned);
     }
 
     #[test]
