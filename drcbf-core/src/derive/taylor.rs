@@ -26,9 +26,13 @@
 //! monomial that truly occurs in `x_k` has weighted degree `<= k`, so the truncation by
 //! weight drops nothing: all results up to order `N` are exact.
 //!
-//! Since the `t^0` coefficient is a plain number `c`, the rest `n = a - c` is nilpotent
-//! (`n^(N+1) = 0`) and an elementary function is `phi(a) = sum_{k<=N} phi^(k)(c)/k! n^k`,
-//! evaluated by Horner's rule in the ring.
+//! Since the `t^0` coefficient is a plain number `a_0`, an elementary function `y = phi(a)`
+//! follows block by block from the differential equation it satisfies along `a(t)` (for
+//! `exp`, `y' = a' y`): the block `t^c` of `y` is a sum of products of blocks `a_j`,
+//! `y_(c-j)` (each a polynomial in `(e, u)`) divided only by numbers, so it is exact in
+//! the ring. (Equivalently `phi(a) = sum_{k<=N} phi^(k)(a_0)/k! (a - a_0)^k`, as the
+//! rest `a - a_0` is nilpotent; the recurrences cost a product of blocks per pair
+//! instead of `N` full products.)
 //!
 //! ## Recording
 //!
@@ -464,7 +468,42 @@ impl Arena {
         Jet::slot(id)
     }
 
-    /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!`.
+    /// `phi(a)` for an elementary `phi`, block by block from its recurrence (`p`: the
+    /// exponent of [`Elementary::Pow`]). An operand with no block above `t^0` gives a
+    /// result with none either.
+    fn elementary(&mut self, a: u32, phi: Elementary, p: f64) -> Jet {
+        if !self.valid(a) {
+            return self.nan();
+        }
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let la = self.live_blocks(a);
+        let blocks = if la > 1 { self.active + 1 } else { 1 };
+        let n = self.width(blocks);
+        let (sa0, so, s) = (self.start(a), self.start(id), self.stride());
+        let (old, new) = self.slots.split_at_mut(so);
+        let z = &mut self.scratch[0];
+        if z.len() < n {
+            z.resize(n, 0.0);
+        }
+        evaluate_elementary(
+            &self.basis,
+            phi,
+            p,
+            &old[sa0..sa0 + s],
+            la,
+            &mut new[..n],
+            &mut z[..n],
+            blocks - 1,
+        );
+        self.live[id as usize] = blocks as u8;
+        Jet::slot(id)
+    }
+
+    /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!` by Horner's
+    /// rule in the ring: the reference the recurrences are tested against.
+    #[cfg(test)]
     fn series(&mut self, a: u32, coef: &[f64]) -> Jet {
         if !self.valid(a) {
             return self.nan();
@@ -528,6 +567,217 @@ fn mul_into(
                 }
                 for &[mb, mc] in &basis.pairs[start as usize..end as usize] {
                     out_blk[mc as usize] += av * b_blk[mb as usize];
+                }
+            }
+        }
+    }
+}
+
+/// `out_(i+j) += s a_i b_j`: the product of block `i` of `a` and block `j` of `b` into
+/// `out`, the block `i + j` of the result.
+///
+/// Zero coefficients of `a` are skipped, so pass the sparser factor first.
+#[inline]
+fn block_product(basis: &Basis, i: usize, j: usize, a: &[f64], b: &[f64], out: &mut [f64], s: f64) {
+    let n1 = basis.order + 1;
+    let a_blk = &a[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
+    let b_blk = &b[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
+    let (gs, ge) = basis.group_ranges[i * n1 + j];
+    for &(ma, start, end) in &basis.groups[gs as usize..ge as usize] {
+        let av = a_blk[ma as usize];
+        if av == 0.0 {
+            continue;
+        }
+        let av = s * av;
+        for &[mb, mc] in &basis.pairs[start as usize..end as usize] {
+            out[mc as usize] += av * b_blk[mb as usize];
+        }
+    }
+}
+
+/// `out_c = s sum_(i+j=c) a_i a_j`, the block `c` of `s a^2`, by symmetry (`a` has `la`
+/// written blocks).
+fn square_block(basis: &Basis, c: usize, a: &[f64], la: usize, out: &mut [f64], s: f64) {
+    out.fill(0.0);
+    let lo = c.saturating_sub(la - 1);
+    for i in lo..=c / 2 {
+        let w = if 2 * i == c { s } else { 2.0 * s };
+        block_product(basis, i, c - i, a, a, out, w);
+    }
+}
+
+/// The elementary functions evaluated by their series recurrences.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Elementary {
+    Recip,
+    Exp,
+    Ln,
+    /// `a^p`.
+    Pow,
+    /// Result `sin a`, companion `cos a`.
+    Sin,
+    /// Result `cos a`, companion `sin a`.
+    Cos,
+    /// Result `sinh a`, companion `cosh a`.
+    Sinh,
+    /// Result `cosh a`, companion `sinh a`.
+    Cosh,
+    /// Result `atan a`, companion `1 + a^2`.
+    Atan,
+    /// Result `tan a`, companion `1 + (tan a)^2`.
+    Tan,
+    /// Result `tanh a`, companion `1 - (tanh a)^2`.
+    Tanh,
+}
+
+impl Elementary {
+    /// The constant terms of the result and of its companion series at `a_0 = c`.
+    fn at(self, c: f64, p: f64) -> (f64, f64) {
+        match self {
+            Elementary::Recip => (1.0 / c, 0.0),
+            Elementary::Exp => (c.exp(), 0.0),
+            Elementary::Ln => (c.ln(), 0.0),
+            Elementary::Pow => (c.powf(p), 0.0),
+            Elementary::Sin => c.sin_cos(),
+            Elementary::Cos => {
+                let (s, co) = c.sin_cos();
+                (co, s)
+            }
+            Elementary::Sinh => (c.sinh(), c.cosh()),
+            Elementary::Cosh => (c.cosh(), c.sinh()),
+            Elementary::Atan => (c.atan(), 1.0 + c * c),
+            Elementary::Tan => {
+                let t = c.tan();
+                (t, 1.0 + t * t)
+            }
+            Elementary::Tanh => {
+                let t = c.tanh();
+                (t, 1.0 - t * t)
+            }
+        }
+    }
+}
+
+/// The blocks `0..=top` of `y = phi(a)`, where `a` has `la >= 1` written blocks (the
+/// rest zero), using `z` for the companion series of [`Elementary`] (its block `top` is
+/// not needed and not computed).
+///
+/// Each recurrence is the coefficient of `t^(c-1)` in the differential equation of `phi`
+/// along `a(t)`; the only division is by a number (`a_0` or `z_0`), so every block is
+/// exact in the ring:
+///
+/// ```text
+/// 1/a:    a y = 1            y_c = -(1/a_0) sum_{j=1..c} a_j y_{c-j}
+/// exp:    y' = a' y          y_c = (1/c) sum_{j=1..c} j a_j y_{c-j}
+/// a^p:    a y' = p a' y      y_c = (1/(c a_0)) sum_{j=1..c} (p j - (c - j)) a_j y_{c-j}
+/// ln:     a y' = a'          y_c = (c a_c - sum_{j=1..c-1} (c - j) a_j y_{c-j}) / (c a_0)
+/// sin:    y' = a' z, z' = -a' y        (cos: the roles swapped; sinh, cosh: no sign)
+/// atan:   z y' = a', z = 1 + a^2
+/// tan:    y' = a' z, z = 1 + y^2           (tanh: z = 1 - y^2)
+/// ```
+#[allow(clippy::too_many_arguments)]
+fn evaluate_elementary(
+    basis: &Basis,
+    phi: Elementary,
+    p: f64,
+    a: &[f64],
+    la: usize,
+    y: &mut [f64],
+    z: &mut [f64],
+    top: usize,
+) {
+    let a0 = a[0];
+    let (y0, z0) = phi.at(a0, p);
+    y[0] = y0;
+    z[0] = z0;
+    for c in 1..=top {
+        let cf = c as f64;
+        // a_j vanishes for j >= la.
+        let jmax = c.min(la - 1);
+        let off = basis.offsets[c];
+        let len = basis.prefix[c];
+        let (y_lo, y_hi) = y.split_at_mut(off);
+        let y_c = &mut y_hi[..len];
+        y_c.fill(0.0);
+        let (z_lo, z_hi) = z.split_at_mut(off);
+        let z_c = &mut z_hi[..len];
+        let companion = c < top;
+        match phi {
+            Elementary::Recip => {
+                for j in 1..=jmax {
+                    block_product(basis, j, c - j, a, y_lo, y_c, 1.0);
+                }
+                let s = -y_lo[0];
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Exp => {
+                for j in 1..=jmax {
+                    block_product(basis, j, c - j, a, y_lo, y_c, j as f64 / cf);
+                }
+            }
+            Elementary::Pow => {
+                for j in 1..=jmax {
+                    let w = p * j as f64 - (c - j) as f64;
+                    block_product(basis, j, c - j, a, y_lo, y_c, w);
+                }
+                let s = 1.0 / (cf * a0);
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Ln => {
+                for j in 1..=jmax.min(c - 1) {
+                    block_product(basis, j, c - j, a, y_lo, y_c, -((c - j) as f64));
+                }
+                if c < la {
+                    let a_c = &a[off..off + len];
+                    for (v, &ac) in y_c.iter_mut().zip(a_c) {
+                        *v += cf * ac;
+                    }
+                }
+                let s = 1.0 / (cf * a0);
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Sin | Elementary::Cos | Elementary::Sinh | Elementary::Cosh => {
+                // y' = sy a' z, z' = sz a' y
+                let (sy, sz) = match phi {
+                    Elementary::Sin => (1.0, -1.0),
+                    Elementary::Cos => (-1.0, 1.0),
+                    _ => (1.0, 1.0),
+                };
+                if companion {
+                    z_c.fill(0.0);
+                }
+                for j in 1..=jmax {
+                    let w = j as f64 / cf;
+                    block_product(basis, j, c - j, a, z_lo, y_c, sy * w);
+                    if companion {
+                        block_product(basis, j, c - j, a, y_lo, z_c, sz * w);
+                    }
+                }
+            }
+            Elementary::Atan => {
+                for j in 1..c {
+                    block_product(basis, j, c - j, z_lo, y_lo, y_c, -((c - j) as f64));
+                }
+                if c < la {
+                    let a_c = &a[off..off + len];
+                    for (v, &ac) in y_c.iter_mut().zip(a_c) {
+                        *v += cf * ac;
+                    }
+                }
+                let s = 1.0 / (cf * z_lo[0]);
+                y_c.iter_mut().for_each(|v| *v *= s);
+                if companion {
+                    square_block(basis, c, a, la, z_c, 1.0);
+                }
+            }
+            Elementary::Tan | Elementary::Tanh => {
+                // y' = a' z, z = 1 + s y^2 (s = 1 for tan, -1 for tanh)
+                for j in 1..=jmax {
+                    block_product(basis, j, c - j, a, z_lo, y_c, j as f64 / cf);
+                }
+                if companion {
+                    let s = if phi == Elementary::Tan { 1.0 } else { -1.0 };
+                    square_block(basis, c, y, c + 1, z_c, s);
                 }
             }
         }
@@ -609,27 +859,12 @@ impl Jet {
         })
     }
 
-    /// `phi(self)` from `phi(c, k, coef)`, which writes `coef[j] = phi^(j)(c) / j!` for
-    /// `j = 0..=k`; a constant maps to the constant `coef[0]`.
-    fn unary(self, phi: impl FnOnce(f64, usize, &mut [f64; MAX_ORDER + 1])) -> Jet {
-        let mut coef = [0.0; MAX_ORDER + 1];
-        let id = match self.0 {
-            Repr::Constant(c) => {
-                phi(c, 0, &mut coef);
-                return Jet::constant_value(coef[0]);
-            }
-            Repr::Slot(id) => id,
-        };
-        with_arena(|ar| {
-            let c = if id < ar.len() {
-                ar.slots[ar.start(id)]
-            } else {
-                f64::NAN
-            };
-            let k = ar.active.min(MAX_ORDER);
-            phi(c, k, &mut coef);
-            ar.series(id, &coef[..=k])
-        })
+    /// `phi(self)`; a constant maps to the constant `phi(c)`.
+    fn elementary(self, phi: Elementary, p: f64) -> Jet {
+        match self.0 {
+            Repr::Constant(c) => Jet::constant_value(phi.at(c, p).0),
+            Repr::Slot(id) => with_arena(|ar| ar.elementary(id, phi, p)),
+        }
     }
 }
 
@@ -691,24 +926,10 @@ impl Div for Jet {
     }
 }
 
-/// Falling factorial coefficients of `(c + h)^p`: `binom(p, k) c^(p - k)`.
-fn power_coefficients(c: f64, p: f64, k: usize, coef: &mut [f64]) {
-    coef[0] = c.powf(p);
-    for j in 1..=k {
-        coef[j] = coef[j - 1] * (p - (j as f64 - 1.0)) / (j as f64 * c);
-    }
-}
-
 impl Jet {
     /// `1 / self`.
     pub fn recip(self) -> Jet {
-        self.unary(|c, k, coef| {
-            let inv = 1.0 / c;
-            coef[0] = inv;
-            for j in 1..=k {
-                coef[j] = -coef[j - 1] * inv;
-            }
-        })
+        self.elementary(Elementary::Recip, 0.0)
     }
 }
 
@@ -749,7 +970,7 @@ impl Scalar for Jet {
     }
 
     fn powf(self, p: f64) -> Self {
-        self.unary(|c, k, coef| power_coefficients(c, p, k, coef))
+        self.elementary(Elementary::Pow, p)
     }
 
     fn sqrt(self) -> Self {
@@ -757,53 +978,27 @@ impl Scalar for Jet {
     }
 
     fn exp(self) -> Self {
-        self.unary(|c, k, coef| {
-            coef[0] = c.exp();
-            for j in 1..=k {
-                coef[j] = coef[j - 1] / j as f64;
-            }
-        })
+        self.elementary(Elementary::Exp, 0.0)
     }
 
     fn ln(self) -> Self {
-        self.unary(|c, k, coef| {
-            coef[0] = c.ln();
-            let mut inv_pow = 1.0;
-            for j in 1..=k {
-                inv_pow /= c;
-                let sign = if j % 2 == 1 { 1.0 } else { -1.0 };
-                coef[j] = sign * inv_pow / j as f64;
-            }
-        })
+        self.elementary(Elementary::Ln, 0.0)
     }
 
     fn sin(self) -> Self {
-        self.unary(|c, k, coef| trig_coefficients(c.sin(), c.cos(), k, coef))
+        self.elementary(Elementary::Sin, 0.0)
     }
 
     fn cos(self) -> Self {
-        self.unary(|c, k, coef| trig_coefficients(c.cos(), -c.sin(), k, coef))
+        self.elementary(Elementary::Cos, 0.0)
     }
 
     fn tan(self) -> Self {
-        self.sin() / self.cos()
+        self.elementary(Elementary::Tan, 0.0)
     }
 
     fn atan(self) -> Self {
-        self.unary(|c, k, coef| {
-            coef[0] = c.atan();
-            if k == 0 {
-                return;
-            }
-            let q = 1.0 + c * c;
-            coef[1] = 1.0 / q;
-            // (1 + (c+h)^2) A'(h) = 1:  q (j+1) a_{j+1} + 2 c j a_j + (j-1) a_{j-1} = 0
-            for j in 1..k {
-                let jf = j as f64;
-                coef[j + 1] =
-                    -(2.0 * c * jf * coef[j] + (jf - 1.0) * coef[j - 1]) / (q * (jf + 1.0));
-            }
-        })
+        self.elementary(Elementary::Atan, 0.0)
     }
 
     fn atan2(self, x: Self) -> Self {
@@ -816,42 +1011,19 @@ impl Scalar for Jet {
     }
 
     fn sinh(self) -> Self {
-        self.unary(|c, k, coef| hyperbolic_coefficients(c.sinh(), c.cosh(), k, coef))
+        self.elementary(Elementary::Sinh, 0.0)
     }
 
     fn cosh(self) -> Self {
-        self.unary(|c, k, coef| hyperbolic_coefficients(c.cosh(), c.sinh(), k, coef))
+        self.elementary(Elementary::Cosh, 0.0)
     }
 
     fn tanh(self) -> Self {
-        self.sinh() / self.cosh()
+        self.elementary(Elementary::Tanh, 0.0)
     }
 
     fn hypot(self, other: Self) -> Self {
         (self * self + other * other).sqrt()
-    }
-}
-
-/// Coefficients of `s(c + h)` where `s(c) = value`, `s'(c) = slope`, `s'' = -s`.
-fn trig_coefficients(value: f64, slope: f64, k: usize, coef: &mut [f64]) {
-    let cycle = [value, slope, -value, -slope];
-    let mut fact = 1.0;
-    for j in 0..=k {
-        if j > 0 {
-            fact *= j as f64;
-        }
-        coef[j] = cycle[j % 4] / fact;
-    }
-}
-
-/// Coefficients of `s(c + h)` where `s(c) = value`, `s'(c) = slope`, `s'' = s`.
-fn hyperbolic_coefficients(value: f64, slope: f64, k: usize, coef: &mut [f64]) {
-    let mut fact = 1.0;
-    for j in 0..=k {
-        if j > 0 {
-            fact *= j as f64;
-        }
-        coef[j] = if j % 2 == 0 { value } else { slope } / fact;
     }
 }
 
@@ -1513,6 +1685,124 @@ mod tests {
             })
             .unwrap();
         assert!(v.is_nan() && poisoned);
+    }
+
+    /// The Taylor coefficients `phi^(k)(c) / k!`, `k = 0..=n`, of the previous
+    /// implementation (composed by Horner's rule in [`Arena::series`]).
+    fn old_coefficients(name: &str, c: f64, n: usize) -> Vec<f64> {
+        let mut coef = vec![0.0; n + 1];
+        let mut fact = 1.0;
+        for j in 0..=n {
+            if j > 0 {
+                fact *= j as f64;
+            }
+            coef[j] = match name {
+                "recip" => (1.0 / c).powi(j as i32 + 1) * if j % 2 == 1 { -1.0 } else { 1.0 },
+                "exp" => c.exp() / fact,
+                "ln" if j == 0 => c.ln(),
+                "ln" => (if j % 2 == 1 { 1.0 } else { -1.0 }) / (j as f64 * c.powi(j as i32)),
+                "sin" => [c.sin(), c.cos(), -c.sin(), -c.cos()][j % 4] / fact,
+                "cos" => [c.cos(), -c.sin(), -c.cos(), c.sin()][j % 4] / fact,
+                "sinh" => [c.sinh(), c.cosh()][j % 2] / fact,
+                "cosh" => [c.cosh(), c.sinh()][j % 2] / fact,
+                _ => f64::NAN,
+            };
+        }
+        match name {
+            // binom(p, j) c^(p - j)
+            "pow" => {
+                coef[0] = c.powf(1.7);
+                for j in 1..=n {
+                    coef[j] = coef[j - 1] * (1.7 - (j as f64 - 1.0)) / (j as f64 * c);
+                }
+            }
+            // (1 + (c+h)^2) A'(h) = 1:  q (j+1) a_{j+1} + 2 c j a_j + (j-1) a_{j-1} = 0
+            "atan" => {
+                coef[0] = c.atan();
+                if n > 0 {
+                    let q = 1.0 + c * c;
+                    coef[1] = 1.0 / q;
+                    for j in 1..n {
+                        let jf = j as f64;
+                        coef[j + 1] =
+                            -(2.0 * c * jf * coef[j] + (jf - 1.0) * coef[j - 1]) / (q * (jf + 1.0));
+                    }
+                }
+            }
+            _ => {}
+        }
+        coef
+    }
+
+    /// `phi(a)` by Horner's rule on `old_coefficients` (the previous implementation).
+    fn horner(a: Jet, name: &str) -> Jet {
+        match name {
+            "tan" => horner(a, "sin") * horner(horner(a, "cos"), "recip"),
+            "tanh" => horner(a, "sinh") * horner(horner(a, "cosh"), "recip"),
+            _ => with_arena(|ar| {
+                let Repr::Slot(id) = a.0 else {
+                    return ar.nan();
+                };
+                let coef = old_coefficients(name, ar.slots[ar.start(id)], ar.active);
+                ar.series(id, &coef)
+            }),
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The recurrences give the coefficients of the composition by Horner's rule
+        /// (the previous implementation) in a multivariate ring, to rounding.
+        #[test]
+        fn recurrences_equal_the_horner_composition(
+            a0 in 0.3..1.3f64,
+            seed in 1u64..u64::MAX,
+            order in 1usize..7,
+            low in 0usize..3,
+        ) {
+            let basis = mixed_basis(order);
+            let mut tape = Tape::new(basis.clone());
+            let mismatch = tape.record(|rec| {
+                let a = dense_jet(rec, &basis, a0, seed);
+                // Also a result computed at a lower active order (fewer written blocks).
+                rec.set_active_order(low.min(order));
+                let b = a * a.constant(0.5) + a.constant(0.4);
+                rec.set_active_order(order);
+                let names = [
+                    "recip", "exp", "ln", "pow", "sin", "cos", "sinh", "cosh", "atan", "tan",
+                    "tanh",
+                ];
+                for x in [a, b] {
+                    for name in names {
+                        let got = match name {
+                            "recip" => x.recip(),
+                            "exp" => x.exp(),
+                            "ln" => x.ln(),
+                            "pow" => x.powf(1.7),
+                            "sin" => x.sin(),
+                            "cos" => x.cos(),
+                            "sinh" => x.sinh(),
+                            "cosh" => x.cosh(),
+                            "atan" => x.atan(),
+                            "tan" => x.tan(),
+                            _ => x.tanh(),
+                        };
+                        let want = horner(x, name);
+                        for k in 0..=order {
+                            for m in 0..basis.block_len(k) {
+                                let (g, w) = (got.coefficient(k, m), want.coefficient(k, m));
+                                if (g - w).abs() > 1e-12 * (1.0 + w.abs()) {
+                                    return Some(format!("{name} t^{k} m{m}: {g} vs {w}"));
+                                }
+                            }
+                        }
+                    }
+                }
+                None
+            })
+            .unwrap();
+            proptest::prop_assert!(mismatch.is_none(), "{:?}", mismatch);
+        }
     }
 
     #[test]
