@@ -72,12 +72,11 @@ pub struct Basis {
     prefix: Vec<usize>,
     /// `offsets[k]`: position of the `t^k` block in a jet; `offsets[order + 1]` = stride.
     offsets: Vec<usize>,
-    /// Products of the monomials of block pairs `(i, j)`, `i + j <= order`, grouped by
-    /// the left factor: `groups[g] = (a, start, end)` with `pairs[start..end] = (b, a*b)`,
-    /// and `group_ranges[i * (order + 1) + j]` the groups of the pair.
-    groups: Vec<(u32, u32, u32)>,
-    pairs: Vec<[u32; 2]>,
-    group_ranges: Vec<(u32, u32)>,
+    /// Products of monomials: `products[rows[a] + b]` is the index of `a * b` (or
+    /// [`NO_MONOMIAL`] if the ring drops it), for every `b` of weighted degree at most
+    /// `order - weighted_degree(a)` (the row of `a` has `prefix[order - deg a]` entries).
+    rows: Vec<u32>,
+    products: Vec<u32>,
     /// `times_input[v * monomials + a]`: index of `a * v` or `u32::MAX`.
     times_variable: Vec<u32>,
 }
@@ -137,26 +136,15 @@ impl Basis {
             let e: Vec<u8> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
             index.get(&e).copied()
         };
-        let mut groups = Vec::new();
-        let mut pairs = Vec::new();
-        let mut group_ranges = vec![(0, 0); (order + 1) * (order + 1)];
-        for i in 0..=order {
-            for j in 0..=(order - i) {
-                let first_group = groups.len() as u32;
-                for a in 0..prefix[i] {
-                    let start = pairs.len() as u32;
-                    for b in 0..prefix[j] {
-                        if let Some(c) = product(a, b) {
-                            pairs.push([b as u32, c as u32]);
-                        }
-                    }
-                    if pairs.len() as u32 > start {
-                        groups.push((a as u32, start, pairs.len() as u32));
-                    }
-                }
-                group_ranges[i * (order + 1) + j] = (first_group, groups.len() as u32);
+        let mut rows = Vec::with_capacity(count + 1);
+        let mut products = Vec::new();
+        for a in 0..count {
+            rows.push(products.len() as u32);
+            for b in 0..prefix[order - weighted_degree[a]] {
+                products.push(product(a, b).map_or(NO_MONOMIAL, |c| c as u32));
             }
         }
+        rows.push(products.len() as u32);
         let mut times_variable = vec![u32::MAX; nv * count];
         for v in 0..nv {
             let mut e = vec![0u8; nv];
@@ -176,9 +164,8 @@ impl Basis {
             weighted_degree,
             prefix,
             offsets,
-            groups,
-            pairs,
-            group_ranges,
+            rows,
+            products,
             times_variable,
         })
     }
@@ -221,7 +208,16 @@ impl Basis {
     fn offset(&self, k: usize) -> usize {
         self.offsets[k]
     }
+    /// The products of monomial `a` with the monomials of weighted degree up to
+    /// `order - weighted_degree(a)`.
+    fn row(&self, a: u32) -> &[u32] {
+        let a = a as usize;
+        &self.products[self.rows[a] as usize..self.rows[a + 1] as usize]
+    }
 }
+
+/// A product of monomials the ring drops (an input squared).
+const NO_MONOMIAL: u32 = u32::MAX;
 
 fn enumerate(
     vars: &[Variable],
@@ -277,6 +273,10 @@ struct Arena {
     /// Per jet: the number of written blocks `t^0..`; the number of jets is its length.
     live: Vec<u8>,
     scratch: [Vec<f64>; 3],
+    /// The nonzero coefficients of the operands and results of products.
+    sparse: [Sparse; 3],
+    /// `basis.stride()`.
+    stride: usize,
     /// Highest block computed by operations (`<= basis.order`).
     active: usize,
     /// Set when an operation met an invalid handle; results are then NaN.
@@ -293,21 +293,22 @@ impl Arena {
                 weighted_degree: Vec::new(),
                 prefix: Vec::new(),
                 offsets: Vec::new(),
-                groups: Vec::new(),
-                pairs: Vec::new(),
-                group_ranges: Vec::new(),
+                rows: Vec::new(),
+                products: Vec::new(),
                 times_variable: Vec::new(),
             },
             slots: Vec::new(),
             live: Vec::new(),
             scratch: [Vec::new(), Vec::new(), Vec::new()],
+            sparse: [Sparse::empty(), Sparse::empty(), Sparse::empty()],
+            stride: 0,
             active: 0,
             poisoned: false,
         }
     }
 
     fn stride(&self) -> usize {
-        self.basis.stride()
+        self.stride
     }
 
     fn len(&self) -> u32 {
@@ -457,26 +458,36 @@ impl Arena {
         let Some(id) = self.alloc() else {
             return self.nan();
         };
-        let blocks = self.active + 1;
-        let (la, lb) = (
-            self.live[a as usize] as usize,
-            self.live[b as usize] as usize,
-        );
+        let (la, lb) = (self.live_blocks(a), self.live_blocks(b));
+        // Block c of the product needs a block i < la and a block c - i < lb.
+        let blocks = (la + lb - 1).min(self.active + 1);
         let n = self.width(blocks);
-        let (sa0, sb0, so) = (self.start(a), self.start(b), self.start(id));
-        let s = self.stride();
-        let (old, new) = self.slots.split_at_mut(so);
+        let (sa0, sb0, so, s) = (self.start(a), self.start(b), self.start(id), self.stride());
+        let Arena {
+            basis,
+            slots,
+            sparse: [sa, sb, _],
+            ..
+        } = self;
+        let (old, new) = slots.split_at_mut(so);
         let out = &mut new[..n];
         out.fill(0.0);
-        mul_into(
-            &self.basis,
-            self.active,
-            &old[sa0..sa0 + s],
-            la,
-            &old[sb0..sb0 + s],
-            lb,
-            out,
-        );
+        sa.scan(basis, &old[sa0..sa0 + s], la);
+        if a == b {
+            for c in 0..blocks {
+                let oc = basis.offsets[c];
+                square_block(basis, c, sa, &mut out[oc..oc + basis.prefix[c]], 1.0);
+            }
+        } else {
+            sb.scan(basis, &old[sb0..sb0 + s], lb);
+            for i in 0..la.min(blocks) {
+                for j in 0..lb.min(blocks - i) {
+                    let oc = basis.offsets[i + j];
+                    let out_c = &mut out[oc..oc + basis.prefix[i + j]];
+                    sparse_product(basis, sa.block(i), sb.block(j), out_c, 1.0);
+                }
+            }
+        }
         self.live[id as usize] = blocks as u8;
         Jet::slot(id)
     }
@@ -495,21 +506,26 @@ impl Arena {
         let blocks = if la > 1 { self.active + 1 } else { 1 };
         let n = self.width(blocks);
         let (sa0, so, s) = (self.start(a), self.start(id), self.stride());
-        let (old, new) = self.slots.split_at_mut(so);
-        let z = &mut self.scratch[0];
+        let Arena {
+            basis,
+            slots,
+            scratch: [z, ..],
+            sparse: [sa, sy, sz],
+            ..
+        } = self;
+        let (old, new) = slots.split_at_mut(so);
         if z.len() < n {
             z.resize(n, 0.0);
         }
-        evaluate_elementary(
-            &self.basis,
-            phi,
-            p,
-            &old[sa0..sa0 + s],
-            la,
-            &mut new[..n],
-            &mut z[..n],
-            blocks - 1,
-        );
+        let a = &old[sa0..sa0 + s];
+        sa.scan(basis, a, la);
+        let series = Series {
+            y: &mut new[..n],
+            sy,
+            z: &mut z[..n],
+            sz,
+        };
+        evaluate_elementary(basis, phi, p, a, sa, la, series, blocks - 1);
         self.live[id as usize] = blocks as u8;
         Jet::slot(id)
     }
@@ -541,7 +557,7 @@ impl Arena {
         r[0] = coef[k_max];
         for k in (0..k_max).rev() {
             t.fill(0.0);
-            mul_into(&self.basis, self.active, nil, blocks, r, blocks, t);
+            naive_mul_into(&self.basis, self.active, nil, r, t);
             t[0] += coef[k];
             core::mem::swap(r, t);
         }
@@ -552,70 +568,130 @@ impl Arena {
     }
 }
 
-/// `out += a * b` over blocks `0..=active`, where `a` has `la` written blocks and `b` has
-/// `lb` (the blocks above are zero); `out` covers at least the blocks `0..=active`.
-///
-/// Zero coefficients of `a` are skipped, so pass the sparser factor first.
-fn mul_into(
-    basis: &Basis,
-    active: usize,
-    a: &[f64],
-    la: usize,
-    b: &[f64],
-    lb: usize,
-    out: &mut [f64],
-) {
-    let n1 = basis.order + 1;
-    for i in 0..la.min(active + 1) {
-        let a_blk = &a[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
-        for j in 0..lb.min(active + 1 - i) {
-            let b_blk = &b[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
-            let oc = basis.offsets[i + j];
-            let out_blk = &mut out[oc..oc + basis.prefix[i + j]];
-            let (gs, ge) = basis.group_ranges[i * n1 + j];
-            for &(ma, start, end) in &basis.groups[gs as usize..ge as usize] {
-                let av = a_blk[ma as usize];
-                if av == 0.0 {
-                    continue;
-                }
-                for &[mb, mc] in &basis.pairs[start as usize..end as usize] {
-                    out_blk[mc as usize] += av * b_blk[mb as usize];
+/// `out += a * b` over the blocks `0..=active` of dense jets, from the exponents of the
+/// monomials alone: the reference of the products of the ring in tests.
+#[cfg(test)]
+fn naive_mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
+    let nv = basis.variables.len();
+    for i in 0..=active {
+        for j in 0..=(active - i) {
+            for ma in 0..basis.prefix[i] {
+                for mb in 0..basis.prefix[j] {
+                    let (ea, eb) = (basis.exponents(ma), basis.exponents(mb));
+                    let mc = (0..basis.prefix[i + j]).find(|&mc| {
+                        let ec = basis.exponents(mc);
+                        (0..nv).all(|v| ec[v] == ea[v] + eb[v])
+                    });
+                    if let Some(mc) = mc {
+                        out[basis.offsets[i + j] + mc] +=
+                            a[basis.offsets[i] + ma] * b[basis.offsets[j] + mb];
+                    }
                 }
             }
         }
     }
 }
 
-/// `out_(i+j) += s a_i b_j`: the product of block `i` of `a` and block `j` of `b` into
-/// `out`, the block `i + j` of the result.
-///
-/// Zero coefficients of `a` are skipped, so pass the sparser factor first.
-#[inline]
-fn block_product(basis: &Basis, i: usize, j: usize, a: &[f64], b: &[f64], out: &mut [f64], s: f64) {
-    let n1 = basis.order + 1;
-    let a_blk = &a[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
-    let b_blk = &b[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
-    let (gs, ge) = basis.group_ranges[i * n1 + j];
-    for &(ma, start, end) in &basis.groups[gs as usize..ge as usize] {
-        let av = a_blk[ma as usize];
-        if av == 0.0 {
-            continue;
+/// The nonzero coefficients of the first blocks of a jet, block by block: the operand
+/// of the sparse products. Block `k` is `entries[starts[k]..starts[k + 1]]`, as
+/// `(monomial, coefficient)` pairs.
+#[derive(Debug)]
+struct Sparse {
+    entries: Vec<(u32, f64)>,
+    starts: [u32; MAX_ORDER + 2],
+    /// Number of blocks held.
+    blocks: usize,
+}
+
+impl Default for Sparse {
+    fn default() -> Self {
+        Sparse::empty()
+    }
+}
+
+impl Sparse {
+    const fn empty() -> Self {
+        Sparse {
+            entries: Vec::new(),
+            starts: [0; MAX_ORDER + 2],
+            blocks: 0,
         }
-        let av = s * av;
-        for &[mb, mc] in &basis.pairs[start as usize..end as usize] {
-            out[mc as usize] += av * b_blk[mb as usize];
+    }
+
+    fn clear(&mut self) {
+        self.entries.clear();
+        self.blocks = 0;
+    }
+
+    /// Appends the next block (its coefficients, indexed by monomial).
+    fn push_block(&mut self, block: &[f64]) {
+        // Jets are sparse: skip runs of four zeros (by their bits; a -0.0 is kept, which
+        // only costs a product by zero).
+        let mut chunks = block.chunks_exact(4);
+        let mut m = 0u32;
+        for chunk in &mut chunks {
+            let any = chunk.iter().fold(0u64, |acc, v| acc | v.to_bits());
+            if any != 0 {
+                for (i, &v) in chunk.iter().enumerate() {
+                    if v != 0.0 {
+                        self.entries.push((m + i as u32, v));
+                    }
+                }
+            }
+            m += 4;
+        }
+        for (i, &v) in chunks.remainder().iter().enumerate() {
+            if v != 0.0 {
+                self.entries.push((m + i as u32, v));
+            }
+        }
+        self.blocks += 1;
+        self.starts[self.blocks] = self.entries.len() as u32;
+    }
+
+    /// Holds the blocks `0..blocks` of the dense `jet`.
+    fn scan(&mut self, basis: &Basis, jet: &[f64], blocks: usize) {
+        self.clear();
+        for k in 0..blocks {
+            let o = basis.offsets[k];
+            self.push_block(&jet[o..o + basis.prefix[k]]);
+        }
+    }
+
+    /// The nonzero coefficients of block `k` (none above the blocks held).
+    fn block(&self, k: usize) -> &[(u32, f64)] {
+        if k < self.blocks {
+            &self.entries[self.starts[k] as usize..self.starts[k + 1] as usize]
+        } else {
+            &[]
         }
     }
 }
 
-/// `out_c = s sum_(i+j=c) a_i a_j`, the block `c` of `s a^2`, by symmetry (`a` has `la`
-/// written blocks).
-fn square_block(basis: &Basis, c: usize, a: &[f64], la: usize, out: &mut [f64], s: f64) {
+/// `out += s a b` for a block `a` of degree `i` and a block `b` of degree `j`, both given
+/// by their nonzero coefficients, into the block `out` of degree `i + j <= order`.
+#[inline]
+fn sparse_product(basis: &Basis, a: &[(u32, f64)], b: &[(u32, f64)], out: &mut [f64], s: f64) {
+    for &(ma, av) in a {
+        // `b`'s monomials have weighted degree <= j <= order - deg(ma): all in the row.
+        let row = basis.row(ma);
+        let av = s * av;
+        for &(mb, bv) in b {
+            let mc = row[mb as usize];
+            if mc != NO_MONOMIAL {
+                out[mc as usize] += av * bv;
+            }
+        }
+    }
+}
+
+/// `out = s sum_(i+j=c) a_i a_j`, the block `c` of `s a^2`, by symmetry.
+fn square_block(basis: &Basis, c: usize, a: &Sparse, out: &mut [f64], s: f64) {
     out.fill(0.0);
-    let lo = c.saturating_sub(la - 1);
+    let lo = (c + 1).saturating_sub(a.blocks);
     for i in lo..=c / 2 {
         let w = if 2 * i == c { s } else { 2.0 * s };
-        block_product(basis, i, c - i, a, a, out, w);
+        sparse_product(basis, a.block(i), a.block(c - i), out, w);
     }
 }
 
@@ -646,6 +722,18 @@ enum Elementary {
 }
 
 impl Elementary {
+    /// Whether the recurrence carries a companion series.
+    fn has_companion(self) -> bool {
+        !matches!(
+            self,
+            Elementary::Recip
+                | Elementary::Exp
+                | Elementary::Ln
+                | Elementary::Pow
+                | Elementary::Sqrt
+        )
+    }
+
     /// The constant terms of the result and of its companion series at `a_0 = c`.
     ///
     /// Kept out of line so that a constant exponent never lets the optimiser rewrite
@@ -678,9 +766,18 @@ impl Elementary {
     }
 }
 
-/// The blocks `0..=top` of `y = phi(a)`, where `a` has `la >= 1` written blocks (the
-/// rest zero), using `z` for the companion series of [`Elementary`] (its block `top` is
-/// not needed and not computed).
+/// The result `y` of an elementary function and its companion series `z` (see
+/// [`Elementary`]), each dense and as nonzero coefficients of the blocks done.
+struct Series<'a> {
+    y: &'a mut [f64],
+    sy: &'a mut Sparse,
+    z: &'a mut [f64],
+    sz: &'a mut Sparse,
+}
+
+/// The blocks `0..=top` of `y = phi(a)`, where `a` (dense, and `sa` its nonzero
+/// coefficients) has `la >= 1` written blocks (the rest zero); the companion's block `top`
+/// is not needed and not computed.
 ///
 /// Each recurrence is the coefficient of `t^(c-1)` in the differential equation of `phi`
 /// along `a(t)`; the only division is by a number (`a_0` or `z_0`), so every block is
@@ -702,70 +799,74 @@ fn evaluate_elementary(
     phi: Elementary,
     p: f64,
     a: &[f64],
+    sa: &Sparse,
     la: usize,
-    y: &mut [f64],
-    z: &mut [f64],
+    out: Series<'_>,
     top: usize,
 ) {
+    let Series { y, sy, z, sz } = out;
     let a0 = a[0];
     let (y0, z0) = phi.at(a0, p);
     y[0] = y0;
     z[0] = z0;
+    sy.clear();
+    sz.clear();
+    sy.push_block(&y[..1]);
+    sz.push_block(&z[..1]);
     for c in 1..=top {
         let cf = c as f64;
         // a_j vanishes for j >= la.
         let jmax = c.min(la - 1);
         let off = basis.offsets[c];
         let len = basis.prefix[c];
-        let (y_lo, y_hi) = y.split_at_mut(off);
-        let y_c = &mut y_hi[..len];
+        let y_c = &mut y[off..off + len];
         y_c.fill(0.0);
-        let (z_lo, z_hi) = z.split_at_mut(off);
-        let z_c = &mut z_hi[..len];
+        let z_c = &mut z[off..off + len];
         let companion = c < top;
         match phi {
             Elementary::Recip => {
                 for j in 1..=jmax {
-                    block_product(basis, j, c - j, a, y_lo, y_c, 1.0);
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, 1.0);
                 }
-                let s = -y_lo[0];
+                let s = -y0;
                 y_c.iter_mut().for_each(|v| *v *= s);
             }
             Elementary::Exp => {
                 for j in 1..=jmax {
-                    block_product(basis, j, c - j, a, y_lo, y_c, j as f64 / cf);
+                    let w = j as f64 / cf;
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
                 }
             }
             Elementary::Pow => {
                 for j in 1..=jmax {
                     let w = p * j as f64 - (c - j) as f64;
-                    block_product(basis, j, c - j, a, y_lo, y_c, w);
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
                 }
                 let s = 1.0 / (cf * a0);
                 y_c.iter_mut().for_each(|v| *v *= s);
             }
             Elementary::Sqrt => {
                 for j in 1..=(c - 1) / 2 {
-                    block_product(basis, j, c - j, y_lo, y_lo, y_c, -2.0);
+                    sparse_product(basis, sy.block(j), sy.block(c - j), y_c, -2.0);
                 }
                 if c % 2 == 0 {
-                    block_product(basis, c / 2, c / 2, y_lo, y_lo, y_c, -1.0);
+                    sparse_product(basis, sy.block(c / 2), sy.block(c / 2), y_c, -1.0);
                 }
                 if c < la {
                     for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
                         *v += ac;
                     }
                 }
-                let s = 1.0 / (2.0 * y_lo[0]);
+                let s = 1.0 / (2.0 * y0);
                 y_c.iter_mut().for_each(|v| *v *= s);
             }
             Elementary::Ln => {
                 for j in 1..=jmax.min(c - 1) {
-                    block_product(basis, j, c - j, a, y_lo, y_c, -((c - j) as f64));
+                    let w = -((c - j) as f64);
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
                 }
                 if c < la {
-                    let a_c = &a[off..off + len];
-                    for (v, &ac) in y_c.iter_mut().zip(a_c) {
+                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
                         *v += cf * ac;
                     }
                 }
@@ -773,8 +874,8 @@ fn evaluate_elementary(
                 y_c.iter_mut().for_each(|v| *v *= s);
             }
             Elementary::Sin | Elementary::Cos | Elementary::Sinh | Elementary::Cosh => {
-                // y' = sy a' z, z' = sz a' y
-                let (sy, sz) = match phi {
+                // y' = ky a' z, z' = kz a' y
+                let (ky, kz) = match phi {
                     Elementary::Sin => (1.0, -1.0),
                     Elementary::Cos => (-1.0, 1.0),
                     _ => (1.0, 1.0),
@@ -784,37 +885,47 @@ fn evaluate_elementary(
                 }
                 for j in 1..=jmax {
                     let w = j as f64 / cf;
-                    block_product(basis, j, c - j, a, z_lo, y_c, sy * w);
+                    sparse_product(basis, sa.block(j), sz.block(c - j), y_c, ky * w);
                     if companion {
-                        block_product(basis, j, c - j, a, y_lo, z_c, sz * w);
+                        sparse_product(basis, sa.block(j), sy.block(c - j), z_c, kz * w);
                     }
                 }
             }
             Elementary::Atan => {
                 for j in 1..c {
-                    block_product(basis, j, c - j, z_lo, y_lo, y_c, -((c - j) as f64));
+                    let w = -((c - j) as f64);
+                    sparse_product(basis, sz.block(j), sy.block(c - j), y_c, w);
                 }
                 if c < la {
-                    let a_c = &a[off..off + len];
-                    for (v, &ac) in y_c.iter_mut().zip(a_c) {
+                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
                         *v += cf * ac;
                     }
                 }
-                let s = 1.0 / (cf * z_lo[0]);
+                let s = 1.0 / (cf * z0);
                 y_c.iter_mut().for_each(|v| *v *= s);
                 if companion {
-                    square_block(basis, c, a, la, z_c, 1.0);
+                    square_block(basis, c, sa, z_c, 1.0);
                 }
             }
             Elementary::Tan | Elementary::Tanh => {
-                // y' = a' z, z = 1 + s y^2 (s = 1 for tan, -1 for tanh)
+                // y' = a' z, z = 1 + k y^2 (k = 1 for tan, -1 for tanh)
                 for j in 1..=jmax {
-                    block_product(basis, j, c - j, a, z_lo, y_c, j as f64 / cf);
+                    let w = j as f64 / cf;
+                    sparse_product(basis, sa.block(j), sz.block(c - j), y_c, w);
                 }
                 if companion {
-                    let s = if phi == Elementary::Tan { 1.0 } else { -1.0 };
-                    square_block(basis, c, y, c + 1, z_c, s);
+                    sy.push_block(y_c);
+                    let k = if phi == Elementary::Tan { 1.0 } else { -1.0 };
+                    square_block(basis, c, sy, z_c, k);
+                    sz.push_block(z_c);
+                    continue;
                 }
+            }
+        }
+        if companion {
+            sy.push_block(&y[off..off + len]);
+            if phi.has_companion() {
+                sz.push_block(&z[off..off + len]);
             }
         }
     }
@@ -1090,6 +1201,7 @@ impl Tape {
     pub fn new(basis: Basis) -> Self {
         Tape {
             arena: Arena {
+                stride: basis.stride(),
                 basis,
                 ..Arena::empty()
             },
@@ -1250,21 +1362,49 @@ impl Recorder {
                 return;
             }
             ar.grow(dst, k + shift);
-            let count = ar.basis.monomial_count();
-            let src_off = ar.start(src) + ar.basis.offset(k);
-            let dst_off = ar.start(dst) + ar.basis.offset(k + shift);
-            let limit = ar.basis.block_len(k + shift);
-            for a in 0..ar.basis.block_len(k) {
-                let target = match variable {
-                    None => a,
-                    Some(v) => match ar.basis.times_variable.get(v * count + a) {
-                        Some(&t) if t != u32::MAX => t as usize,
-                        _ => continue,
-                    },
-                };
-                if target < limit {
-                    let val = ar.slots[src_off + a];
-                    ar.slots[dst_off + target] += scale * val;
+            let basis = &ar.basis;
+            let count = basis.monomial_count();
+            let (len, limit) = (basis.prefix[k], basis.prefix[k + shift]);
+            let src_off = src as usize * ar.stride + basis.offsets[k];
+            let dst_off = dst as usize * ar.stride + basis.offsets[k + shift];
+            let times = match variable {
+                None => None,
+                Some(v) if v < basis.variables.len() => {
+                    Some(&basis.times_variable[v * count..v * count + len])
+                }
+                Some(_) => return,
+            };
+            // Two disjoint blocks: the source lies below the destination (a lower jet, or
+            // a lower block of the same jet) or above it.
+            let (from, to) = if src < dst || (src == dst && shift > 0) {
+                let (lo, hi) = ar.slots.split_at_mut(dst_off);
+                (&lo[src_off..src_off + len], &mut hi[..limit])
+            } else if src > dst {
+                let (lo, hi) = ar.slots.split_at_mut(src_off);
+                (&hi[..len], &mut lo[dst_off..dst_off + limit])
+            } else {
+                // In place (the same block of the same jet), coefficient by coefficient.
+                for a in 0..len {
+                    let t = times.map_or(a, |times| times[a] as usize);
+                    if t < limit {
+                        let v = ar.slots[src_off + a];
+                        ar.slots[dst_off + t] += scale * v;
+                    }
+                }
+                return;
+            };
+            match times {
+                None => {
+                    for (d, &v) in to.iter_mut().zip(from) {
+                        *d += scale * v;
+                    }
+                }
+                Some(times) => {
+                    for (&t, &v) in times.iter().zip(from) {
+                        if let Some(d) = to.get_mut(t as usize) {
+                            *d += scale * v;
+                        }
+                    }
                 }
             }
         });
@@ -1276,9 +1416,11 @@ impl Recorder {
         with_arena(|ar| {
             let order = ar.basis.order;
             let width = ar.basis.block_len(order);
-            if out.len() < (order + 1) * width {
+            // (Without a basis, width 0: there is nothing to write.)
+            if width == 0 || out.len() < (order + 1) * width {
                 return;
             }
+            let out = &mut out[..(order + 1) * width];
             let id = match jet.0 {
                 Repr::Constant(c) => {
                     out.fill(0.0);
@@ -1288,20 +1430,20 @@ impl Recorder {
                 Repr::Slot(id) if ar.valid(id) => id,
                 Repr::Slot(_) => return,
             };
-            let base = ar.start(id);
+            out.fill(0.0);
+            let basis = &ar.basis;
             let live = ar.live[id as usize] as usize;
+            let base = id as usize * ar.stride;
+            let jet = &ar.slots[base..base + basis.offsets[live]];
             let mut fact = 1.0;
-            for k in 0..=order {
+            for (k, row) in out.chunks_exact_mut(width).take(live).enumerate() {
                 if k > 0 {
                     fact *= k as f64;
                 }
-                let len = if k < live { ar.basis.block_len(k) } else { 0 };
-                let src = &ar.slots[base + ar.basis.offset(k)..base + ar.basis.offset(k) + len];
-                let dst = &mut out[k * width..(k + 1) * width];
-                for (d, s) in dst.iter_mut().zip(src) {
-                    *d = fact * s;
+                let (o, len) = (basis.offsets[k], basis.prefix[k]);
+                for (d, &v) in row[..len].iter_mut().zip(&jet[o..o + len]) {
+                    *d = fact * v;
                 }
-                dst[len..].iter_mut().for_each(|d| *d = 0.0);
             }
         });
     }
@@ -1847,6 +1989,97 @@ mod tests {
             .unwrap();
             proptest::prop_assert!(mismatch.is_none(), "{:?}", mismatch);
         }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The sparse products of the ring (with the squares by symmetry) equal the
+        /// products from the exponents of the monomials, on jets with zero blocks and
+        /// zero coefficients.
+        #[test]
+        fn products_equal_the_products_of_the_exponents(
+            seed in 1u64..u64::MAX,
+            order in 1usize..6,
+            low in 0usize..6,
+            zeros in 0u64..4,
+        ) {
+            let basis = mixed_basis(order);
+            let stride = basis.stride();
+            let mut tape = Tape::new(basis.clone());
+            let worst = tape.record(|rec| {
+                let a = dense_jet(rec, &basis, 0.7, seed);
+                let b = dense_jet(rec, &basis, -0.3, seed.rotate_left(17));
+                // Clear some coefficients and, at a lower active order, whole blocks.
+                for k in 0..=order {
+                    for m in 0..basis.block_len(k) {
+                        if (seed >> ((k * 7 + m) % 61)) & 3 < zeros {
+                            rec.add_coefficient(a, k, m, -a.coefficient(k, m));
+                        }
+                    }
+                }
+                rec.set_active_order(low.min(order));
+                let c = a * b.constant(1.5) + b;
+                rec.set_active_order(order);
+                let dense = |j: Jet| -> Vec<f64> {
+                    let mut v = vec![0.0; stride];
+                    for k in 0..=order {
+                        for m in 0..basis.block_len(k) {
+                            v[basis.offsets[k] + m] = j.coefficient(k, m);
+                        }
+                    }
+                    v
+                };
+                let mut worst = 0.0f64;
+                for (x, y) in [(a, b), (c, a), (a, c), (a, a), (c, c)] {
+                    let got = dense(x * y);
+                    let mut want = vec![0.0; stride];
+                    naive_mul_into(&basis, order, &dense(x), &dense(y), &mut want);
+                    for (g, w) in got.iter().zip(&want) {
+                        worst = worst.max((g - w).abs() / (1.0 + w.abs()));
+                    }
+                }
+                worst
+            })
+            .unwrap();
+            proptest::prop_assert!(worst < 1e-14, "{}", worst);
+        }
+    }
+
+    #[test]
+    fn accumulate_shifted_within_one_jet_and_across_jets() {
+        let basis = mixed_basis(3);
+        let u = basis.variable_monomial(2).unwrap();
+        let e = basis.variable_monomial(0).unwrap();
+        let ue = basis.variable_monomial(2).map(|_| {
+            (0..basis.monomial_count())
+                .find(|&m| basis.exponents(m) == [1, 0, 1])
+                .unwrap()
+        });
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let x = rec.constant(1.0);
+            rec.add_coefficient(x, 1, 0, 2.0);
+            rec.add_coefficient(x, 1, e, 3.0);
+            let y = rec.constant(-1.0);
+            // a lower jet into a higher one and back, times the input
+            rec.accumulate_shifted(y, x, 1, 1, Some(2), 0.5);
+            assert_eq!(y.coefficient(2, u), 1.0);
+            assert_eq!(y.coefficient(2, ue.unwrap()), 1.5);
+            rec.accumulate_shifted(x, y, 2, 1, None, 2.0);
+            assert_eq!(x.coefficient(3, u), 2.0);
+            // block 1 of x into its block 2
+            rec.accumulate_shifted(x, x, 1, 1, None, 1.0);
+            assert_eq!((x.coefficient(2, 0), x.coefficient(2, e)), (2.0, 3.0));
+            // in place: block 1 of x scaled by 1 + 1
+            rec.accumulate_shifted(x, x, 1, 0, None, 1.0);
+            assert_eq!((x.coefficient(1, 0), x.coefficient(1, e)), (4.0, 6.0));
+            // an unknown variable and a block above the order do nothing
+            rec.accumulate_shifted(x, y, 0, 1, Some(7), 1.0);
+            rec.accumulate_shifted(x, y, 3, 1, None, 1.0);
+            assert_eq!(x.coefficient(1, 0), 4.0);
+            assert!(!rec.poisoned());
+        })
+        .unwrap();
     }
 
     #[test]
