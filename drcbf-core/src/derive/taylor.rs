@@ -472,6 +472,20 @@ impl Arena {
         let (old, new) = slots.split_at_mut(so);
         let out = &mut new[..n];
         out.fill(0.0);
+        if n <= DENSE_WIDTH {
+            let (x, y) = (&old[sa0..sa0 + s], &old[sb0..sb0 + s]);
+            for i in 0..la.min(blocks) {
+                for j in 0..lb.min(blocks - i) {
+                    let oc = basis.offsets[i + j];
+                    let out_c = &mut out[oc..oc + basis.prefix[i + j]];
+                    let xi = &x[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
+                    let yj = &y[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
+                    dense_product(basis, xi, yj, out_c);
+                }
+            }
+            self.live[id as usize] = blocks as u8;
+            return Jet::slot(id);
+        }
         sa.scan(basis, &old[sa0..sa0 + s], la);
         if a == b {
             for c in 0..blocks {
@@ -684,6 +698,29 @@ fn sparse_product(basis: &Basis, a: &[(u32, f64)], b: &[(u32, f64)], out: &mut [
         }
     }
 }
+
+/// [`sparse_product`] on dense blocks (zero coefficients of `a` skipped), for products of
+/// small jets, where scanning for the nonzero coefficients costs more than it saves. It
+/// adds the same nonzero terms in the same order (and products by zero), so both give the
+/// same sums.
+#[inline]
+fn dense_product(basis: &Basis, a: &[f64], b: &[f64], out: &mut [f64]) {
+    for (ma, &av) in a.iter().enumerate() {
+        if av == 0.0 {
+            continue;
+        }
+        let row = &basis.row(ma as u32)[..b.len()];
+        for (&mc, &bv) in row.iter().zip(b) {
+            if mc != NO_MONOMIAL {
+                out[mc as usize] += av * bv;
+            }
+        }
+    }
+}
+
+/// Products with at most this many coefficients in their active blocks use
+/// [`dense_product`].
+const DENSE_WIDTH: usize = 48;
 
 /// `out = s sum_(i+j=c) a_i a_j`, the block `c` of `s a^2`, by symmetry.
 fn square_block(basis: &Basis, c: usize, a: &Sparse, out: &mut [f64], s: f64) {
