@@ -208,6 +208,10 @@ impl Basis {
     fn offset(&self, k: usize) -> usize {
         self.offsets[k]
     }
+    /// The block `t^k` of the dense `jet`.
+    fn block<'a>(&self, jet: &'a [f64], k: usize) -> &'a [f64] {
+        &jet[self.offsets[k]..self.offsets[k] + self.prefix[k]]
+    }
     /// The products of monomial `a` with the monomials of weighted degree up to
     /// `order - weighted_degree(a)`.
     fn row(&self, a: u32) -> &[u32] {
@@ -1467,19 +1471,28 @@ impl Recorder {
                 Repr::Slot(id) if ar.valid(id) => id,
                 Repr::Slot(_) => return,
             };
-            out.fill(0.0);
             let basis = &ar.basis;
             let live = ar.live[id as usize] as usize;
             let base = id as usize * ar.stride;
             let jet = &ar.slots[base..base + basis.offsets[live]];
+            // A small table is cleared at once, a large one only where no block lands.
+            let whole = out.len() <= 256;
+            if whole {
+                out.fill(0.0);
+            }
+            let rows = if whole { live } else { order + 1 };
             let mut fact = 1.0;
-            for (k, row) in out.chunks_exact_mut(width).take(live).enumerate() {
+            for (k, row) in out.chunks_exact_mut(width).take(rows).enumerate() {
                 if k > 0 {
                     fact *= k as f64;
                 }
-                let (o, len) = (basis.offsets[k], basis.prefix[k]);
-                for (d, &v) in row[..len].iter_mut().zip(&jet[o..o + len]) {
+                let block: &[f64] = if k < live { basis.block(jet, k) } else { &[] };
+                let (head, tail) = row.split_at_mut(block.len());
+                for (d, &v) in head.iter_mut().zip(block) {
                     *d = fact * v;
+                }
+                if !whole {
+                    tail.fill(0.0);
                 }
             }
         });
@@ -2117,6 +2130,50 @@ mod tests {
             assert!(!rec.poisoned());
         })
         .unwrap();
+    }
+
+    #[test]
+    fn derivative_tables_small_and_large() {
+        // A table of at most 256 entries is cleared at once, a larger one row by row.
+        for (order, nv) in [(2, 1), (5, 3)] {
+            let mut vars = vec![
+                Variable {
+                    weight: 1,
+                    linear: false,
+                };
+                nv
+            ];
+            vars.push(Variable {
+                weight: 1,
+                linear: true,
+            });
+            let basis = Basis::new(order, &vars).unwrap();
+            let width = basis.block_len(order);
+            let u = basis.variable_monomial(nv).unwrap();
+            let mut tape = Tape::new(basis);
+            tape.record(|rec| {
+                let x = rec.constant(2.0);
+                rec.add_coefficient(x, 1, u, 3.0);
+                rec.add_coefficient(x, 2, 0, 5.0);
+                let mut table = vec![f64::NAN; (order + 1) * width + 3];
+                rec.derivative_table(x, &mut table);
+                for (i, &v) in table[..(order + 1) * width].iter().enumerate() {
+                    let want = match i {
+                        0 => 2.0,
+                        i if i == width + u => 3.0,
+                        i if i == 2 * width => 10.0, // 2! * 5
+                        _ => 0.0,
+                    };
+                    assert_eq!(v, want, "order {order}, entry {i}");
+                }
+                assert!(table[(order + 1) * width..].iter().all(|v| v.is_nan()));
+                // Too short a table is left alone.
+                let mut short = vec![f64::NAN; 3];
+                rec.derivative_table(x, &mut short);
+                assert!(short.iter().all(|v| v.is_nan()));
+            })
+            .unwrap();
+        }
     }
 
     #[test]
