@@ -478,13 +478,25 @@ impl Arena {
         out.fill(0.0);
         if n <= DENSE_WIDTH {
             let (x, y) = (&old[sa0..sa0 + s], &old[sb0..sb0 + s]);
-            for i in 0..la.min(blocks) {
-                for j in 0..lb.min(blocks - i) {
-                    let oc = basis.offsets[i + j];
-                    let out_c = &mut out[oc..oc + basis.prefix[i + j]];
-                    let xi = &x[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
-                    let yj = &y[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
-                    dense_product(basis, xi, yj, out_c);
+            if a == b {
+                // By symmetry: out_c = sum_(i < c - i) 2 a_i a_(c-i) + a_(c/2)^2.
+                for c in 0..blocks {
+                    let oc = basis.offsets[c];
+                    let out_c = &mut out[oc..oc + basis.prefix[c]];
+                    for i in (c + 1).saturating_sub(la)..=c / 2 {
+                        let w = if 2 * i == c { 1.0 } else { 2.0 };
+                        let (xi, xj) = (basis.block(x, i), basis.block(x, c - i));
+                        dense_product(basis, xi, xj, out_c, w);
+                    }
+                }
+            } else {
+                for i in 0..la.min(blocks) {
+                    for j in 0..lb.min(blocks - i) {
+                        let oc = basis.offsets[i + j];
+                        let out_c = &mut out[oc..oc + basis.prefix[i + j]];
+                        let (xi, yj) = (basis.block(x, i), basis.block(y, j));
+                        dense_product(basis, xi, yj, out_c, 1.0);
+                    }
                 }
             }
             self.live[id as usize] = blocks as u8;
@@ -708,11 +720,12 @@ fn sparse_product(basis: &Basis, a: &[(u32, f64)], b: &[(u32, f64)], out: &mut [
 /// adds the same nonzero terms in the same order (and products by zero), so both give the
 /// same sums.
 #[inline]
-fn dense_product(basis: &Basis, a: &[f64], b: &[f64], out: &mut [f64]) {
+fn dense_product(basis: &Basis, a: &[f64], b: &[f64], out: &mut [f64], s: f64) {
     for (ma, &av) in a.iter().enumerate() {
         if av == 0.0 {
             continue;
         }
+        let av = s * av;
         let row = &basis.row(ma as u32)[..b.len()];
         for (&mc, &bv) in row.iter().zip(b) {
             if mc != NO_MONOMIAL {
