@@ -544,10 +544,22 @@ impl Arena {
             ..
         } = self;
         let (old, new) = slots.split_at_mut(so);
+        let a = &old[sa0..sa0 + s];
+        if blocks <= 2 {
+            // t^0 and t^1 only (an operand without higher blocks, or the first pass of
+            // an expansion): y_1 = phi'(a_0) a_1, by the arithmetic of the recurrence.
+            let (y0, z0) = phi.at(a[0], p);
+            let y = &mut new[..n];
+            y[0] = y0;
+            for (v, &a1) in y[1..].iter_mut().zip(&a[1..n]) {
+                *v = phi.first_order(p, a[0], y0, z0, a1);
+            }
+            self.live[id as usize] = blocks as u8;
+            return Jet::slot(id);
+        }
         if z.len() < n {
             z.resize(n, 0.0);
         }
-        let a = &old[sa0..sa0 + s];
         sa.scan(basis, a, la);
         let series = Series {
             y: &mut new[..n],
@@ -776,6 +788,24 @@ enum Elementary {
 }
 
 impl Elementary {
+    /// The coefficient of block `t^1` of the result for the coefficient `a1` of the
+    /// operand (`y0`, `z0` from [`Elementary::at`]), as [`evaluate_elementary`] computes
+    /// it for `c = 1`.
+    #[inline]
+    fn first_order(self, p: f64, a0: f64, y0: f64, z0: f64, a1: f64) -> f64 {
+        match self {
+            Elementary::Recip => (a1 * y0) * -y0,
+            Elementary::Exp => a1 * y0,
+            Elementary::Pow => ((p * a1) * y0) * (1.0 / a0),
+            Elementary::Sqrt => a1 * (1.0 / (2.0 * y0)),
+            Elementary::Ln => a1 * (1.0 / a0),
+            Elementary::Sin | Elementary::Sinh | Elementary::Cosh => a1 * z0,
+            Elementary::Cos => -a1 * z0,
+            Elementary::Atan => a1 * (1.0 / z0),
+            Elementary::Tan | Elementary::Tanh => a1 * z0,
+        }
+    }
+
     /// Whether the recurrence carries a companion series.
     fn has_companion(self) -> bool {
         !matches!(
@@ -2105,6 +2135,43 @@ mod tests {
             })
             .unwrap();
             proptest::prop_assert!(worst < 1e-14, "{}", worst);
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// At the active order 1 the functions take a first-order path: its blocks t^0,
+        /// t^1 equal those of the general recurrence bit for bit.
+        #[test]
+        fn first_order_path_equals_the_recurrence(a0 in 0.3..1.3f64, seed in 1u64..u64::MAX) {
+            let basis = mixed_basis(3);
+            let mut tape = Tape::new(basis.clone());
+            let mismatch = tape.record(|rec| {
+                let a = dense_jet(rec, &basis, a0, seed);
+                for f in 0..14 {
+                    if f == 11 || f == 12 {
+                        continue; // powi: products, not a function of the ring
+                    }
+                    rec.set_active_order(1);
+                    let low = unary_fn(f, a);
+                    rec.set_active_order(3);
+                    let full = unary_fn(f, a);
+                    for k in 0..=1 {
+                        for m in 0..basis.block_len(k) {
+                            let (l, h) = (low.coefficient(k, m), full.coefficient(k, m));
+                            if l.to_bits() != h.to_bits() {
+                                return Some(format!("function {f} t^{k} m{m}: {l} vs {h}"));
+                            }
+                        }
+                    }
+                    if low.coefficient(2, 0) != 0.0 {
+                        return Some(format!("function {f}: a block above the active order"));
+                    }
+                }
+                None
+            })
+            .unwrap();
+            proptest::prop_assert!(mismatch.is_none(), "{:?}", mismatch);
         }
     }
 
