@@ -41,6 +41,16 @@
 //! allocates nothing once the arena has grown to its working size. Each jet records how
 //! many of its blocks `t^0, t^1, ..` are written (the rest read as zero), so a new jet
 //! is never zero-filled and an operation touches only the blocks up to the active order.
+//! A constant lifted with [`Scalar::constant`] takes no block at all: it is held in the
+//! [`Jet`] itself, and meeting a recorded jet it becomes a scaling or a shift.
+//!
+//! ## Products
+//!
+//! The jets of an expansion are mostly zeros (a state's block `t^k` holds few of the
+//! monomials of weighted degree `<= k`), so a product multiplies only the nonzero
+//! coefficients of its factors, found by scanning each block, through a table of the
+//! products of monomials (small jets skip the scan: it costs more than it saves). The
+//! sums are the same either way: only terms with a zero factor are left out.
 
 // Series recurrences read neighbouring coefficients: index loops are clearer.
 #![allow(clippy::needless_range_loop)]
