@@ -26,21 +26,37 @@
 //! monomial that truly occurs in `x_k` has weighted degree `<= k`, so the truncation by
 //! weight drops nothing: all results up to order `N` are exact.
 //!
-//! Since the `t^0` coefficient is a plain number `c`, the rest `n = a - c` is nilpotent
-//! (`n^(N+1) = 0`) and an elementary function is `phi(a) = sum_{k<=N} phi^(k)(c)/k! n^k`,
-//! evaluated by Horner's rule in the ring.
+//! Since the `t^0` coefficient is a plain number `a_0`, an elementary function `y = phi(a)`
+//! follows block by block from the differential equation it satisfies along `a(t)` (for
+//! `exp`, `y' = a' y`): the block `t^c` of `y` is a sum of products of blocks `a_j`,
+//! `y_(c-j)` (each a polynomial in `(e, u)`) divided only by numbers, so it is exact in
+//! the ring. (Equivalently `phi(a) = sum_{k<=N} phi^(k)(a_0)/k! (a - a_0)^k`, as the
+//! rest `a - a_0` is nilpotent; the recurrences cost a product of blocks per pair
+//! instead of `N` full products.)
 //!
 //! ## Recording
 //!
 //! Jets are handles into a [`Tape`]: an arena of coefficient blocks that is made current
 //! for the duration of [`Tape::record`] and reused between evaluations, so evaluating
-//! allocates nothing once the arena has grown to its working size.
+//! allocates nothing once the arena has grown to its working size. Each jet records how
+//! many of its blocks `t^0, t^1, ..` are written (the rest read as zero), so a new jet
+//! is never zero-filled and an operation touches only the blocks up to the active order.
+//! A constant lifted with [`Scalar::constant`] takes no block at all: it is held in the
+//! [`Jet`] itself, and meeting a recorded jet it becomes a scaling or a shift.
+//!
+//! ## Products
+//!
+//! The jets of an expansion are mostly zeros (a state's block `t^k` holds few of the
+//! monomials of weighted degree `<= k`), so a product multiplies only the nonzero
+//! coefficients of its factors, found by scanning each block, through a table of the
+//! products of monomials (small jets skip the scan: it costs more than it saves). The
+//! sums are the same either way: only terms with a zero factor are left out.
 
 // Series recurrences read neighbouring coefficients: index loops are clearer.
 #![allow(clippy::needless_range_loop)]
 
 use crate::Scalar;
-use core::cell::RefCell;
+use core::cell::{Cell, RefCell};
 use core::fmt;
 use core::ops::{Add, Div, Mul, Neg, Sub};
 use std::collections::HashMap;
@@ -66,12 +82,11 @@ pub struct Basis {
     prefix: Vec<usize>,
     /// `offsets[k]`: position of the `t^k` block in a jet; `offsets[order + 1]` = stride.
     offsets: Vec<usize>,
-    /// Products of the monomials of block pairs `(i, j)`, `i + j <= order`, grouped by
-    /// the left factor: `groups[g] = (a, start, end)` with `pairs[start..end] = (b, a*b)`,
-    /// and `group_ranges[i * (order + 1) + j]` the groups of the pair.
-    groups: Vec<(u32, u32, u32)>,
-    pairs: Vec<[u32; 2]>,
-    group_ranges: Vec<(u32, u32)>,
+    /// Products of monomials: `products[rows[a] + b]` is the index of `a * b` (or
+    /// [`NO_MONOMIAL`] if the ring drops it), for every `b` of weighted degree at most
+    /// `order - weighted_degree(a)` (the row of `a` has `prefix[order - deg a]` entries).
+    rows: Vec<u32>,
+    products: Vec<u32>,
     /// `times_input[v * monomials + a]`: index of `a * v` or `u32::MAX`.
     times_variable: Vec<u32>,
 }
@@ -131,26 +146,15 @@ impl Basis {
             let e: Vec<u8> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
             index.get(&e).copied()
         };
-        let mut groups = Vec::new();
-        let mut pairs = Vec::new();
-        let mut group_ranges = vec![(0, 0); (order + 1) * (order + 1)];
-        for i in 0..=order {
-            for j in 0..=(order - i) {
-                let first_group = groups.len() as u32;
-                for a in 0..prefix[i] {
-                    let start = pairs.len() as u32;
-                    for b in 0..prefix[j] {
-                        if let Some(c) = product(a, b) {
-                            pairs.push([b as u32, c as u32]);
-                        }
-                    }
-                    if pairs.len() as u32 > start {
-                        groups.push((a as u32, start, pairs.len() as u32));
-                    }
-                }
-                group_ranges[i * (order + 1) + j] = (first_group, groups.len() as u32);
+        let mut rows = Vec::with_capacity(count + 1);
+        let mut products = Vec::new();
+        for a in 0..count {
+            rows.push(products.len() as u32);
+            for b in 0..prefix[order - weighted_degree[a]] {
+                products.push(product(a, b).map_or(NO_MONOMIAL, |c| c as u32));
             }
         }
+        rows.push(products.len() as u32);
         let mut times_variable = vec![u32::MAX; nv * count];
         for v in 0..nv {
             let mut e = vec![0u8; nv];
@@ -170,9 +174,8 @@ impl Basis {
             weighted_degree,
             prefix,
             offsets,
-            groups,
-            pairs,
-            group_ranges,
+            rows,
+            products,
             times_variable,
         })
     }
@@ -215,7 +218,20 @@ impl Basis {
     fn offset(&self, k: usize) -> usize {
         self.offsets[k]
     }
+    /// The block `t^k` of the dense `jet`.
+    fn block<'a>(&self, jet: &'a [f64], k: usize) -> &'a [f64] {
+        &jet[self.offsets[k]..self.offsets[k] + self.prefix[k]]
+    }
+    /// The products of monomial `a` with the monomials of weighted degree up to
+    /// `order - weighted_degree(a)`.
+    fn row(&self, a: u32) -> &[u32] {
+        let a = a as usize;
+        &self.products[self.rows[a] as usize..self.rows[a + 1] as usize]
+    }
 }
+
+/// A product of monomials the ring drops (an input squared).
+const NO_MONOMIAL: u32 = u32::MAX;
 
 fn enumerate(
     vars: &[Variable],
@@ -258,11 +274,23 @@ fn enumerate(
 }
 
 /// The arena behind a set of jets: coefficients of every recorded value.
+///
+/// Jet `id` owns `slots[id * stride..(id + 1) * stride]`, of which only the first
+/// `live[id]` blocks are written: the blocks above read as zero. Storage is kept between
+/// recordings and never zero-filled on allocation, so an operation writes exactly the
+/// blocks it computes and reads an operand's blocks only below its `live` count.
 #[derive(Debug, Default)]
 struct Arena {
     basis: Basis,
+    /// Coefficient storage: its length is the high-water mark (a multiple of the stride).
     slots: Vec<f64>,
+    /// Per jet: the number of written blocks `t^0..`; the number of jets is its length.
+    live: Vec<u8>,
     scratch: [Vec<f64>; 3],
+    /// The nonzero coefficients of the operands and results of products.
+    sparse: [Sparse; 3],
+    /// `basis.stride()`.
+    stride: usize,
     /// Highest block computed by operations (`<= basis.order`).
     active: usize,
     /// Set when an operation met an invalid handle; results are then NaN.
@@ -279,32 +307,43 @@ impl Arena {
                 weighted_degree: Vec::new(),
                 prefix: Vec::new(),
                 offsets: Vec::new(),
-                groups: Vec::new(),
-                pairs: Vec::new(),
-                group_ranges: Vec::new(),
+                rows: Vec::new(),
+                products: Vec::new(),
                 times_variable: Vec::new(),
             },
             slots: Vec::new(),
+            live: Vec::new(),
             scratch: [Vec::new(), Vec::new(), Vec::new()],
+            sparse: [Sparse::empty(), Sparse::empty(), Sparse::empty()],
+            stride: 0,
             active: 0,
             poisoned: false,
         }
     }
 
     fn stride(&self) -> usize {
-        self.basis.stride()
+        self.stride
     }
 
     fn len(&self) -> u32 {
-        let s = self.stride();
-        self.slots.len().checked_div(s).unwrap_or(0) as u32
+        self.live.len() as u32
     }
 
-    fn alloc(&mut self) -> u32 {
-        let id = self.len();
+    /// A new jet with no written block, or `None` without a basis (outside a recording,
+    /// where the arena must stay empty).
+    fn alloc(&mut self) -> Option<u32> {
         let s = self.stride();
-        self.slots.resize(self.slots.len() + s, 0.0);
-        id
+        if s == 0 {
+            self.poisoned = true;
+            return None;
+        }
+        let id = self.live.len();
+        let need = (id + 1) * s;
+        if self.slots.len() < need {
+            self.slots.resize(need, 0.0);
+        }
+        self.live.push(0);
+        Some(id as u32)
     }
 
     fn valid(&mut self, id: u32) -> bool {
@@ -315,124 +354,672 @@ impl Arena {
         ok
     }
 
-    fn range(&self, id: u32) -> core::ops::Range<usize> {
-        let s = self.stride();
-        id as usize * s..(id as usize + 1) * s
+    fn start(&self, id: u32) -> usize {
+        id as usize * self.stride()
     }
 
-    /// Allocates a jet whose coefficients are computed by `op(out, arena)` reading the
-    /// (older) operands through `inputs`.
+    /// Number of coefficients in the blocks `0..blocks`.
+    fn width(&self, blocks: usize) -> usize {
+        self.basis.offsets[blocks]
+    }
+
+    /// Makes blocks `0..=k` of jet `id` (valid) written, zero-filling the new ones.
+    #[inline]
+    fn grow(&mut self, id: u32, k: usize) {
+        let live = self.live[id as usize] as usize;
+        if live <= k {
+            let start = self.start(id);
+            let (lo, hi) = (self.width(live), self.width(k + 1));
+            for v in &mut self.slots[start + lo..start + hi] {
+                *v = 0.0;
+            }
+            self.live[id as usize] = (k + 1) as u8;
+        }
+    }
+
+    /// A jet holding `value` in its constant term (no block above is written).
     fn constant(&mut self, value: f64) -> u32 {
-        let id = self.alloc();
-        let r = self.range(id);
-        // Outside a recording the arena has no basis (stride 0): the handle is invalid and
-        // reads as 0, and the arena is poisoned.
-        match self.slots.get_mut(r.start) {
-            Some(slot) => *slot = value,
-            None => self.poisoned = true,
+        match self.alloc() {
+            Some(id) => {
+                let start = self.start(id);
+                self.slots[start] = value;
+                self.live[id as usize] = 1;
+                id
+            }
+            None => u32::MAX,
         }
-        id
     }
 
-    fn linear(&mut self, a: u32, b: u32, sa: f64, sb: f64) -> u32 {
+    /// The slot of a jet to write into; `None` (and the arena poisoned) for an invalid
+    /// handle or an inline constant, which has no slot.
+    fn target(&mut self, jet: Jet) -> Option<u32> {
+        match jet.0 {
+            Repr::Slot(id) if self.valid(id) => Some(id),
+            _ => {
+                self.poisoned = true;
+                None
+            }
+        }
+    }
+
+    /// Number of written blocks of jet `id` (valid) at the active order.
+    fn live_blocks(&self, id: u32) -> usize {
+        (self.live[id as usize] as usize).min(self.active + 1)
+    }
+
+    /// `sa a + sb b` over blocks `0..=active`.
+    fn linear(&mut self, a: u32, b: u32, sa: f64, sb: f64) -> Jet {
         if !(self.valid(a) && self.valid(b)) {
             return self.nan();
         }
-        let id = self.alloc();
-        let n = self.basis.offset(self.active + 1);
-        let (ra, rb, ro) = (self.range(a), self.range(b), self.range(id));
-        for k in 0..n {
-            self.slots[ro.start + k] =
-                sa * self.slots[ra.start + k] + sb * self.slots[rb.start + k];
-        }
-        id
-    }
-
-    fn scale(&mut self, a: u32, s: f64) -> u32 {
-        if !self.valid(a) {
+        let Some(id) = self.alloc() else {
             return self.nan();
-        }
-        let id = self.alloc();
-        let n = self.basis.offset(self.active + 1);
-        let (ra, ro) = (self.range(a), self.range(id));
-        for k in 0..n {
-            self.slots[ro.start + k] = s * self.slots[ra.start + k];
-        }
-        id
-    }
-
-    fn nan(&mut self) -> u32 {
-        self.poisoned = true;
-        self.constant(f64::NAN)
-    }
-
-    fn mul(&mut self, a: u32, b: u32) -> u32 {
-        if !(self.valid(a) && self.valid(b)) {
-            return self.nan();
-        }
-        let id = self.alloc();
-        let (ra, rb, ro) = (self.range(a), self.range(b), self.range(id));
-        let (old, new) = self.slots.split_at_mut(ro.start);
-        mul_into(
-            &self.basis,
-            self.active,
-            &old[ra],
-            &old[rb],
-            &mut new[..ro.len()],
+        };
+        let (la, lb) = (self.live_blocks(a), self.live_blocks(b));
+        let (na, nb) = (self.width(la), self.width(lb));
+        let (sa0, sb0, so) = (self.start(a), self.start(b), self.start(id));
+        let (old, new) = self.slots.split_at_mut(so);
+        let (x, y, out) = (
+            &old[sa0..sa0 + na],
+            &old[sb0..sb0 + nb],
+            &mut new[..na.max(nb)],
         );
-        id
+        let both = na.min(nb);
+        for ((o, &x), &y) in out[..both].iter_mut().zip(&x[..both]).zip(&y[..both]) {
+            *o = sa * x + sb * y;
+        }
+        for (o, &x) in out[both..].iter_mut().zip(&x[both..]) {
+            *o = sa * x + sb * 0.0;
+        }
+        for (o, &y) in out[both..].iter_mut().zip(&y[both..]) {
+            *o = sa * 0.0 + sb * y;
+        }
+        self.live[id as usize] = la.max(lb) as u8;
+        Jet::slot(id)
     }
 
-    /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!`.
-    fn series(&mut self, a: u32, coef: &[f64]) -> u32 {
+    /// `s a + c` over blocks `0..=active` (`c` added to the constant term).
+    fn affine(&mut self, a: u32, s: f64, c: f64) -> Jet {
         if !self.valid(a) {
             return self.nan();
         }
-        let s = self.stride();
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let la = self.live_blocks(a);
+        let na = self.width(la);
+        let (sa0, so) = (self.start(a), self.start(id));
+        let (old, new) = self.slots.split_at_mut(so);
+        let out = &mut new[..na];
+        for (o, &x) in out.iter_mut().zip(&old[sa0..sa0 + na]) {
+            *o = s * x;
+        }
+        out[0] += c;
+        self.live[id as usize] = la as u8;
+        Jet::slot(id)
+    }
+
+    /// Poisons the arena and returns NaN.
+    fn nan(&mut self) -> Jet {
+        self.poisoned = true;
+        Jet::constant_value(f64::NAN)
+    }
+
+    fn mul(&mut self, a: u32, b: u32) -> Jet {
+        if !(self.valid(a) && self.valid(b)) {
+            return self.nan();
+        }
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let (la, lb) = (self.live_blocks(a), self.live_blocks(b));
+        // Block c of the product needs a block i < la and a block c - i < lb.
+        let blocks = (la + lb - 1).min(self.active + 1);
+        let n = self.width(blocks);
+        let (sa0, sb0, so, s) = (self.start(a), self.start(b), self.start(id), self.stride());
+        let Arena {
+            basis,
+            slots,
+            sparse: [sa, sb, _],
+            ..
+        } = self;
+        let (old, new) = slots.split_at_mut(so);
+        let out = &mut new[..n];
+        out.fill(0.0);
+        if n <= DENSE_WIDTH {
+            let (x, y) = (&old[sa0..sa0 + s], &old[sb0..sb0 + s]);
+            if a == b {
+                // By symmetry: out_c = sum_(i < c - i) 2 a_i a_(c-i) + a_(c/2)^2.
+                for c in 0..blocks {
+                    let oc = basis.offsets[c];
+                    let out_c = &mut out[oc..oc + basis.prefix[c]];
+                    for i in (c + 1).saturating_sub(la)..=c / 2 {
+                        let w = if 2 * i == c { 1.0 } else { 2.0 };
+                        let (xi, xj) = (basis.block(x, i), basis.block(x, c - i));
+                        dense_product(basis, xi, xj, out_c, w);
+                    }
+                }
+            } else {
+                for i in 0..la.min(blocks) {
+                    for j in 0..lb.min(blocks - i) {
+                        let oc = basis.offsets[i + j];
+                        let out_c = &mut out[oc..oc + basis.prefix[i + j]];
+                        let (xi, yj) = (basis.block(x, i), basis.block(y, j));
+                        dense_product(basis, xi, yj, out_c, 1.0);
+                    }
+                }
+            }
+            self.live[id as usize] = blocks as u8;
+            return Jet::slot(id);
+        }
+        sa.scan(basis, &old[sa0..sa0 + s], la);
+        if a == b {
+            for c in 0..blocks {
+                let oc = basis.offsets[c];
+                square_block(basis, c, sa, &mut out[oc..oc + basis.prefix[c]], 1.0);
+            }
+        } else {
+            sb.scan(basis, &old[sb0..sb0 + s], lb);
+            for i in 0..la.min(blocks) {
+                for j in 0..lb.min(blocks - i) {
+                    let oc = basis.offsets[i + j];
+                    let out_c = &mut out[oc..oc + basis.prefix[i + j]];
+                    sparse_product(basis, sa.block(i), sb.block(j), out_c, 1.0);
+                }
+            }
+        }
+        self.live[id as usize] = blocks as u8;
+        Jet::slot(id)
+    }
+
+    /// `phi(a)` for an elementary `phi`, block by block from its recurrence (`p`: the
+    /// exponent of [`Elementary::Pow`]). An operand with no block above `t^0` gives a
+    /// result with none either.
+    fn elementary(&mut self, a: u32, phi: Elementary, p: f64) -> Jet {
+        if !self.valid(a) {
+            return self.nan();
+        }
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let la = self.live_blocks(a);
+        let blocks = if la > 1 { self.active + 1 } else { 1 };
+        let n = self.width(blocks);
+        let (sa0, so, s) = (self.start(a), self.start(id), self.stride());
+        let Arena {
+            basis,
+            slots,
+            scratch: [z, ..],
+            sparse: [sa, sy, sz],
+            ..
+        } = self;
+        let (old, new) = slots.split_at_mut(so);
+        let a = &old[sa0..sa0 + s];
+        if blocks <= 2 {
+            // t^0 and t^1 only (an operand without higher blocks, or the first pass of
+            // an expansion): y_1 = phi'(a_0) a_1, by the arithmetic of the recurrence.
+            let (y0, z0) = phi.at(a[0], p);
+            let y = &mut new[..n];
+            y[0] = y0;
+            for (v, &a1) in y[1..].iter_mut().zip(&a[1..n]) {
+                *v = phi.first_order(p, a[0], y0, z0, a1);
+            }
+            self.live[id as usize] = blocks as u8;
+            return Jet::slot(id);
+        }
+        if z.len() < n {
+            z.resize(n, 0.0);
+        }
+        sa.scan(basis, a, la);
+        let series = Series {
+            y: &mut new[..n],
+            sy,
+            z: &mut z[..n],
+            sz,
+        };
+        evaluate_elementary(basis, phi, p, a, sa, la, series, blocks - 1);
+        self.live[id as usize] = blocks as u8;
+        Jet::slot(id)
+    }
+
+    /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!` by Horner's
+    /// rule in the ring: the reference the recurrences are tested against.
+    #[cfg(test)]
+    fn series(&mut self, a: u32, coef: &[f64]) -> Jet {
+        if !self.valid(a) {
+            return self.nan();
+        }
+        let Some(id) = self.alloc() else {
+            return self.nan();
+        };
+        let blocks = self.active + 1;
+        let n = self.width(blocks);
         let k_max = self.active.min(coef.len().saturating_sub(1));
-        let ra = self.range(a);
-        let [n, r, t] = &mut self.scratch;
-        n.clear();
-        n.extend_from_slice(&self.slots[ra]);
-        n[0] = 0.0;
+        let la = (self.live[a as usize] as usize).min(blocks);
+        let sa0 = self.start(a);
+        let [nil, r, t] = &mut self.scratch;
+        nil.clear();
+        nil.extend_from_slice(&self.slots[sa0..sa0 + self.basis.offsets[la]]);
+        nil.resize(n, 0.0);
+        nil[0] = 0.0;
         r.clear();
-        r.resize(s, 0.0);
+        r.resize(n, 0.0);
         t.clear();
-        t.resize(s, 0.0);
+        t.resize(n, 0.0);
         r[0] = coef[k_max];
         for k in (0..k_max).rev() {
-            t.iter_mut().for_each(|v| *v = 0.0);
-            mul_into(&self.basis, self.active, n, r, t);
+            t.fill(0.0);
+            naive_mul_into(&self.basis, self.active, nil, r, t);
             t[0] += coef[k];
             core::mem::swap(r, t);
         }
-        let id = self.alloc();
-        let ro = self.range(id);
-        self.slots[ro].copy_from_slice(&self.scratch[1]);
-        id
+        let so = self.start(id);
+        self.slots[so..so + n].copy_from_slice(&self.scratch[1]);
+        self.live[id as usize] = blocks as u8;
+        Jet::slot(id)
     }
 }
 
-/// `out += a * b` over blocks `0..=active` (out must be zero or an accumulator).
-///
-/// Zero coefficients of `a` are skipped, so pass the sparser factor first.
-fn mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
-    let n1 = basis.order + 1;
+/// `out += a * b` over the blocks `0..=active` of dense jets, from the exponents of the
+/// monomials alone: the reference of the products of the ring in tests.
+#[cfg(test)]
+fn naive_mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut [f64]) {
+    let nv = basis.variables.len();
     for i in 0..=active {
-        let a_blk = &a[basis.offsets[i]..basis.offsets[i] + basis.prefix[i]];
         for j in 0..=(active - i) {
-            let b_blk = &b[basis.offsets[j]..basis.offsets[j] + basis.prefix[j]];
-            let oc = basis.offsets[i + j];
-            let out_blk = &mut out[oc..oc + basis.prefix[i + j]];
-            let (gs, ge) = basis.group_ranges[i * n1 + j];
-            for &(ma, start, end) in &basis.groups[gs as usize..ge as usize] {
-                let av = a_blk[ma as usize];
-                if av == 0.0 {
+            for ma in 0..basis.prefix[i] {
+                for mb in 0..basis.prefix[j] {
+                    let (ea, eb) = (basis.exponents(ma), basis.exponents(mb));
+                    let mc = (0..basis.prefix[i + j]).find(|&mc| {
+                        let ec = basis.exponents(mc);
+                        (0..nv).all(|v| ec[v] == ea[v] + eb[v])
+                    });
+                    if let Some(mc) = mc {
+                        out[basis.offsets[i + j] + mc] +=
+                            a[basis.offsets[i] + ma] * b[basis.offsets[j] + mb];
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The nonzero coefficients of the first blocks of a jet, block by block: the operand
+/// of the sparse products. Block `k` is `entries[starts[k]..starts[k + 1]]`, as
+/// `(monomial, coefficient)` pairs.
+#[derive(Debug)]
+struct Sparse {
+    entries: Vec<(u32, f64)>,
+    starts: [u32; MAX_ORDER + 2],
+    /// Number of blocks held.
+    blocks: usize,
+}
+
+impl Default for Sparse {
+    fn default() -> Self {
+        Sparse::empty()
+    }
+}
+
+impl Sparse {
+    const fn empty() -> Self {
+        Sparse {
+            entries: Vec::new(),
+            starts: [0; MAX_ORDER + 2],
+            blocks: 0,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.entries.clear();
+        self.blocks = 0;
+    }
+
+    /// Appends the next block (its coefficients, indexed by monomial).
+    fn push_block(&mut self, block: &[f64]) {
+        // Jets are sparse: skip runs of four zeros (by their bits; a -0.0 is kept, which
+        // only costs a product by zero).
+        let mut chunks = block.chunks_exact(4);
+        let mut m = 0u32;
+        for chunk in &mut chunks {
+            let any = chunk.iter().fold(0u64, |acc, v| acc | v.to_bits());
+            if any != 0 {
+                for (i, &v) in chunk.iter().enumerate() {
+                    if v != 0.0 {
+                        self.entries.push((m + i as u32, v));
+                    }
+                }
+            }
+            m += 4;
+        }
+        for (i, &v) in chunks.remainder().iter().enumerate() {
+            if v != 0.0 {
+                self.entries.push((m + i as u32, v));
+            }
+        }
+        self.blocks += 1;
+        self.starts[self.blocks] = self.entries.len() as u32;
+    }
+
+    /// Holds the blocks `0..blocks` of the dense `jet`.
+    fn scan(&mut self, basis: &Basis, jet: &[f64], blocks: usize) {
+        self.clear();
+        for k in 0..blocks {
+            let o = basis.offsets[k];
+            self.push_block(&jet[o..o + basis.prefix[k]]);
+        }
+    }
+
+    /// The nonzero coefficients of block `k` (none above the blocks held).
+    fn block(&self, k: usize) -> &[(u32, f64)] {
+        if k < self.blocks {
+            &self.entries[self.starts[k] as usize..self.starts[k + 1] as usize]
+        } else {
+            &[]
+        }
+    }
+}
+
+/// `out += s a b` for a block `a` of degree `i` and a block `b` of degree `j`, both given
+/// by their nonzero coefficients, into the block `out` of degree `i + j <= order`.
+#[inline]
+fn sparse_product(basis: &Basis, a: &[(u32, f64)], b: &[(u32, f64)], out: &mut [f64], s: f64) {
+    for &(ma, av) in a {
+        // `b`'s monomials have weighted degree <= j <= order - deg(ma): all in the row.
+        let row = basis.row(ma);
+        let av = s * av;
+        for &(mb, bv) in b {
+            let mc = row[mb as usize];
+            if mc != NO_MONOMIAL {
+                out[mc as usize] += av * bv;
+            }
+        }
+    }
+}
+
+/// [`sparse_product`] on dense blocks (zero coefficients of `a` skipped), for products of
+/// small jets, where scanning for the nonzero coefficients costs more than it saves. It
+/// adds the same nonzero terms in the same order (and products by zero), so both give the
+/// same sums.
+#[inline]
+fn dense_product(basis: &Basis, a: &[f64], b: &[f64], out: &mut [f64], s: f64) {
+    for (ma, &av) in a.iter().enumerate() {
+        if av == 0.0 {
+            continue;
+        }
+        let av = s * av;
+        let row = &basis.row(ma as u32)[..b.len()];
+        for (&mc, &bv) in row.iter().zip(b) {
+            if mc != NO_MONOMIAL {
+                out[mc as usize] += av * bv;
+            }
+        }
+    }
+}
+
+/// Products with at most this many coefficients in their active blocks use
+/// [`dense_product`].
+const DENSE_WIDTH: usize = 48;
+
+/// `out = s sum_(i+j=c) a_i a_j`, the block `c` of `s a^2`, by symmetry.
+fn square_block(basis: &Basis, c: usize, a: &Sparse, out: &mut [f64], s: f64) {
+    out.fill(0.0);
+    let lo = (c + 1).saturating_sub(a.blocks);
+    for i in lo..=c / 2 {
+        let w = if 2 * i == c { s } else { 2.0 * s };
+        sparse_product(basis, a.block(i), a.block(c - i), out, w);
+    }
+}
+
+/// The elementary functions evaluated by their series recurrences.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Elementary {
+    Recip,
+    Exp,
+    Ln,
+    /// `a^p`.
+    Pow,
+    /// `a^(1/2)`.
+    Sqrt,
+    /// Result `sin a`, companion `cos a`.
+    Sin,
+    /// Result `cos a`, companion `sin a`.
+    Cos,
+    /// Result `sinh a`, companion `cosh a`.
+    Sinh,
+    /// Result `cosh a`, companion `sinh a`.
+    Cosh,
+    /// Result `atan a`, companion `1 + a^2`.
+    Atan,
+    /// Result `tan a`, companion `1 + (tan a)^2`.
+    Tan,
+    /// Result `tanh a`, companion `1 - (tanh a)^2`.
+    Tanh,
+}
+
+impl Elementary {
+    /// The coefficient of block `t^1` of the result for the coefficient `a1` of the
+    /// operand (`y0`, `z0` from [`Elementary::at`]), as [`evaluate_elementary`] computes
+    /// it for `c = 1`.
+    #[inline]
+    fn first_order(self, p: f64, a0: f64, y0: f64, z0: f64, a1: f64) -> f64 {
+        match self {
+            Elementary::Recip => (a1 * y0) * -y0,
+            Elementary::Exp => a1 * y0,
+            Elementary::Pow => ((p * a1) * y0) * (1.0 / a0),
+            Elementary::Sqrt => a1 * (1.0 / (2.0 * y0)),
+            Elementary::Ln => a1 * (1.0 / a0),
+            Elementary::Sin | Elementary::Sinh | Elementary::Cosh => a1 * z0,
+            Elementary::Cos => -a1 * z0,
+            Elementary::Atan => a1 * (1.0 / z0),
+            Elementary::Tan | Elementary::Tanh => a1 * z0,
+        }
+    }
+
+    /// Whether the recurrence carries a companion series.
+    fn has_companion(self) -> bool {
+        !matches!(
+            self,
+            Elementary::Recip
+                | Elementary::Exp
+                | Elementary::Ln
+                | Elementary::Pow
+                | Elementary::Sqrt
+        )
+    }
+
+    /// The constant terms of the result and of its companion series at `a_0 = c`.
+    ///
+    /// Kept out of line so that a constant exponent never lets the optimiser rewrite
+    /// `c.powf(p)` differently for inline constants and for jets of the tape.
+    #[inline(never)]
+    fn at(self, c: f64, p: f64) -> (f64, f64) {
+        match self {
+            Elementary::Recip => (1.0 / c, 0.0),
+            Elementary::Exp => (c.exp(), 0.0),
+            Elementary::Ln => (c.ln(), 0.0),
+            Elementary::Pow => (c.powf(p), 0.0),
+            Elementary::Sqrt => (c.sqrt(), 0.0),
+            Elementary::Sin => c.sin_cos(),
+            Elementary::Cos => {
+                let (s, co) = c.sin_cos();
+                (co, s)
+            }
+            Elementary::Sinh => (c.sinh(), c.cosh()),
+            Elementary::Cosh => (c.cosh(), c.sinh()),
+            Elementary::Atan => (c.atan(), 1.0 + c * c),
+            Elementary::Tan => {
+                let t = c.tan();
+                (t, 1.0 + t * t)
+            }
+            Elementary::Tanh => {
+                let t = c.tanh();
+                (t, 1.0 - t * t)
+            }
+        }
+    }
+}
+
+/// The result `y` of an elementary function and its companion series `z` (see
+/// [`Elementary`]), each dense and as nonzero coefficients of the blocks done.
+struct Series<'a> {
+    y: &'a mut [f64],
+    sy: &'a mut Sparse,
+    z: &'a mut [f64],
+    sz: &'a mut Sparse,
+}
+
+/// The blocks `0..=top` of `y = phi(a)`, where `a` (dense, and `sa` its nonzero
+/// coefficients) has `la >= 1` written blocks (the rest zero); the companion's block `top`
+/// is not needed and not computed.
+///
+/// Each recurrence is the coefficient of `t^(c-1)` in the differential equation of `phi`
+/// along `a(t)`; the only division is by a number (`a_0` or `z_0`), so every block is
+/// exact in the ring:
+///
+/// ```text
+/// 1/a:    a y = 1            y_c = -(1/a_0) sum_{j=1..c} a_j y_{c-j}
+/// exp:    y' = a' y          y_c = (1/c) sum_{j=1..c} j a_j y_{c-j}
+/// a^p:    a y' = p a' y      y_c = (1/(c a_0)) sum_{j=1..c} (p j - (c - j)) a_j y_{c-j}
+/// sqrt:   y^2 = a            y_c = (a_c - sum_{j=1..c-1} y_j y_{c-j}) / (2 y_0)
+/// ln:     a y' = a'          y_c = (c a_c - sum_{j=1..c-1} (c - j) a_j y_{c-j}) / (c a_0)
+/// sin:    y' = a' z, z' = -a' y        (cos: the roles swapped; sinh, cosh: no sign)
+/// atan:   z y' = a', z = 1 + a^2
+/// tan:    y' = a' z, z = 1 + y^2           (tanh: z = 1 - y^2)
+/// ```
+#[allow(clippy::too_many_arguments)]
+fn evaluate_elementary(
+    basis: &Basis,
+    phi: Elementary,
+    p: f64,
+    a: &[f64],
+    sa: &Sparse,
+    la: usize,
+    out: Series<'_>,
+    top: usize,
+) {
+    let Series { y, sy, z, sz } = out;
+    let a0 = a[0];
+    let (y0, z0) = phi.at(a0, p);
+    y[0] = y0;
+    z[0] = z0;
+    sy.clear();
+    sz.clear();
+    sy.push_block(&y[..1]);
+    sz.push_block(&z[..1]);
+    for c in 1..=top {
+        let cf = c as f64;
+        // a_j vanishes for j >= la.
+        let jmax = c.min(la - 1);
+        let off = basis.offsets[c];
+        let len = basis.prefix[c];
+        let y_c = &mut y[off..off + len];
+        y_c.fill(0.0);
+        let z_c = &mut z[off..off + len];
+        let companion = c < top;
+        match phi {
+            Elementary::Recip => {
+                for j in 1..=jmax {
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, 1.0);
+                }
+                let s = -y0;
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Exp => {
+                for j in 1..=jmax {
+                    let w = j as f64 / cf;
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
+                }
+            }
+            Elementary::Pow => {
+                for j in 1..=jmax {
+                    let w = p * j as f64 - (c - j) as f64;
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
+                }
+                let s = 1.0 / (cf * a0);
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Sqrt => {
+                for j in 1..=(c - 1) / 2 {
+                    sparse_product(basis, sy.block(j), sy.block(c - j), y_c, -2.0);
+                }
+                if c % 2 == 0 {
+                    sparse_product(basis, sy.block(c / 2), sy.block(c / 2), y_c, -1.0);
+                }
+                if c < la {
+                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
+                        *v += ac;
+                    }
+                }
+                let s = 1.0 / (2.0 * y0);
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Ln => {
+                for j in 1..=jmax.min(c - 1) {
+                    let w = -((c - j) as f64);
+                    sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
+                }
+                if c < la {
+                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
+                        *v += cf * ac;
+                    }
+                }
+                let s = 1.0 / (cf * a0);
+                y_c.iter_mut().for_each(|v| *v *= s);
+            }
+            Elementary::Sin | Elementary::Cos | Elementary::Sinh | Elementary::Cosh => {
+                // y' = ky a' z, z' = kz a' y
+                let (ky, kz) = match phi {
+                    Elementary::Sin => (1.0, -1.0),
+                    Elementary::Cos => (-1.0, 1.0),
+                    _ => (1.0, 1.0),
+                };
+                if companion {
+                    z_c.fill(0.0);
+                }
+                for j in 1..=jmax {
+                    let w = j as f64 / cf;
+                    sparse_product(basis, sa.block(j), sz.block(c - j), y_c, ky * w);
+                    if companion {
+                        sparse_product(basis, sa.block(j), sy.block(c - j), z_c, kz * w);
+                    }
+                }
+            }
+            Elementary::Atan => {
+                for j in 1..c {
+                    let w = -((c - j) as f64);
+                    sparse_product(basis, sz.block(j), sy.block(c - j), y_c, w);
+                }
+                if c < la {
+                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
+                        *v += cf * ac;
+                    }
+                }
+                let s = 1.0 / (cf * z0);
+                y_c.iter_mut().for_each(|v| *v *= s);
+                if companion {
+                    square_block(basis, c, sa, z_c, 1.0);
+                }
+            }
+            Elementary::Tan | Elementary::Tanh => {
+                // y' = a' z, z = 1 + k y^2 (k = 1 for tan, -1 for tanh)
+                for j in 1..=jmax {
+                    let w = j as f64 / cf;
+                    sparse_product(basis, sa.block(j), sz.block(c - j), y_c, w);
+                }
+                if companion {
+                    sy.push_block(y_c);
+                    let k = if phi == Elementary::Tan { 1.0 } else { -1.0 };
+                    square_block(basis, c, sy, z_c, k);
+                    sz.push_block(z_c);
                     continue;
                 }
-                for &[mb, mc] in &basis.pairs[start as usize..end as usize] {
-                    out_blk[mc as usize] += av * b_blk[mb as usize];
-                }
+            }
+        }
+        if companion {
+            sy.push_block(&y[off..off + len]);
+            if phi.has_companion() {
+                sz.push_block(&z[off..off + len]);
             }
         }
     }
@@ -446,83 +1033,115 @@ fn with_arena<R>(f: impl FnOnce(&mut Arena) -> R) -> R {
     ARENA.with(|cell| f(&mut cell.borrow_mut()))
 }
 
-/// A value of the jet ring: a handle into the [`Tape`] being recorded.
+thread_local! {
+    /// Whether a [`Tape::record`] is running on this thread.
+    static RECORDING: Cell<bool> = const { Cell::new(false) };
+}
+
+/// A value of the jet ring: a handle into the [`Tape`] being recorded, or a constant held
+/// inline.
 ///
 /// Jets exist only inside [`Tape::record`]; they implement [`Scalar`], so every function
-/// of a declared system evaluates on them.
-#[derive(Clone, Copy, PartialEq, Eq)]
-pub struct Jet {
-    id: u32,
+/// of a declared system evaluates on them. A constant lifted with [`Scalar::constant`]
+/// takes no block of the tape: it is a plain number until it meets a recorded jet, and
+/// `c * a`, `c + a`, `a - c`, `a / c` are a scaling or a copy of `a` (constants combine
+/// among themselves as plain numbers, by the same formulas as in the ring). Outside a
+/// recording [`Scalar::constant`] yields NaN.
+#[derive(Clone, Copy)]
+pub struct Jet(Repr);
+
+#[derive(Clone, Copy, Debug)]
+enum Repr {
+    /// A jet of the arena (`u32::MAX`: an invalid handle).
+    Slot(u32),
+    /// A constant: only its `t^0` coefficient is nonzero.
+    Constant(f64),
 }
 
 impl Default for Jet {
     /// An invalid handle: operations on it yield NaN.
     fn default() -> Self {
-        Jet { id: u32::MAX }
+        Jet::slot(u32::MAX)
     }
 }
 
 impl fmt::Debug for Jet {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "Jet({}: {})", self.id, self.value())
+        match self.0 {
+            Repr::Slot(id) => write!(f, "Jet({id}: {})", self.value()),
+            Repr::Constant(c) => write!(f, "Jet(constant: {c})"),
+        }
     }
 }
 
 impl Jet {
+    const fn slot(id: u32) -> Jet {
+        Jet(Repr::Slot(id))
+    }
+
+    const fn constant_value(c: f64) -> Jet {
+        Jet(Repr::Constant(c))
+    }
+
     /// Coefficient of monomial `a` in the `t^k` block.
     pub fn coefficient(self, k: usize, a: usize) -> f64 {
+        let id = match self.0 {
+            Repr::Constant(c) => return if k == 0 && a == 0 { c } else { 0.0 },
+            Repr::Slot(id) => id,
+        };
         with_arena(|ar| {
-            if self.id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
+            if id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
                 return 0.0;
             }
-            let off = ar.range(self.id).start + ar.basis.offset(k) + a;
-            ar.slots[off]
+            if k >= ar.live[id as usize] as usize {
+                return 0.0;
+            }
+            ar.slots[ar.start(id) + ar.basis.offset(k) + a]
         })
     }
 
-    fn unary(self, phi: impl FnOnce(f64, usize, &mut [f64; MAX_ORDER + 1])) -> Jet {
-        with_arena(|ar| {
-            let c = if self.id < ar.len() {
-                ar.slots[ar.range(self.id).start]
-            } else {
-                f64::NAN
-            };
-            let mut coef = [0.0; MAX_ORDER + 1];
-            let k = ar.active.min(MAX_ORDER);
-            phi(c, k, &mut coef);
-            Jet {
-                id: ar.series(self.id, &coef[..=k]),
-            }
-        })
+    /// `phi(self)`; a constant maps to the constant `phi(c)`.
+    fn elementary(self, phi: Elementary, p: f64) -> Jet {
+        match self.0 {
+            Repr::Constant(c) => Jet::constant_value(phi.at(c, p).0),
+            Repr::Slot(id) => with_arena(|ar| ar.elementary(id, phi, p)),
+        }
     }
 }
 
 /// The highest order of the jet ring (relative degrees up to this are supported).
 pub const MAX_ORDER: usize = 12;
 
+/// `sa a + sb b`, as the ring computes it coefficient by coefficient.
+fn linear(a: Jet, b: Jet, sa: f64, sb: f64) -> Jet {
+    match (a.0, b.0) {
+        (Repr::Constant(x), Repr::Constant(y)) => Jet::constant_value(sa * x + sb * y),
+        (Repr::Slot(a), Repr::Constant(y)) => with_arena(|ar| ar.affine(a, sa, sb * y)),
+        (Repr::Constant(x), Repr::Slot(b)) => with_arena(|ar| ar.affine(b, sb, sa * x)),
+        (Repr::Slot(a), Repr::Slot(b)) => with_arena(|ar| ar.linear(a, b, sa, sb)),
+    }
+}
+
 impl Add for Jet {
     type Output = Jet;
     fn add(self, rhs: Jet) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.linear(self.id, rhs.id, 1.0, 1.0)),
-        }
+        linear(self, rhs, 1.0, 1.0)
     }
 }
 
 impl Sub for Jet {
     type Output = Jet;
     fn sub(self, rhs: Jet) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.linear(self.id, rhs.id, 1.0, -1.0)),
-        }
+        linear(self, rhs, 1.0, -1.0)
     }
 }
 
 impl Neg for Jet {
     type Output = Jet;
     fn neg(self) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.scale(self.id, -1.0)),
+        match self.0 {
+            Repr::Constant(c) => Jet::constant_value(-c),
+            Repr::Slot(a) => with_arena(|ar| ar.affine(a, -1.0, 0.0)),
         }
     }
 }
@@ -530,8 +1149,12 @@ impl Neg for Jet {
 impl Mul for Jet {
     type Output = Jet;
     fn mul(self, rhs: Jet) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.mul(self.id, rhs.id)),
+        match (self.0, rhs.0) {
+            (Repr::Constant(x), Repr::Constant(y)) => Jet::constant_value(x * y),
+            (Repr::Slot(a), Repr::Constant(c)) | (Repr::Constant(c), Repr::Slot(a)) => {
+                with_arena(|ar| ar.affine(a, c, 0.0))
+            }
+            (Repr::Slot(a), Repr::Slot(b)) => with_arena(|ar| ar.mul(a, b)),
         }
     }
 }
@@ -544,31 +1167,19 @@ impl Div for Jet {
     }
 }
 
-/// Falling factorial coefficients of `(c + h)^p`: `binom(p, k) c^(p - k)`.
-fn power_coefficients(c: f64, p: f64, k: usize, coef: &mut [f64]) {
-    coef[0] = c.powf(p);
-    for j in 1..=k {
-        coef[j] = coef[j - 1] * (p - (j as f64 - 1.0)) / (j as f64 * c);
-    }
-}
-
 impl Jet {
     /// `1 / self`.
     pub fn recip(self) -> Jet {
-        self.unary(|c, k, coef| {
-            let inv = 1.0 / c;
-            coef[0] = inv;
-            for j in 1..=k {
-                coef[j] = -coef[j - 1] * inv;
-            }
-        })
+        self.elementary(Elementary::Recip, 0.0)
     }
 }
 
 impl Scalar for Jet {
     fn constant(self, value: f64) -> Self {
-        Jet {
-            id: with_arena(|ar| ar.constant(value)),
+        if RECORDING.with(Cell::get) {
+            Jet::constant_value(value)
+        } else {
+            Jet::constant_value(f64::NAN)
         }
     }
 
@@ -600,61 +1211,35 @@ impl Scalar for Jet {
     }
 
     fn powf(self, p: f64) -> Self {
-        self.unary(|c, k, coef| power_coefficients(c, p, k, coef))
+        self.elementary(Elementary::Pow, p)
     }
 
     fn sqrt(self) -> Self {
-        self.powf(0.5)
+        self.elementary(Elementary::Sqrt, 0.0)
     }
 
     fn exp(self) -> Self {
-        self.unary(|c, k, coef| {
-            coef[0] = c.exp();
-            for j in 1..=k {
-                coef[j] = coef[j - 1] / j as f64;
-            }
-        })
+        self.elementary(Elementary::Exp, 0.0)
     }
 
     fn ln(self) -> Self {
-        self.unary(|c, k, coef| {
-            coef[0] = c.ln();
-            let mut inv_pow = 1.0;
-            for j in 1..=k {
-                inv_pow /= c;
-                let sign = if j % 2 == 1 { 1.0 } else { -1.0 };
-                coef[j] = sign * inv_pow / j as f64;
-            }
-        })
+        self.elementary(Elementary::Ln, 0.0)
     }
 
     fn sin(self) -> Self {
-        self.unary(|c, k, coef| trig_coefficients(c.sin(), c.cos(), k, coef))
+        self.elementary(Elementary::Sin, 0.0)
     }
 
     fn cos(self) -> Self {
-        self.unary(|c, k, coef| trig_coefficients(c.cos(), -c.sin(), k, coef))
+        self.elementary(Elementary::Cos, 0.0)
     }
 
     fn tan(self) -> Self {
-        self.sin() / self.cos()
+        self.elementary(Elementary::Tan, 0.0)
     }
 
     fn atan(self) -> Self {
-        self.unary(|c, k, coef| {
-            coef[0] = c.atan();
-            if k == 0 {
-                return;
-            }
-            let q = 1.0 + c * c;
-            coef[1] = 1.0 / q;
-            // (1 + (c+h)^2) A'(h) = 1:  q (j+1) a_{j+1} + 2 c j a_j + (j-1) a_{j-1} = 0
-            for j in 1..k {
-                let jf = j as f64;
-                coef[j + 1] =
-                    -(2.0 * c * jf * coef[j] + (jf - 1.0) * coef[j - 1]) / (q * (jf + 1.0));
-            }
-        })
+        self.elementary(Elementary::Atan, 0.0)
     }
 
     fn atan2(self, x: Self) -> Self {
@@ -667,42 +1252,19 @@ impl Scalar for Jet {
     }
 
     fn sinh(self) -> Self {
-        self.unary(|c, k, coef| hyperbolic_coefficients(c.sinh(), c.cosh(), k, coef))
+        self.elementary(Elementary::Sinh, 0.0)
     }
 
     fn cosh(self) -> Self {
-        self.unary(|c, k, coef| hyperbolic_coefficients(c.cosh(), c.sinh(), k, coef))
+        self.elementary(Elementary::Cosh, 0.0)
     }
 
     fn tanh(self) -> Self {
-        self.sinh() / self.cosh()
+        self.elementary(Elementary::Tanh, 0.0)
     }
 
     fn hypot(self, other: Self) -> Self {
         (self * self + other * other).sqrt()
-    }
-}
-
-/// Coefficients of `s(c + h)` where `s(c) = value`, `s'(c) = slope`, `s'' = -s`.
-fn trig_coefficients(value: f64, slope: f64, k: usize, coef: &mut [f64]) {
-    let cycle = [value, slope, -value, -slope];
-    let mut fact = 1.0;
-    for j in 0..=k {
-        if j > 0 {
-            fact *= j as f64;
-        }
-        coef[j] = cycle[j % 4] / fact;
-    }
-}
-
-/// Coefficients of `s(c + h)` where `s(c) = value`, `s'(c) = slope`, `s'' = s`.
-fn hyperbolic_coefficients(value: f64, slope: f64, k: usize, coef: &mut [f64]) {
-    let mut fact = 1.0;
-    for j in 0..=k {
-        if j > 0 {
-            fact *= j as f64;
-        }
-        coef[j] = if j % 2 == 0 { value } else { slope } / fact;
     }
 }
 
@@ -733,6 +1295,7 @@ impl Tape {
     pub fn new(basis: Basis) -> Self {
         Tape {
             arena: Arena {
+                stride: basis.stride(),
                 basis,
                 ..Arena::empty()
             },
@@ -761,7 +1324,7 @@ impl Tape {
     /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// ```
     pub fn record<R>(&mut self, f: impl FnOnce(&mut Recorder) -> R) -> Result<R, TapeError> {
-        self.arena.slots.clear();
+        self.arena.live.clear();
         self.arena.active = self.arena.basis.order;
         self.arena.poisoned = false;
         let swapped = ARENA.with(|cell| match cell.try_borrow_mut() {
@@ -778,6 +1341,7 @@ impl Tape {
         struct Restore<'a>(&'a mut Arena);
         impl Drop for Restore<'_> {
             fn drop(&mut self) {
+                RECORDING.with(|r| r.set(false));
                 ARENA.with(|cell| {
                     if let Ok(mut current) = cell.try_borrow_mut() {
                         core::mem::swap(&mut *current, self.0);
@@ -786,6 +1350,7 @@ impl Tape {
             }
         }
         let _restore = Restore(&mut self.arena);
+        RECORDING.with(|r| r.set(true));
         let mut recorder = Recorder { _private: () };
         let out = f(&mut recorder);
         Ok(out)
@@ -800,23 +1365,26 @@ pub struct Recorder {
 
 impl Recorder {
     /// A constant jet.
+    ///
+    /// Unlike [`Scalar::constant`], the jet takes a block of the tape, so its
+    /// coefficients can be set with [`Recorder::add_coefficient`] and
+    /// [`Recorder::accumulate_shifted`].
     pub fn constant(&mut self, value: f64) -> Jet {
-        Jet {
-            id: with_arena(|ar| ar.constant(value)),
-        }
+        Jet::slot(with_arena(|ar| ar.constant(value)))
     }
 
     /// The jet `value + rate t` (a time-like variable).
     pub fn time(&mut self, value: f64, rate: f64) -> Jet {
         let id = with_arena(|ar| {
             let id = ar.constant(value);
-            if ar.basis.order >= 1 {
-                let start = ar.range(id).start + ar.basis.offset(1);
+            if id < ar.len() && ar.basis.order >= 1 {
+                ar.grow(id, 1);
+                let start = ar.start(id) + ar.basis.offset(1);
                 ar.slots[start] = rate;
             }
             id
         });
-        Jet { id }
+        Jet::slot(id)
     }
 
     /// Limits operations to the blocks `t^0..t^k` (the rest is left zero).
@@ -836,10 +1404,7 @@ impl Recorder {
 
     /// Drops every jet recorded after the first `len` (their handles become invalid).
     pub fn truncate(&mut self, len: u32) {
-        with_arena(|ar| {
-            let s = ar.stride();
-            ar.slots.truncate(len as usize * s);
-        });
+        with_arena(|ar| ar.live.truncate(len as usize));
     }
 
     /// Whether an operation met an invalid handle (its results are NaN).
@@ -862,27 +1427,78 @@ impl Recorder {
     ) {
         with_arena(|ar| {
             let order = ar.basis.order;
-            if k + shift > order || !ar.valid(dst.id) || !ar.valid(src.id) {
+            if k + shift > order {
                 return;
             }
-            let count = ar.basis.monomial_count();
-            let src_off = ar.range(src.id).start + ar.basis.offset(k);
-            let dst_off = ar.range(dst.id).start + ar.basis.offset(k + shift);
-            let limit = ar.basis.block_len(k + shift);
-            for a in 0..ar.basis.block_len(k) {
-                let target = match variable {
-                    None => a,
-                    Some(v) => {
-                        let t = ar.basis.times_variable[v * count + a];
-                        if t == u32::MAX {
-                            continue;
+            let Some(dst) = ar.target(dst) else {
+                return;
+            };
+            let src = match src.0 {
+                // A constant has only the coefficient 1 of block 0.
+                Repr::Constant(c) => {
+                    if k == 0 {
+                        let target = match variable {
+                            None => 0,
+                            Some(v) => ar.basis.variable_monomial(v).unwrap_or(usize::MAX),
+                        };
+                        if target < ar.basis.block_len(shift) {
+                            ar.grow(dst, shift);
+                            let off = ar.start(dst) + ar.basis.offset(shift) + target;
+                            ar.slots[off] += scale * c;
                         }
-                        t as usize
                     }
-                };
-                if target < limit {
-                    let val = ar.slots[src_off + a];
-                    ar.slots[dst_off + target] += scale * val;
+                    return;
+                }
+                Repr::Slot(id) if ar.valid(id) => id,
+                Repr::Slot(_) => return,
+            };
+            if k >= ar.live[src as usize] as usize {
+                return;
+            }
+            ar.grow(dst, k + shift);
+            let basis = &ar.basis;
+            let count = basis.monomial_count();
+            let (len, limit) = (basis.prefix[k], basis.prefix[k + shift]);
+            let src_off = src as usize * ar.stride + basis.offsets[k];
+            let dst_off = dst as usize * ar.stride + basis.offsets[k + shift];
+            let times = match variable {
+                None => None,
+                Some(v) if v < basis.variables.len() => {
+                    Some(&basis.times_variable[v * count..v * count + len])
+                }
+                Some(_) => return,
+            };
+            // Two disjoint blocks: the source lies below the destination (a lower jet, or
+            // a lower block of the same jet) or above it.
+            let (from, to) = if src < dst || (src == dst && shift > 0) {
+                let (lo, hi) = ar.slots.split_at_mut(dst_off);
+                (&lo[src_off..src_off + len], &mut hi[..limit])
+            } else if src > dst {
+                let (lo, hi) = ar.slots.split_at_mut(src_off);
+                (&hi[..len], &mut lo[dst_off..dst_off + limit])
+            } else {
+                // In place (the same block of the same jet), coefficient by coefficient.
+                for a in 0..len {
+                    let t = times.map_or(a, |times| times[a] as usize);
+                    if t < limit {
+                        let v = ar.slots[src_off + a];
+                        ar.slots[dst_off + t] += scale * v;
+                    }
+                }
+                return;
+            };
+            match times {
+                None => {
+                    for (d, &v) in to.iter_mut().zip(from) {
+                        *d += scale * v;
+                    }
+                }
+                Some(times) => {
+                    for (&t, &v) in times.iter().zip(from) {
+                        if let Some(d) = to.get_mut(t as usize) {
+                            *d += scale * v;
+                        }
+                    }
                 }
             }
         });
@@ -894,22 +1510,43 @@ impl Recorder {
         with_arena(|ar| {
             let order = ar.basis.order;
             let width = ar.basis.block_len(order);
-            if !ar.valid(jet.id) || out.len() < (order + 1) * width {
+            // (Without a basis, width 0: there is nothing to write.)
+            if width == 0 || out.len() < (order + 1) * width {
                 return;
             }
-            let base = ar.range(jet.id).start;
+            let out = &mut out[..(order + 1) * width];
+            let id = match jet.0 {
+                Repr::Constant(c) => {
+                    out.fill(0.0);
+                    out[0] = c;
+                    return;
+                }
+                Repr::Slot(id) if ar.valid(id) => id,
+                Repr::Slot(_) => return,
+            };
+            let basis = &ar.basis;
+            let live = ar.live[id as usize] as usize;
+            let base = id as usize * ar.stride;
+            let jet = &ar.slots[base..base + basis.offsets[live]];
+            // A small table is cleared at once, a large one only where no block lands.
+            let whole = out.len() <= 256;
+            if whole {
+                out.fill(0.0);
+            }
+            let rows = if whole { live } else { order + 1 };
             let mut fact = 1.0;
-            for k in 0..=order {
+            for (k, row) in out.chunks_exact_mut(width).take(rows).enumerate() {
                 if k > 0 {
                     fact *= k as f64;
                 }
-                let len = ar.basis.block_len(k);
-                let src = &ar.slots[base + ar.basis.offset(k)..base + ar.basis.offset(k) + len];
-                let dst = &mut out[k * width..(k + 1) * width];
-                for (d, s) in dst.iter_mut().zip(src) {
-                    *d = fact * s;
+                let block: &[f64] = if k < live { basis.block(jet, k) } else { &[] };
+                let (head, tail) = row.split_at_mut(block.len());
+                for (d, &v) in head.iter_mut().zip(block) {
+                    *d = fact * v;
                 }
-                dst[len..].iter_mut().for_each(|d| *d = 0.0);
+                if !whole {
+                    tail.fill(0.0);
+                }
             }
         });
     }
@@ -917,8 +1554,12 @@ impl Recorder {
     /// Adds `value` to coefficient `a` of block `k` of `dst`.
     pub fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
         with_arena(|ar| {
-            if k <= ar.basis.order && a < ar.basis.block_len(k) && ar.valid(dst.id) {
-                let off = ar.range(dst.id).start + ar.basis.offset(k) + a;
+            if k > ar.basis.order || a >= ar.basis.block_len(k) {
+                return;
+            }
+            if let Some(dst) = ar.target(dst) {
+                ar.grow(dst, k);
+                let off = ar.start(dst) + ar.basis.offset(k) + a;
                 ar.slots[off] += value;
             }
         });
@@ -1075,6 +1716,554 @@ mod tests {
         )
         .unwrap();
         m < basis.monomial_count() && basis.exponents(m) == want
+    }
+
+    #[test]
+    fn blocks_above_the_active_order_read_zero_and_storage_never_leaks() {
+        // Storage is reused without zero fill: a second recording must not see the
+        // coefficients of the first, and blocks above the active order read as zero.
+        let basis = Basis::new(
+            3,
+            &[Variable {
+                weight: 1,
+                linear: false,
+            }],
+        )
+        .unwrap();
+        let e = basis.variable_monomial(0).unwrap();
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let x = rec.time(0.7, 1.3);
+            rec.add_coefficient(x, 2, e, 0.9);
+            let y = (x * x).exp() + x.sin() * x - x.constant(2.0);
+            assert!(y.coefficient(3, 0) != 0.0);
+        })
+        .unwrap();
+        tape.record(|rec| {
+            rec.set_active_order(1);
+            let x = rec.time(0.7, 1.3);
+            let y = (x * x).exp() + x.sin() * x - x.constant(2.0);
+            let z = x * x;
+            rec.set_active_order(3);
+            let w = y * x + z;
+            for k in 2..=3 {
+                for m in 0..3 {
+                    assert_eq!(y.coefficient(k, m), 0.0, "y block {k}");
+                    assert_eq!(z.coefficient(k, m), 0.0, "z block {k}");
+                }
+            }
+            // w = y x + z with y, z truncated at t^1: y_0 x_1 + y_1 x_0 + z_1 at t^1,
+            // y_1 x_1 at t^2, nothing at t^3.
+            assert_eq!(w.coefficient(3, 0), 0.0);
+            assert_eq!(w.coefficient(2, 0), y.coefficient(1, 0) * 1.3);
+            // add_coefficient on a block above the written ones zero-fills the gap.
+            rec.add_coefficient(x, 3, e, 1.0);
+            assert_eq!(x.coefficient(2, 0), 0.0);
+            assert_eq!(x.coefficient(2, e), 0.0);
+            assert_eq!(x.coefficient(3, e), 1.0);
+            assert_eq!(x.coefficient(3, 0), 0.0);
+            let mut table = vec![f64::NAN; 4 * 4];
+            rec.derivative_table(z, &mut table);
+            assert_eq!(&table[4..8], &[2.0 * 0.7 * 1.3, 0.0, 0.0, 0.0][..]);
+            assert!(table[8..].iter().all(|&v| v == 0.0));
+        })
+        .unwrap();
+    }
+
+    /// The ring of the comparisons below: two errors (weights 1 and 2) and an input.
+    fn mixed_basis(order: usize) -> Basis {
+        Basis::new(
+            order,
+            &[
+                Variable {
+                    weight: 1,
+                    linear: false,
+                },
+                Variable {
+                    weight: 2,
+                    linear: false,
+                },
+                Variable {
+                    weight: 1,
+                    linear: true,
+                },
+            ],
+        )
+        .unwrap()
+    }
+
+    /// A jet with every coefficient set: `x0 + sum c_(k,m) m t^k`.
+    fn dense_jet(rec: &mut Recorder, basis: &Basis, x0: f64, seed: u64) -> Jet {
+        let x = rec.constant(x0);
+        let mut s = seed | 1;
+        for k in 1..=basis.order() {
+            for m in 0..basis.block_len(k) {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                let v = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                rec.add_coefficient(x, k, m, v);
+            }
+        }
+        x
+    }
+
+    /// One step of [`run_program`]: `(kind, function, constant)`.
+    type Step = (u8, u8, f64);
+
+    fn unary_fn(f: u8, a: Jet) -> Jet {
+        match f % 14 {
+            0 => a.exp(),
+            1 => a.ln(),
+            2 => a.sin(),
+            3 => a.cos(),
+            4 => a.tan(),
+            5 => a.atan(),
+            6 => a.sinh(),
+            7 => a.cosh(),
+            8 => a.tanh(),
+            9 => a.sqrt(),
+            10 => a.powf(1.7),
+            11 => a.powi(3),
+            12 => a.powi(-2),
+            _ => a.recip(),
+        }
+    }
+
+    fn binary_fn(f: u8, a: Jet, b: Jet) -> Jet {
+        match f % 7 {
+            0 => a + b,
+            1 => a - b,
+            2 => a * b,
+            3 => a / b,
+            4 => a.atan2(b),
+            5 => a.hypot(b),
+            _ => -a,
+        }
+    }
+
+    /// Runs `steps` on the dense jet `x`, lifting each constant with `lift`; returns
+    /// every coefficient of the result and whether the tape was poisoned, or `None` if an
+    /// intermediate result was not finite (`0 * NaN` is NaN for a scaling but 0 in a
+    /// product of the ring, which skips zero coefficients).
+    fn run_program(
+        order: usize,
+        steps: &[Step],
+        lift: impl Fn(&mut Recorder, Jet, f64) -> Jet,
+    ) -> Option<(Vec<f64>, bool)> {
+        let basis = mixed_basis(order);
+        let mut tape = Tape::new(basis.clone());
+        let coefficients = |j: Jet| {
+            let mut out = Vec::new();
+            for k in 0..=order {
+                for m in 0..basis.block_len(k) {
+                    out.push(j.coefficient(k, m));
+                }
+            }
+            out
+        };
+        tape.record(|rec| {
+            let x = dense_jet(rec, &basis, 0.6, 0x9e37_79b9_7f4a_7c15);
+            let mut acc = x;
+            for &(kind, f, c) in steps {
+                let cj = lift(rec, x, c);
+                acc = match kind % 5 {
+                    0 => binary_fn(f, acc, cj),
+                    1 => binary_fn(f, cj, acc),
+                    2 => binary_fn(f, acc, x),
+                    3 => unary_fn(f, acc),
+                    // A subexpression of constants only, combined with the accumulator.
+                    _ => binary_fn(f / 16, acc, unary_fn(f, cj * cj + cj)),
+                };
+                if !coefficients(acc).iter().all(|v| v.is_finite()) {
+                    return None;
+                }
+            }
+            Some((coefficients(acc), rec.poisoned()))
+        })
+        .unwrap()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+        /// Inline constants give the coefficients of the same constants held in blocks of
+        /// the tape (the general path of the ring), in every operation and function.
+        #[test]
+        fn inline_constants_equal_constants_in_the_tape(
+            steps in proptest::collection::vec((0u8..5, 0u8..112, -2.0..2.0f64), 1..7),
+            order in 1usize..5,
+        ) {
+            let inline = run_program(order, &steps, |_, x, c| x.constant(c));
+            let tape = run_program(order, &steps, |rec, _, c| rec.constant(c));
+            if let (Some((inline, p1)), Some((tape, p2))) = (inline, tape) {
+                proptest::prop_assert!(!p1 && !p2);
+                for (i, (a, b)) in inline.iter().zip(&tape).enumerate() {
+                    proptest::prop_assert!(a == b, "coefficient {}: {} vs {}", i, a, b);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn inline_constants_in_the_recorder_operations() {
+        let basis = mixed_basis(3);
+        let u = basis.variable_monomial(2).unwrap();
+        let width = basis.block_len(3);
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let x = rec.constant(0.5);
+            let c = x.constant(2.5);
+            assert_eq!((c.value(), c.coefficient(0, 0)), (2.5, 2.5));
+            assert_eq!((c.coefficient(1, 0), c.coefficient(0, 1)), (0.0, 0.0));
+            // block 0 of a constant, times the input, into block 1 of x
+            rec.accumulate_shifted(x, c, 0, 1, Some(2), 2.0);
+            assert_eq!(x.coefficient(1, u), 5.0);
+            rec.accumulate_shifted(x, c, 0, 1, None, 1.0);
+            assert_eq!(x.coefficient(1, 0), 2.5);
+            // blocks above 0 of a constant are zero: nothing to add
+            rec.accumulate_shifted(x, c, 1, 1, None, 1.0);
+            assert_eq!(x.coefficient(2, 0), 0.0);
+            let mut table = vec![f64::NAN; 4 * width];
+            rec.derivative_table(c, &mut table);
+            assert_eq!(table[0], 2.5);
+            assert!(table[1..].iter().all(|&v| v == 0.0));
+            assert!(!rec.poisoned());
+            // a constant has no block to write into
+            rec.add_coefficient(c, 1, 0, 1.0);
+            assert!(rec.poisoned());
+        })
+        .unwrap();
+        tape.record(|rec| {
+            let c = Jet::default().constant(1.5);
+            rec.accumulate_shifted(c, c, 0, 1, None, 1.0);
+            assert!(rec.poisoned());
+            assert_eq!(c.value(), 1.5);
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn constants_outside_a_recording_are_nan_and_never_panic() {
+        let a = Jet::default();
+        let c = a.constant(2.0);
+        assert!(c.value().is_nan());
+        for f in 0..14 {
+            assert!(unary_fn(f, c).value().is_nan(), "function {f}");
+            let v = unary_fn(f, a).value();
+            assert!(v.is_nan() || v == 0.0, "function {f}");
+            for g in 0..7 {
+                for (l, r) in [(a, c), (c, a), (c, c), (a, a)] {
+                    let v = binary_fn(g, l, r).value();
+                    assert!(v.is_nan() || v == 0.0, "function {g}");
+                }
+            }
+        }
+        // Constants kept from a recording stay numbers; with an invalid handle, NaN.
+        let mut tape = Tape::new(Basis::new(2, &[]).unwrap());
+        let kept = tape.record(|rec| rec.constant(1.0).constant(3.0)).unwrap();
+        assert_eq!((kept * kept).value(), 9.0);
+        assert!((kept * a).value().is_nan());
+        // A tape without a basis records nothing: its jets are poisoned NaN.
+        let mut empty = Tape::default();
+        let (v, poisoned) = empty
+            .record(|rec| {
+                let x = rec.time(1.0, 1.0);
+                ((x + x.constant(1.0)).sin().value(), rec.poisoned())
+            })
+            .unwrap();
+        assert!(v.is_nan() && poisoned);
+    }
+
+    /// The Taylor coefficients `phi^(k)(c) / k!`, `k = 0..=n`, of the previous
+    /// implementation (composed by Horner's rule in [`Arena::series`]).
+    fn old_coefficients(name: &str, c: f64, n: usize) -> Vec<f64> {
+        let mut coef = vec![0.0; n + 1];
+        let mut fact = 1.0;
+        for j in 0..=n {
+            if j > 0 {
+                fact *= j as f64;
+            }
+            coef[j] = match name {
+                "recip" => (1.0 / c).powi(j as i32 + 1) * if j % 2 == 1 { -1.0 } else { 1.0 },
+                "exp" => c.exp() / fact,
+                "ln" if j == 0 => c.ln(),
+                "ln" => (if j % 2 == 1 { 1.0 } else { -1.0 }) / (j as f64 * c.powi(j as i32)),
+                "sin" => [c.sin(), c.cos(), -c.sin(), -c.cos()][j % 4] / fact,
+                "cos" => [c.cos(), -c.sin(), -c.cos(), c.sin()][j % 4] / fact,
+                "sinh" => [c.sinh(), c.cosh()][j % 2] / fact,
+                "cosh" => [c.cosh(), c.sinh()][j % 2] / fact,
+                _ => f64::NAN,
+            };
+        }
+        match name {
+            // binom(p, j) c^(p - j)
+            "pow" | "sqrt" => {
+                let p = if name == "pow" { 1.7 } else { 0.5 };
+                coef[0] = c.powf(p);
+                for j in 1..=n {
+                    coef[j] = coef[j - 1] * (p - (j as f64 - 1.0)) / (j as f64 * c);
+                }
+            }
+            // (1 + (c+h)^2) A'(h) = 1:  q (j+1) a_{j+1} + 2 c j a_j + (j-1) a_{j-1} = 0
+            "atan" => {
+                coef[0] = c.atan();
+                if n > 0 {
+                    let q = 1.0 + c * c;
+                    coef[1] = 1.0 / q;
+                    for j in 1..n {
+                        let jf = j as f64;
+                        coef[j + 1] =
+                            -(2.0 * c * jf * coef[j] + (jf - 1.0) * coef[j - 1]) / (q * (jf + 1.0));
+                    }
+                }
+            }
+            _ => {}
+        }
+        coef
+    }
+
+    /// `phi(a)` by Horner's rule on `old_coefficients` (the previous implementation).
+    fn horner(a: Jet, name: &str) -> Jet {
+        match name {
+            "tan" => horner(a, "sin") * horner(horner(a, "cos"), "recip"),
+            "tanh" => horner(a, "sinh") * horner(horner(a, "cosh"), "recip"),
+            _ => with_arena(|ar| {
+                let Repr::Slot(id) = a.0 else {
+                    return ar.nan();
+                };
+                let coef = old_coefficients(name, ar.slots[ar.start(id)], ar.active);
+                ar.series(id, &coef)
+            }),
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The recurrences give the coefficients of the composition by Horner's rule
+        /// (the previous implementation) in a multivariate ring, to rounding.
+        #[test]
+        fn recurrences_equal_the_horner_composition(
+            a0 in 0.3..1.3f64,
+            seed in 1u64..u64::MAX,
+            order in 1usize..7,
+            low in 0usize..3,
+        ) {
+            let basis = mixed_basis(order);
+            let mut tape = Tape::new(basis.clone());
+            let mismatch = tape.record(|rec| {
+                let a = dense_jet(rec, &basis, a0, seed);
+                // Also a result computed at a lower active order (fewer written blocks).
+                rec.set_active_order(low.min(order));
+                let b = a * a.constant(0.5) + a.constant(0.4);
+                rec.set_active_order(order);
+                let names = [
+                    "recip", "exp", "ln", "pow", "sqrt", "sin", "cos", "sinh", "cosh", "atan",
+                    "tan", "tanh",
+                ];
+                for x in [a, b] {
+                    for name in names {
+                        let got = match name {
+                            "recip" => x.recip(),
+                            "exp" => x.exp(),
+                            "ln" => x.ln(),
+                            "pow" => x.powf(1.7),
+                            "sqrt" => x.sqrt(),
+                            "sin" => x.sin(),
+                            "cos" => x.cos(),
+                            "sinh" => x.sinh(),
+                            "cosh" => x.cosh(),
+                            "atan" => x.atan(),
+                            "tan" => x.tan(),
+                            _ => x.tanh(),
+                        };
+                        let want = horner(x, name);
+                        for k in 0..=order {
+                            for m in 0..basis.block_len(k) {
+                                let (g, w) = (got.coefficient(k, m), want.coefficient(k, m));
+                                if (g - w).abs() > 1e-12 * (1.0 + w.abs()) {
+                                    return Some(format!("{name} t^{k} m{m}: {g} vs {w}"));
+                                }
+                            }
+                        }
+                    }
+                }
+                None
+            })
+            .unwrap();
+            proptest::prop_assert!(mismatch.is_none(), "{:?}", mismatch);
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The sparse products of the ring (with the squares by symmetry) equal the
+        /// products from the exponents of the monomials, on jets with zero blocks and
+        /// zero coefficients.
+        #[test]
+        fn products_equal_the_products_of_the_exponents(
+            seed in 1u64..u64::MAX,
+            order in 1usize..6,
+            low in 0usize..6,
+            zeros in 0u64..4,
+        ) {
+            let basis = mixed_basis(order);
+            let stride = basis.stride();
+            let mut tape = Tape::new(basis.clone());
+            let worst = tape.record(|rec| {
+                let a = dense_jet(rec, &basis, 0.7, seed);
+                let b = dense_jet(rec, &basis, -0.3, seed.rotate_left(17));
+                // Clear some coefficients and, at a lower active order, whole blocks.
+                for k in 0..=order {
+                    for m in 0..basis.block_len(k) {
+                        if (seed >> ((k * 7 + m) % 61)) & 3 < zeros {
+                            rec.add_coefficient(a, k, m, -a.coefficient(k, m));
+                        }
+                    }
+                }
+                rec.set_active_order(low.min(order));
+                let c = a * b.constant(1.5) + b;
+                rec.set_active_order(order);
+                let dense = |j: Jet| -> Vec<f64> {
+                    let mut v = vec![0.0; stride];
+                    for k in 0..=order {
+                        for m in 0..basis.block_len(k) {
+                            v[basis.offsets[k] + m] = j.coefficient(k, m);
+                        }
+                    }
+                    v
+                };
+                let mut worst = 0.0f64;
+                for (x, y) in [(a, b), (c, a), (a, c), (a, a), (c, c)] {
+                    let got = dense(x * y);
+                    let mut want = vec![0.0; stride];
+                    naive_mul_into(&basis, order, &dense(x), &dense(y), &mut want);
+                    for (g, w) in got.iter().zip(&want) {
+                        worst = worst.max((g - w).abs() / (1.0 + w.abs()));
+                    }
+                }
+                worst
+            })
+            .unwrap();
+            proptest::prop_assert!(worst < 1e-14, "{}", worst);
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// At the active order 1 the functions take a first-order path: its blocks t^0,
+        /// t^1 equal those of the general recurrence bit for bit.
+        #[test]
+        fn first_order_path_equals_the_recurrence(a0 in 0.3..1.3f64, seed in 1u64..u64::MAX) {
+            let basis = mixed_basis(3);
+            let mut tape = Tape::new(basis.clone());
+            let mismatch = tape.record(|rec| {
+                let a = dense_jet(rec, &basis, a0, seed);
+                for f in 0..14 {
+                    if f == 11 || f == 12 {
+                        continue; // powi: products, not a function of the ring
+                    }
+                    rec.set_active_order(1);
+                    let low = unary_fn(f, a);
+                    rec.set_active_order(3);
+                    let full = unary_fn(f, a);
+                    for k in 0..=1 {
+                        for m in 0..basis.block_len(k) {
+                            let (l, h) = (low.coefficient(k, m), full.coefficient(k, m));
+                            if l.to_bits() != h.to_bits() {
+                                return Some(format!("function {f} t^{k} m{m}: {l} vs {h}"));
+                            }
+                        }
+                    }
+                    if low.coefficient(2, 0) != 0.0 {
+                        return Some(format!("function {f}: a block above the active order"));
+                    }
+                }
+                None
+            })
+            .unwrap();
+            proptest::prop_assert!(mismatch.is_none(), "{:?}", mismatch);
+        }
+    }
+
+    #[test]
+    fn accumulate_shifted_within_one_jet_and_across_jets() {
+        let basis = mixed_basis(3);
+        let u = basis.variable_monomial(2).unwrap();
+        let e = basis.variable_monomial(0).unwrap();
+        let ue = basis.variable_monomial(2).map(|_| {
+            (0..basis.monomial_count())
+                .find(|&m| basis.exponents(m) == [1, 0, 1])
+                .unwrap()
+        });
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let x = rec.constant(1.0);
+            rec.add_coefficient(x, 1, 0, 2.0);
+            rec.add_coefficient(x, 1, e, 3.0);
+            let y = rec.constant(-1.0);
+            // a lower jet into a higher one and back, times the input
+            rec.accumulate_shifted(y, x, 1, 1, Some(2), 0.5);
+            assert_eq!(y.coefficient(2, u), 1.0);
+            assert_eq!(y.coefficient(2, ue.unwrap()), 1.5);
+            rec.accumulate_shifted(x, y, 2, 1, None, 2.0);
+            assert_eq!(x.coefficient(3, u), 2.0);
+            // block 1 of x into its block 2
+            rec.accumulate_shifted(x, x, 1, 1, None, 1.0);
+            assert_eq!((x.coefficient(2, 0), x.coefficient(2, e)), (2.0, 3.0));
+            // in place: block 1 of x scaled by 1 + 1
+            rec.accumulate_shifted(x, x, 1, 0, None, 1.0);
+            assert_eq!((x.coefficient(1, 0), x.coefficient(1, e)), (4.0, 6.0));
+            // an unknown variable and a block above the order do nothing
+            rec.accumulate_shifted(x, y, 0, 1, Some(7), 1.0);
+            rec.accumulate_shifted(x, y, 3, 1, None, 1.0);
+            assert_eq!(x.coefficient(1, 0), 4.0);
+            assert!(!rec.poisoned());
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn derivative_tables_small_and_large() {
+        // A table of at most 256 entries is cleared at once, a larger one row by row.
+        for (order, nv) in [(2, 1), (5, 3)] {
+            let mut vars = vec![
+                Variable {
+                    weight: 1,
+                    linear: false,
+                };
+                nv
+            ];
+            vars.push(Variable {
+                weight: 1,
+                linear: true,
+            });
+            let basis = Basis::new(order, &vars).unwrap();
+            let width = basis.block_len(order);
+            let u = basis.variable_monomial(nv).unwrap();
+            let mut tape = Tape::new(basis);
+            tape.record(|rec| {
+                let x = rec.constant(2.0);
+                rec.add_coefficient(x, 1, u, 3.0);
+                rec.add_coefficient(x, 2, 0, 5.0);
+                let mut table = vec![f64::NAN; (order + 1) * width + 3];
+                rec.derivative_table(x, &mut table);
+                for (i, &v) in table[..(order + 1) * width].iter().enumerate() {
+                    let want = match i {
+                        0 => 2.0,
+                        i if i == width + u => 3.0,
+                        i if i == 2 * width => 10.0, // 2! * 5
+                        _ => 0.0,
+                    };
+                    assert_eq!(v, want, "order {order}, entry {i}");
+                }
+                assert!(table[(order + 1) * width..].iter().all(|v| v.is_nan()));
+                // Too short a table is left alone.
+                let mut short = vec![f64::NAN; 3];
+                rec.derivative_table(x, &mut short);
+                assert!(short.iter().all(|v| v.is_nan()));
+            })
+            .unwrap();
+        }
     }
 
     #[test]
