@@ -114,19 +114,20 @@ impl Split {
             });
         }
         self.alpha[0] = self.b;
-        self.beta_u.iter_mut().for_each(|v| *v = 0.0);
+        self.beta_u.fill(0.0);
         let scale_r = max_abs(engine.row(slot, r));
         for i in 1..=r {
             let row = engine.row(slot, i);
-            // The constant term is monomial 0; `y_weight` and `eps_weight` vanish on the
-            // monomials with an input.
+            // The constant term is monomial 0 (`y_weight` 1, `eps_weight` unused); the
+            // weights vanish on the monomials with an input.
+            let n = row.len();
+            let (y_weight, eps_weight) = (&engine.y_weight[..n], &engine.eps_weight[..n]);
             let constant = row[0];
-            let alpha: f64 = row.iter().zip(&engine.y_weight).map(|(c, w)| c * w).sum();
-            let gamma: f64 = row[1..]
-                .iter()
-                .zip(&engine.eps_weight[1..])
-                .map(|(c, w)| c.abs() * w)
-                .sum();
+            let (mut alpha, mut gamma) = (constant, 0.0);
+            for a in 1..n {
+                alpha += row[a] * y_weight[a];
+                gamma += row[a].abs() * eps_weight[a];
+            }
             for &a in &engine.input_terms {
                 let Some(&c) = row.get(a) else { break };
                 match engine.kinds[a] {
@@ -162,18 +163,19 @@ impl Split {
             self.alpha[i] = alpha;
             self.beta[i] = constant - alpha;
             self.gamma[i] = gamma;
-            for (term, v) in [
-                ("alpha", alpha),
-                ("beta", constant - alpha),
-                ("Gamma", gamma),
-            ] {
-                if !v.is_finite() {
-                    return Err(EvaluationError::NonFiniteTerm {
-                        barrier: name,
-                        order: i,
-                        term,
-                    });
-                }
+            if !(alpha.is_finite() && gamma.is_finite() && (constant - alpha).is_finite()) {
+                let term = if !alpha.is_finite() {
+                    "alpha"
+                } else if !(constant - alpha).is_finite() {
+                    "beta"
+                } else {
+                    "Gamma"
+                };
+                return Err(EvaluationError::NonFiniteTerm {
+                    barrier: name,
+                    order: i,
+                    term,
+                });
             }
         }
         if self.beta_u.iter().any(|v| !v.is_finite()) {
