@@ -1,7 +1,9 @@
 //! The derivative split (7) with the Gamma bounds (19), per barrier:
 //!
 //! - `split/uav_four_barriers_r2`: the four UAV barriers (r = 2) from one shared
-//!   expansion, and `split/chain_r4`, an r = 4 barrier of a nonlinear chain;
+//!   expansion, `split/chain_r4`, an r = 4 barrier of a nonlinear chain, and
+//!   `split/chain_r6_two_channels`, an r = 6 nonlinear chain with disturbances on `x1`
+//!   and `x3` (ten estimation-error variables);
 //! - `split_vs_r/{integrator,nonlinear}/r{1..8}`: one barrier `1 - x_1^2` of a chain of
 //!   relative degree r with an unmatched disturbance on `x_1` (the barrier needs
 //!   `w, w', ..., w^(r-1)`): the integrator chain `x_i' = x_(i+1)`, and the nonlinear chain
@@ -163,6 +165,24 @@ fn bench_one<Sys: System>(
     });
 }
 
+drcbf::system! {
+    /// A nonlinear chain of relative degree 6 with unmatched disturbances on x1 and x3.
+    pub struct Chain6 {
+        states { x1, x2, x3, x4, x5, x6 }
+        inputs { u }
+        disturbances { w1 -> x1, w3 -> x3 }
+        dynamics {
+            dot(x1) = x2 + 0.5 * x1.sin() + w1;
+            dot(x2) = x3 + 0.2 * x2 * x2;
+            dot(x3) = x4.tanh() + 0.3 * x1 * x3 + w3;
+            dot(x4) = x5 - 0.1 * x4 * x4 * x4;
+            dot(x5) = x6 + 0.4 * x2.cos();
+            dot(x6) = u;
+        }
+        barriers { cap = 1.0 - x1 * x1; }
+    }
+}
+
 fn uav_estimates() -> Estimates {
     let mut est = Estimates::new(2, 2);
     est.set(0, 0, 1.3, 0.2).unwrap();
@@ -189,6 +209,19 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
     let x = [0.3, -0.2, 0.5, 0.1];
     c.bench_function("split/chain_r4", |b| {
         b.iter(|| black_box(chain.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[4]))
+    });
+    let sys = Chain6;
+    let mut chain6 = Derivation::new(&sys).unwrap();
+    let mut est = Estimates::new(2, 6);
+    for c in 0..2 {
+        for j in 0..6 {
+            est.set(c, j, 0.1 * (j as f64 + 1.0) - 0.2 * c as f64, 0.05)
+                .unwrap();
+        }
+    }
+    let x = [0.3, -0.2, 0.5, 0.1, -0.4, 0.25];
+    c.bench_function("split/chain_r6_two_channels", |b| {
+        b.iter(|| black_box(chain6.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[6]))
     });
 
     let mut group = c.benchmark_group("split_vs_r");
