@@ -8,8 +8,8 @@ use super::SimError;
 use crate::decide::controller::Fallback;
 
 /// The numbers of one field of a [`Sample`]: a slice (it dereferences to `[f64]`) stored
-/// inline up to eight entries, so recording a sample of a small system allocates nothing.
-pub type Values = SmallVec<[f64; 8]>;
+/// inline up to six entries, so recording a sample of a small system allocates nothing.
+pub type Values = SmallVec<[f64; 6]>;
 
 /// One recorded sample.
 #[derive(Clone, Debug, PartialEq)]

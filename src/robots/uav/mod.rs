@@ -432,8 +432,12 @@ pub fn summarize(
         (None, None)
     };
     let mut times: Vec<f64> = record.samples.iter().map(|s| s.step_time).collect();
-    times.sort_by(f64::total_cmp);
-    let step_time_median_us = times.get(times.len() / 2).copied().unwrap_or(0.0) * 1e6;
+    let middle = times.len() / 2;
+    let step_time_median_us = if times.is_empty() {
+        0.0
+    } else {
+        *times.select_nth_unstable_by(middle, f64::total_cmp).1 * 1e6
+    };
     RunSummary {
         min_barrier,
         min_barrier_each: min_each,
