@@ -317,6 +317,10 @@ pub struct DiagonalizationBound {
     p_inv: Vec<Complex<f64>>,
     /// `|P_ik| |P^-1_(k,q)| delta_q`, row-major `(i, k)`.
     forced: Vec<f64>,
+    /// Whether every pole and every entry of `P` and `P^-1` is real (imaginary part
+    /// exactly 0): then the free response is evaluated in real arithmetic, with the same
+    /// result bit for bit.
+    real: bool,
 }
 
 impl DiagonalizationBound {
@@ -366,6 +370,7 @@ impl DiagonalizationBound {
                 forced[i * q + k] = p[i * q + k].norm() * p_inv[k * q + q - 1].norm() * delta_q;
             }
         }
+        let real = lambda.iter().chain(&p).chain(&p_inv).all(|z| z.im == 0.0);
         Ok(Self {
             q,
             delta_bar: delta[..q].to_vec(),
@@ -373,6 +378,7 @@ impl DiagonalizationBound {
             p,
             p_inv,
             forced,
+            real,
         })
     }
 
@@ -422,11 +428,22 @@ impl DiagonalizationBound {
         for (i, out) in eps.iter_mut().enumerate() {
             let mut free = 0.0;
             for (j, &dj) in self.delta_bar.iter().enumerate() {
-                let mut entry = Complex::new(0.0, 0.0);
-                for k in 0..q {
-                    entry += self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
-                }
-                free += entry.norm() * dj;
+                let magnitude = if self.real {
+                    // (a + 0i)(b + 0i) = ab + 0i and |x + 0i| = |x|: the complex sum below
+                    // with every imaginary part 0.
+                    let mut entry = 0.0;
+                    for k in 0..q {
+                        entry += self.p[i * q + k].re * mode(k).0.re * self.p_inv[k * q + j].re;
+                    }
+                    entry.abs()
+                } else {
+                    let mut entry = Complex::new(0.0, 0.0);
+                    for k in 0..q {
+                        entry += self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
+                    }
+                    entry.norm()
+                };
+                free += magnitude * dj;
             }
             let forced: f64 = (0..q).map(|k| self.forced[i * q + k] * mode(k).1).sum();
             *out = free + forced;
@@ -1039,6 +1056,34 @@ mod tests {
             wc.horizon() > 0.5 && wc.horizon() < 2.0,
             "t_H = {}",
             wc.horizon()
+        );
+    }
+
+    #[test]
+    fn real_poles_take_the_real_path_with_the_complex_result_bit_for_bit() {
+        for poles in [vec![-20.0, -30.0], vec![-5.0, -40.0, -90.0], vec![-3.0]] {
+            let gains = ObserverGains::from_real_poles(&poles).unwrap();
+            let real = DiagonalizationBound::new(&gains, &[4.0, 3.0, 2.0, 1.0]).unwrap();
+            assert!(real.real, "{poles:?}");
+            let complex = DiagonalizationBound {
+                real: false,
+                ..real.clone()
+            };
+            let q = poles.len();
+            for t in [0.0, 1e-4, 0.01, 0.3, 2.0, 50.0] {
+                let (mut a, mut b) = (vec![0.0; q], vec![0.0; q]);
+                real.bound_at(t, &mut a).unwrap();
+                complex.bound_at(t, &mut b).unwrap();
+                for (x, y) in a.iter().zip(&b) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "{poles:?} at t = {t}");
+                }
+            }
+        }
+        let gains = ObserverGains::from_poles(&[c(-10.0, 4.0), c(-10.0, -4.0)]).unwrap();
+        assert!(
+            !DiagonalizationBound::new(&gains, &[1.0, 1.0, 1.0])
+                .unwrap()
+                .real
         );
     }
 
