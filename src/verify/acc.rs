@@ -114,8 +114,7 @@ impl Scenario for AccScenario {
     /// [`AccScenario::lead`], and every run builds its controller before it draws, so the
     /// calm signal returned for one is never simulated.
     fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
-        SinusoidSum::draw(rng, &self.lead, &self.bounds())
-            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new()], self.lead.orders))
+        SinusoidSum::draw_or_calm(rng, &self.lead, &self.bounds())
     }
 
     fn draw_initial_state(&self, rng: &mut Rng) -> Vec<f64> {

@@ -137,8 +137,7 @@ impl Scenario for FlexibleJointScenario {
     /// [`FlexibleJointScenario::disturbance`], and every run builds its controller
     /// before it draws, so the calm signal returned for one is never simulated.
     fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
-        SinusoidSum::draw(rng, &self.disturbance, &self.bounds())
-            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new()], self.disturbance.orders))
+        SinusoidSum::draw_or_calm(rng, &self.disturbance, &self.bounds())
     }
 
     /// `(q1, w1, q2, w2)` with `q2 = q1 + (MgL / k) sin q1 + deflection` and

@@ -150,8 +150,7 @@ impl Scenario for MovingObstacleScenario {
     /// [`MovingObstacleScenario::acceleration`], and every run builds its controller
     /// before it draws, so the calm signal returned for one is never simulated.
     fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
-        SinusoidSum::draw(rng, &self.acceleration, &self.bounds())
-            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new(); 2], self.acceleration.orders))
+        SinusoidSum::draw_or_calm(rng, &self.acceleration, &self.bounds())
     }
 
     fn draw_initial_state(&self, rng: &mut Rng) -> Vec<f64> {

@@ -96,6 +96,16 @@ impl SinusoidSum {
         }
     }
 
+    /// [`SinusoidSum::draw`] for a [`super::Scenario::draw_disturbance`], which cannot
+    /// fail: a scenario's `controller` validates its `spec` (and the controller builder
+    /// the bounds) and every run builds its controller before it draws, so the calm
+    /// signal (no waves, one channel per entry of `deltas`) returned where `draw` would
+    /// fail is never simulated.
+    pub fn draw_or_calm(rng: &mut Rng, spec: &WaveSpec, deltas: &[Vec<f64>]) -> Self {
+        Self::draw(rng, spec, deltas)
+            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new(); deltas.len()], spec.orders))
+    }
+
     /// Draws one channel per entry of `deltas` (`delta_{c,0..=q_c}`, the Assumption-1
     /// bounds of the channel), scaled as the module docs prove.
     ///
@@ -248,5 +258,21 @@ mod tests {
         assert!(err.to_string().contains("`fill`"), "{err}");
         let err = SinusoidSum::draw(&mut Rng::new(0), &spec(), &[vec![1.0, -1.0]]).unwrap_err();
         assert!(err.to_string().contains("`delta`"), "{err}");
+    }
+
+    #[test]
+    fn draw_or_calm_is_the_draw_or_a_calm_signal_of_as_many_channels() {
+        let deltas = vec![vec![4.0, 3.0, 2.0], vec![7.0, 4.5, 3.0]];
+        let drawn = SinusoidSum::draw(&mut Rng::new(3), &spec(), &deltas).unwrap();
+        assert_eq!(
+            SinusoidSum::draw_or_calm(&mut Rng::new(3), &spec(), &deltas),
+            drawn
+        );
+        let mut bad = spec();
+        bad.waves = 0;
+        let calm = SinusoidSum::draw_or_calm(&mut Rng::new(3), &bad, &deltas);
+        let mut out = [1.0; 4];
+        calm.evaluate(2.5, &mut out);
+        assert_eq!((calm.channels.len(), calm.orders, out), (2, 2, [0.0; 4]));
     }
 }

@@ -144,8 +144,7 @@ impl Scenario for SliderScenario {
     /// [`SliderScenario::drift`], and every run builds its controller before it draws, so
     /// the calm signal returned for one is never simulated.
     fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
-        SinusoidSum::draw(rng, &self.drift, &[self.delta.to_vec()])
-            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new()], self.drift.orders))
+        SinusoidSum::draw_or_calm(rng, &self.drift, &[self.delta.to_vec()])
     }
 
     fn draw_initial_state(&self, rng: &mut Rng) -> Vec<f64> {

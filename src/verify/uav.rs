@@ -116,8 +116,7 @@ impl Scenario for UavScenario {
     /// [`UavScenario::wind`], and every run builds its controller before it draws, so the
     /// calm signal returned for one is never simulated.
     fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
-        SinusoidSum::draw(rng, &self.wind, &self.bounds())
-            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new(); 2], self.wind.orders))
+        SinusoidSum::draw_or_calm(rng, &self.wind, &self.bounds())
     }
 
     fn draw_initial_state(&self, rng: &mut Rng) -> Vec<f64> {

@@ -127,8 +127,7 @@ impl Scenario for UnicycleScenario {
     /// [`UnicycleScenario::drift`], and every run builds its controller before it draws,
     /// so the calm signal returned for one is never simulated.
     fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
-        SinusoidSum::draw(rng, &self.drift, &self.bounds())
-            .unwrap_or_else(|_| SinusoidSum::new(vec![Vec::new(); 2], self.drift.orders))
+        SinusoidSum::draw_or_calm(rng, &self.drift, &self.bounds())
     }
 
     fn draw_initial_state(&self, rng: &mut Rng) -> Vec<f64> {
