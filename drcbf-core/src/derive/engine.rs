@@ -84,6 +84,9 @@ pub(super) struct Engine {
     /// `f(x)` and the entries of `g(x)` on plain numbers (the order-0 step).
     f0: Vec<f64>,
     g0: Vec<f64>,
+    /// The coefficients seeded into the state jets at each stage, `(jet, block, monomial,
+    /// value)`, handed to the tape in one call (capacity kept between expansions).
+    seeds: Vec<(Jet, usize, usize, f64)>,
 }
 
 impl Engine {
@@ -240,6 +243,7 @@ impl Engine {
             input_monomial,
             f0: vec![0.0; n],
             g0: vec![0.0; model.input_entries.len()],
+            seeds: Vec::with_capacity(n + model.input_entries.len() + 2 * model.disturbances.len()),
         })
     }
 
@@ -319,27 +323,26 @@ impl Engine {
         sys.drift(x, &mut self.f0);
         sys.input_gain(x, &mut self.g0);
         let (f0, g0, input_monomial) = (&self.f0, &self.g0, &self.input_monomial);
+        let seeds = &mut self.seeds;
         // Where an invalid jet first poisoned the tape: the dynamics at order k, or a barrier.
         let fault = self.tape.record(|rec| {
             let mut fault: Option<(Option<usize>, usize)> = None;
-            for (s, &v) in x.iter().enumerate() {
-                xs[s] = rec.constant(v);
-                if order >= 1 {
-                    rec.add_coefficient(xs[s], 1, 0, f0[s]);
-                }
-            }
+            rec.constants(x, xs);
             if order >= 1 {
+                seeds.clear();
+                seeds.extend(xs.iter().zip(f0).map(|(&xj, &fv)| (xj, 1, 0, fv)));
                 for (e, &gv) in model.input_entries.iter().zip(g0.iter()) {
                     if let Some(mono) = input_monomial[e.input] {
-                        rec.add_coefficient(xs[e.state], 1, mono, gv);
+                        seeds.push((xs[e.state], 1, mono, gv));
                     }
                 }
                 for (c, d) in model.disturbances.iter().enumerate() {
                     if let Some(m) = error_monomial[c * order] {
-                        rec.add_coefficient(xs[d.state], 1, 0, est.estimate(c, 0));
-                        rec.add_coefficient(xs[d.state], 1, m, 1.0);
+                        seeds.push((xs[d.state], 1, 0, est.estimate(c, 0)));
+                        seeds.push((xs[d.state], 1, m, 1.0));
                     }
                 }
+                rec.add_coefficients(seeds);
             }
             let mut factorial = 1.0;
             for k in 1..order {
@@ -360,13 +363,15 @@ impl Engine {
                         rec.accumulate_shifted(xs[e.state], gj, k, 1, Some(v), inv);
                     }
                 }
+                seeds.clear();
                 for (c, d) in model.disturbances.iter().enumerate() {
                     if let Some(m) = error_monomial[c * order + k] {
                         let scale = inv / factorial;
-                        rec.add_coefficient(xs[d.state], k + 1, 0, est.estimate(c, k) * scale);
-                        rec.add_coefficient(xs[d.state], k + 1, m, scale);
+                        seeds.push((xs[d.state], k + 1, 0, est.estimate(c, k) * scale));
+                        seeds.push((xs[d.state], k + 1, m, scale));
                     }
                 }
+                rec.add_coefficients(seeds);
                 rec.truncate(mark);
             }
             rec.set_active_order(order);

@@ -115,26 +115,47 @@ impl Split {
         }
         self.alpha[0] = self.b;
         self.beta_u.fill(0.0);
-        let scale_r = max_abs(engine.row(slot, r));
+        // The largest coefficient of `b^(r)` (NaN is caught by the finiteness checks).
+        let mut scale_r = 0.0_f64;
         for i in 1..=r {
             let row = engine.row(slot, i);
             // The constant term is monomial 0 (`y_weight` 1, `eps_weight` unused); the
             // weights vanish on the monomials with an input.
             let n = row.len();
-            let (y_weight, eps_weight) = (&engine.y_weight[..n], &engine.eps_weight[..n]);
             let constant = row[0];
             let (mut alpha, mut gamma) = (constant, 0.0);
-            for a in 1..n {
-                alpha += row[a] * y_weight[a];
-                gamma += row[a].abs() * eps_weight[a];
+            let terms = row[1..]
+                .iter()
+                .zip(&engine.y_weight[1..n])
+                .zip(&engine.eps_weight[1..n]);
+            if i == r {
+                if constant.abs() > scale_r {
+                    scale_r = constant.abs();
+                }
+                for ((&c, &y), &e) in terms {
+                    alpha += c * y;
+                    gamma += c.abs() * e;
+                    if c.abs() > scale_r {
+                        scale_r = c.abs();
+                    }
+                }
+            } else {
+                for ((&c, &y), &e) in terms {
+                    alpha += c * y;
+                    gamma += c.abs() * e;
+                }
             }
             for &a in &engine.input_terms {
                 let Some(&c) = row.get(a) else { break };
+                // A zero coefficient is no input term at any order.
+                if c == 0.0 {
+                    continue;
+                }
                 match engine.kinds[a] {
                     // Below r the input terms cancel (exactly, or to rounding where r was
                     // raised above the structural order).
                     Kind::Input(j) | Kind::Mixed { input: j, .. }
-                        if i < r && c != 0.0 && c.abs() > AUTHORITY_THRESHOLD * max_abs(row) =>
+                        if i < r && c.abs() > AUTHORITY_THRESHOLD * max_abs(row) =>
                     {
                         return Err(EvaluationError::InputBelowRelativeDegree {
                             barrier: name,
@@ -160,13 +181,14 @@ impl Split {
                     _ => {}
                 }
             }
+            let beta = constant - alpha;
             self.alpha[i] = alpha;
-            self.beta[i] = constant - alpha;
+            self.beta[i] = beta;
             self.gamma[i] = gamma;
-            if !(alpha.is_finite() && gamma.is_finite() && (constant - alpha).is_finite()) {
+            if !(alpha.is_finite() && gamma.is_finite() && beta.is_finite()) {
                 let term = if !alpha.is_finite() {
                     "alpha"
-                } else if !(constant - alpha).is_finite() {
+                } else if !beta.is_finite() {
                     "beta"
                 } else {
                     "Gamma"
@@ -178,14 +200,17 @@ impl Split {
                 });
             }
         }
-        if self.beta_u.iter().any(|v| !v.is_finite()) {
-            return Err(EvaluationError::NonFiniteTerm {
-                barrier: name,
-                order: r,
-                term: "beta_u",
-            });
+        let mut gain = 0.0_f64;
+        for &v in &self.beta_u {
+            if !v.is_finite() {
+                return Err(EvaluationError::NonFiniteTerm {
+                    barrier: name,
+                    order: r,
+                    term: "beta_u",
+                });
+            }
+            gain = gain.max(v.abs());
         }
-        let gain = max_abs(&self.beta_u);
         self.input_authority = if gain == 0.0 {
             0.0
         } else {

@@ -390,6 +390,19 @@ impl Arena {
         }
     }
 
+    /// Adds `value` to coefficient `a` of block `k` of `dst` (nothing outside the basis;
+    /// an invalid handle poisons the arena).
+    fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
+        if k > self.basis.order || a >= self.basis.block_len(k) {
+            return;
+        }
+        if let Some(dst) = self.target(dst) {
+            self.grow(dst, k);
+            let off = self.start(dst) + self.basis.offset(k) + a;
+            self.slots[off] += value;
+        }
+    }
+
     /// The slot of a jet to write into; `None` (and the arena poisoned) for an invalid
     /// handle or an inline constant, which has no slot.
     fn target(&mut self, jet: Jet) -> Option<u32> {
@@ -1553,14 +1566,25 @@ impl Recorder {
 
     /// Adds `value` to coefficient `a` of block `k` of `dst`.
     pub fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
+        with_arena(|ar| ar.add_coefficient(dst, k, a, value));
+    }
+
+    /// [`Recorder::add_coefficient`] for each `(dst, k, a, value)` of `entries`, in order,
+    /// through one access to the tape (the seeding of a series in one call).
+    pub fn add_coefficients(&mut self, entries: &[(Jet, usize, usize, f64)]) {
         with_arena(|ar| {
-            if k > ar.basis.order || a >= ar.basis.block_len(k) {
-                return;
+            for &(dst, k, a, value) in entries {
+                ar.add_coefficient(dst, k, a, value);
             }
-            if let Some(dst) = ar.target(dst) {
-                ar.grow(dst, k);
-                let off = ar.start(dst) + ar.basis.offset(k) + a;
-                ar.slots[off] += value;
+        });
+    }
+
+    /// One [`Recorder::constant`] per entry of `values`, written into `out` (the shorter
+    /// of the two sets the count), through one access to the tape.
+    pub fn constants(&mut self, values: &[f64], out: &mut [Jet]) {
+        with_arena(|ar| {
+            for (jet, &v) in out.iter_mut().zip(values) {
+                *jet = Jet::slot(ar.constant(v));
             }
         });
     }

@@ -76,10 +76,12 @@ impl Estimates {
         self.orders
     }
     /// The estimate of `d_c^(j)` (0 outside the held range).
+    #[inline]
     pub fn estimate(&self, c: usize, j: usize) -> f64 {
         self.index(c, j).map_or(0.0, |i| self.estimate[i])
     }
     /// The bound on `|d_c^(j) - y_hat_{c,j}|` (0 outside the held range).
+    #[inline]
     pub fn bound(&self, c: usize, j: usize) -> f64 {
         self.index(c, j).map_or(0.0, |i| self.bound[i])
     }

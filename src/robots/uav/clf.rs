@@ -267,13 +267,23 @@ impl PathFollowingClf {
     /// The path-following errors `Z = [z_1, z_2, z_3, z_4]` at state `x` (airspeed `va`).
     pub fn errors(&self, va: f64, x: &[f64]) -> Vector4<f64> {
         let [px, py, psi, theta, theta_dot] = self.read(x);
-        let cx = self.path.x(theta);
-        let cy = self.path.y(theta);
+        let (cx, cy) = (self.path.x(theta), self.path.y(theta));
+        Self::errors_at(va, [px, py, theta_dot], psi.sin_cos(), &cx, &cy)
+    }
+
+    /// `Z` from `[p_x, p_y, theta_dot]`, `(sin psi, cos psi)` and the path's jets at theta.
+    fn errors_at(
+        va: f64,
+        [px, py, theta_dot]: [f64; 3],
+        (s, c): (f64, f64),
+        cx: &[f64; 3],
+        cy: &[f64; 3],
+    ) -> Vector4<f64> {
         Vector4::new(
             px - cx[0],
-            va * psi.cos() - cx[1] * theta_dot,
+            va * c - cx[1] * theta_dot,
             py - cy[0],
-            va * psi.sin() - cy[1] * theta_dot,
+            va * s - cy[1] * theta_dot,
         )
     }
 
@@ -285,10 +295,11 @@ impl PathFollowingClf {
         source: SourceKind,
         estimates: &Estimates,
     ) -> Result<ClfTerms, ClfError> {
-        let [_, _, psi, theta, theta_dot] = self.read(x);
+        let [px, py, psi, theta, theta_dot] = self.read(x);
         let cx = self.path.x(theta);
         let cy = self.path.y(theta);
-        let mut z = self.errors(va, x);
+        let (s, c) = psi.sin_cos();
+        let mut z = Self::errors_at(va, [px, py, theta_dot], (s, c), &cx, &cy);
         let mut f = Vector4::new(
             0.0,
             -cx[2] * theta_dot * theta_dot,
@@ -308,7 +319,6 @@ impl PathFollowingClf {
         let az = Vector4::new(z[1], 0.0, z[3], 0.0);
         let phi0 = 2.0 * pz.dot(&az) + 2.0 * pz.dot(&f);
         // 2 z^T P B G: B^T P z = [(P z)_2, (P z)_4].
-        let (s, c) = psi.sin_cos();
         let g = [[-va * s, -cx[1]], [va * c, -cy[1]]];
         let phi1 = [
             2.0 * (pz[1] * g[0][0] + pz[3] * g[1][0]),

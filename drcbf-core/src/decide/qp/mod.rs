@@ -824,7 +824,8 @@ impl QpData {
                 scale += t.abs();
             }
             for i in 0..m {
-                if !self.b[i].is_finite() {
+                // An inactive row (multiplier exactly zero) adds nothing.
+                if multipliers[i] == 0.0 || !self.b[i].is_finite() {
                     continue;
                 }
                 let t = self.a[i * n + j] * multipliers[i];
@@ -838,10 +839,14 @@ impl QpData {
                 continue;
             }
             let (slack, scale) = self.row_slack(i, z);
-            let row_norm = self.a[i * n..(i + 1) * n]
-                .iter()
-                .fold(0.0f64, |acc, v| acc.max(v.abs()));
-            let lambda = multipliers[i] * row_norm / force;
+            let lambda = if multipliers[i] == 0.0 {
+                0.0
+            } else {
+                let row_norm = self.a[i * n..(i + 1) * n]
+                    .iter()
+                    .fold(0.0f64, |acc, v| acc.max(v.abs()));
+                multipliers[i] * row_norm / force
+            };
             out.primal = nan_max(out.primal, (-slack).max(0.0) / scale);
             out.dual_sign = nan_max(out.dual_sign, (-lambda).max(0.0));
             gap += (multipliers[i] * slack).abs();
