@@ -24,7 +24,7 @@ use core::fmt;
 use crate::decide::controller::{BuildError, Controller, Fallback};
 use crate::estimate::{BoundMethod, ChannelSpec, ObserverUpdate, SourceKind};
 use crate::model::Barrier;
-use crate::simulate::{DisturbanceSignal, Record, SimError, SimSettings, simulate};
+use crate::simulate::{DisturbanceSignal, Record, Sample, SimError, SimSettings, simulate};
 
 use clf::{PathClfError, PathFollowingClf, PatrolPath};
 
@@ -407,8 +407,14 @@ pub fn summarize(
 ) -> RunSummary {
     let [px, py, theta] = ["px", "py", "theta"].map(|s| column(&record.states, s));
     let u_psi = column(&record.inputs, "u_psi");
+    let observed = run.source_kind() == SourceKind::Observer;
+    let before = wind_off_time.unwrap_or(f64::INFINITY);
+    // One pass over the samples (a run at 0.1 ms holds 360,001 of them, ~140 MB).
     let mut min_each = [f64::INFINITY; 4];
     let (mut sq, mut max_err, mut max_u, mut max_slack) = (0.0, 0.0_f64, 0.0_f64, 0.0_f64);
+    let (mut margin_before, mut margin_full) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut first_alarm, mut alarm_samples) = (None, 0);
+    let mut times = Vec::with_capacity(record.samples.len());
     for s in &record.samples {
         for (m, b) in min_each.iter_mut().zip(&s.barriers) {
             *m = m.min(*b);
@@ -419,19 +425,26 @@ pub fn summarize(
         max_err = max_err.max(err);
         max_u = max_u.max(s.u[u_psi].abs());
         max_slack = max_slack.max(s.slack);
+        if observed {
+            let margin = sample_margin(record, s);
+            margin_full = margin_full.max(margin);
+            if s.t < before {
+                margin_before = margin_before.max(margin);
+            }
+        }
+        if s.assumption_violated {
+            first_alarm.get_or_insert(s.t);
+            alarm_samples += 1;
+        }
+        times.push(s.step_time);
     }
     let steps = record.samples.len();
     let min_barrier = min_each.iter().copied().fold(f64::INFINITY, f64::min);
-    let (theorem1_margin, theorem1_margin_full) = if run.source_kind() == SourceKind::Observer {
-        let before = wind_off_time.unwrap_or(f64::INFINITY);
-        (
-            Some(theorem1_margin(record, |t| t < before)),
-            Some(theorem1_margin(record, |_| true)),
-        )
+    let (theorem1_margin, theorem1_margin_full) = if observed {
+        (Some(margin_before), Some(margin_full))
     } else {
         (None, None)
     };
-    let mut times: Vec<f64> = record.samples.iter().map(|s| s.step_time).collect();
     let middle = times.len() / 2;
     let step_time_median_us = if times.is_empty() {
         0.0
@@ -457,30 +470,32 @@ pub fn summarize(
         theorem1_margin_full,
         step_time_median_us,
         wind_off_time,
-        first_alarm: record
-            .samples
-            .iter()
-            .find(|s| s.assumption_violated)
-            .map(|s| s.t),
-        alarm_samples: record
-            .samples
-            .iter()
-            .filter(|s| s.assumption_violated)
-            .count(),
+        first_alarm,
+        alarm_samples,
     }
 }
 
 /// `max |d_c^(j) - w_hat_sat_{c,j}| - eps_sat_{c,j}` over the samples whose time passes
 /// `keep`, the channels and the orders `j = 0, 1` the barrier rows use.
 pub fn theorem1_margin(record: &Record, keep: impl Fn(f64) -> bool) -> f64 {
+    record
+        .samples
+        .iter()
+        .filter(|s| keep(s.t))
+        .fold(f64::NEG_INFINITY, |margin, s| {
+            margin.max(sample_margin(record, s))
+        })
+}
+
+/// `max |d_c^(j) - w_hat_sat_{c,j}| - eps_sat_{c,j}` of one sample of `record`, over the
+/// channels and the orders `j = 0, 1`.
+fn sample_margin(record: &Record, s: &Sample) -> f64 {
     let orders = record.orders;
     let mut margin = f64::NEG_INFINITY;
-    for s in record.samples.iter().filter(|s| keep(s.t)) {
-        for c in 0..record.channels.len() {
-            for j in 0..orders.min(2) {
-                let i = c * orders + j;
-                margin = margin.max((s.disturbance[i] - s.estimate[i]).abs() - s.bound[i]);
-            }
+    for c in 0..record.channels.len() {
+        for j in 0..orders.min(2) {
+            let i = c * orders + j;
+            margin = margin.max((s.disturbance[i] - s.estimate[i]).abs() - s.bound[i]);
         }
     }
     margin
