@@ -1966,6 +1966,72 @@ mod tests {
         .unwrap();
     }
 
+    /// The batched calls equal their one-at-a-time counterparts, entry by entry, and
+    /// keep their edge cases: entries outside the basis are skipped, a constant (no slot)
+    /// as a target poisons the tape, and the shorter of `values`/`out` sets the count.
+    #[test]
+    fn batched_seeding_equals_single_calls() {
+        let basis = mixed_basis(3);
+        let u = basis.variable_monomial(2).unwrap();
+        let width = basis.block_len(3);
+        let values = [0.5, -1.25, 3.0];
+        let seeds = |x: &[Jet]| {
+            vec![
+                (x[0], 1, 0, 2.0),
+                (x[1], 1, u, -0.5),
+                (x[2], 2, 0, 0.25),
+                (x[0], 1, 0, 1.0),      // twice into one coefficient: the sum
+                (x[1], 9, 0, 7.0),      // above the order: skipped
+                (x[2], 1, 10_000, 7.0), // outside the block: skipped
+            ]
+        };
+        let mut tables = Vec::new();
+        for batched in [false, true] {
+            let mut tape = Tape::new(basis.clone());
+            let table = tape
+                .record(|rec| {
+                    let mut x = [Jet::default(); 3];
+                    if batched {
+                        rec.constants(&values, &mut x);
+                        rec.add_coefficients(&seeds(&x));
+                    } else {
+                        for (xj, &v) in x.iter_mut().zip(&values) {
+                            *xj = rec.constant(v);
+                        }
+                        for (jet, k, a, v) in seeds(&x) {
+                            rec.add_coefficient(jet, k, a, v);
+                        }
+                    }
+                    assert!(!rec.poisoned());
+                    let mut all = vec![f64::NAN; 3 * 4 * width];
+                    for (j, chunk) in all.chunks_exact_mut(4 * width).enumerate() {
+                        rec.derivative_table(x[j], chunk);
+                    }
+                    // a constant has no slot: the batch poisons the tape like one call
+                    rec.add_coefficients(&[(x[0].constant(1.0), 1, 0, 1.0)]);
+                    assert!(rec.poisoned());
+                    all
+                })
+                .unwrap();
+            tables.push(table);
+        }
+        assert_eq!(tables[0], tables[1]);
+        // 0.5 + (2 + 1) t, the input's coefficient -0.5 in block 1 of x1, 0.25 t^2 in x2
+        // (the table holds k! times the coefficient of t^k)
+        assert_eq!((tables[1][0], tables[1][width]), (0.5, 3.0));
+        assert_eq!(tables[1][4 * width + width + u], -0.5);
+        assert_eq!(tables[1][8 * width + 2 * width], 0.5);
+        // the shorter slice sets the count
+        let mut tape = Tape::new(basis);
+        tape.record(|rec| {
+            let mut x = [Jet::default(); 2];
+            rec.constants(&values, &mut x);
+            assert_eq!((x[0].value(), x[1].value()), (0.5, -1.25));
+            assert_eq!(rec.len(), 2);
+        })
+        .unwrap();
+    }
+
     #[test]
     fn constants_outside_a_recording_are_nan_and_never_panic() {
         let a = Jet::default();
