@@ -47,7 +47,7 @@
 //! step; between two full steps there are at most `n` partial steps, each removing a row.
 //! Hence the method ends after finitely many iterations in exact arithmetic. In floating
 //! point a row counts as violated only beyond `1e-3` of the acceptance tolerance (relative,
-//! as in [`KktResiduals::primal`]), a normal counts as dependent on the working ones when
+//! as in [`super::KktResiduals::primal`]), a normal counts as dependent on the working ones when
 //! the part of it outside their span is below `1e-10` of its length, a violated row that
 //! is dependent on the working rows, cannot displace one of them and admits no verified
 //! certificate (its violation is rounding, as when more than `n` rows pass through one
@@ -131,7 +131,7 @@
 //! # Ok::<(), QpError>(())
 //! ```
 
-use super::{KktResiduals, MAX_ROWS, QpData, QpError, QpReport, QpSettings, QpSolver, RowSet};
+use super::{MAX_ROWS, QpData, QpError, QpReport, QpSettings, QpSolver, RowSet, SolutionCheck};
 
 /// A normal is dependent on the working normals when the part of it outside their span is
 /// below this fraction of its length.
@@ -835,13 +835,16 @@ impl DenseQp {
         }
     }
 
-    /// The residuals of `(z, lambda)` if they pass the settings' check.
-    fn accepted(&self, data: &QpData) -> Option<KktResiduals> {
+    /// The residuals, cost and active rows of `(z, lambda)` if the residuals pass the
+    /// settings' check.
+    fn accepted(&self, data: &QpData) -> Option<SolutionCheck> {
         if !self.z.iter().all(|v| v.is_finite()) {
             return None;
         }
-        let r = data.kkt_residuals(&self.z, &self.lambda).ok()?;
-        self.settings.accepts(&r).then_some(r)
+        let check = data
+            .check_solution(&self.z, &self.lambda, self.settings.active_tolerance)
+            .ok()?;
+        self.settings.accepts(&check.residuals).then_some(check)
     }
 }
 
@@ -861,7 +864,7 @@ impl QpSolver for DenseQp {
             self.solve_working_set(data);
             self.update_original();
         }
-        let (residuals, polished) = match self.accepted(data) {
+        let (check, polished) = match self.accepted(data) {
             Some(r) => (r, false),
             None => {
                 self.lambda_unrefined.copy_from_slice(&self.lambda);
@@ -884,9 +887,9 @@ impl QpSolver for DenseQp {
         self.multipliers.copy_from_slice(&self.lambda);
         self.warm = self.work[..self.k].iter().copied().collect();
         Ok(QpReport {
-            objective: data.objective(z)?,
-            active: data.active_rows(z, self.settings.active_tolerance)?,
-            residuals,
+            objective: check.objective,
+            active: check.active,
+            residuals: check.residuals,
             iterations,
             attempts: 1,
             polished,
@@ -1076,7 +1079,7 @@ mod tests {
         assert!(s.accepted(&d).is_none());
         s.refine(&d);
         let r = s.accepted(&d).expect("refined pair passes");
-        assert!(r.within(1e-14), "{r:?}");
+        assert!(r.residuals.within(1e-14), "{r:?}");
         assert!((s.z[0] - exact.0[0]).abs() < 1e-14 && (s.z[1] - exact.0[1]).abs() < 1e-14);
         assert!((s.lambda[0] - exact.1[0]).abs() < 1e-13);
     }

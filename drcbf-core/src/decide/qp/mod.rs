@@ -475,6 +475,14 @@ pub struct KktResiduals {
     pub complementarity: f64,
 }
 
+/// What [`QpData::check_solution`] finds of a point: its residuals, cost and active rows.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SolutionCheck {
+    pub(crate) residuals: KktResiduals,
+    pub(crate) objective: f64,
+    pub(crate) active: RowSet,
+}
+
 impl KktResiduals {
     /// The largest of the four residuals (NaN if any is NaN).
     pub fn max(&self) -> f64 {
@@ -801,17 +809,31 @@ impl QpData {
     /// # Errors
     /// [`QpError::DimensionMismatch`] unless `z.len() == n` and `multipliers.len() == m`.
     pub fn kkt_residuals(&self, z: &[f64], multipliers: &[f64]) -> Result<KktResiduals, QpError> {
+        self.check_solution(z, multipliers, 0.0)
+            .map(|check| check.residuals)
+    }
+
+    /// [`Self::kkt_residuals`], [`Self::objective`] and [`Self::active_rows`] (to
+    /// `tolerance`) of one point, the same numbers bit for bit, in one pass over the rows:
+    /// what a back-end reports of its solution.
+    pub(crate) fn check_solution(
+        &self,
+        z: &[f64],
+        multipliers: &[f64],
+        tolerance: f64,
+    ) -> Result<SolutionCheck, QpError> {
         check_len("z", self.n, z.len())?;
         check_len("multipliers", self.m, multipliers.len())?;
         let (n, m) = (self.n, self.m);
         let mut out = KktResiduals::default();
         let mut force: f64 = 1.0;
-        let (mut quadratic, mut linear) = (0.0, 0.0);
+        let (mut quadratic, mut linear, mut objective) = (0.0, 0.0, 0.0);
         for j in 0..n {
             let hz: f64 = (0..n).map(|k| self.h[j * n + k] * z[k]).sum();
             force = force.max(hz.abs()).max(self.c[j].abs());
             quadratic += 0.5 * z[j] * hz;
             linear += self.c[j] * z[j];
+            objective += z[j] * (0.5 * hz + self.c[j]);
         }
         let cost_scale = 1.0f64.max(quadratic.abs() + linear.abs());
         let mut gap = 0.0;
@@ -834,11 +856,15 @@ impl QpData {
             }
             out.stationarity = nan_max(out.stationarity, g.abs() / scale.max(1.0));
         }
+        let mut active = RowSet::empty();
         for i in 0..m {
             if !self.b[i].is_finite() {
                 continue;
             }
             let (slack, scale) = self.row_slack(i, z);
+            if slack <= tolerance * scale {
+                active.insert(i);
+            }
             let lambda = if multipliers[i] == 0.0 {
                 0.0
             } else {
@@ -852,7 +878,11 @@ impl QpData {
             gap += (multipliers[i] * slack).abs();
         }
         out.complementarity = gap / cost_scale;
-        Ok(out)
+        Ok(SolutionCheck {
+            residuals: out,
+            objective,
+            active,
+        })
     }
 
     /// `(b_i - A_i z, max(1, |b_i|, sum_j |A_ij z_j|))` for an enabled row.
