@@ -16,6 +16,7 @@ use crate::derive::error::{DeriveError, EvaluationError, StructureError};
 use crate::derive::structure::distances;
 use crate::derive::taylor::{Basis, Jet, MAX_ORDER, Tape, Variable};
 use crate::estimate::Estimates;
+use crate::model::scalar::all_finite;
 use crate::{Model, System};
 
 /// A variable of the ring.
@@ -51,6 +52,8 @@ pub(super) struct Engine {
     pub(super) barriers: Vec<(usize, usize)>,
     /// `error_monomial[c * order + j]`: the monomial of `e_{c,j}`, if in the ring.
     error_monomial: Vec<Option<usize>>,
+    /// Per channel: how many derivative orders of its estimate the ring reads.
+    orders_read: Vec<usize>,
     input_var: Vec<Option<usize>>,
     vars: Vec<Var>,
     pub(super) kinds: Vec<Kind>,
@@ -205,6 +208,13 @@ impl Engine {
                 }
             });
         }
+        let orders_read = (0..model.disturbances.len())
+            .map(|c| {
+                (0..order)
+                    .filter(|&j| error_monomial[c * order + j].is_some())
+                    .count()
+            })
+            .collect();
         let parents = error_parents(&basis, &kinds);
         let input_terms = (0..kinds.len())
             .filter(|&a| matches!(kinds[a], Kind::Input(_) | Kind::Mixed { .. }))
@@ -224,6 +234,7 @@ impl Engine {
             order,
             barriers,
             error_monomial,
+            orders_read,
             input_var,
             vars,
             kinds,
@@ -257,16 +268,16 @@ impl Engine {
                 want: model.state_dim(),
             });
         }
-        if let Some((s, &v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(EvaluationError::NonFiniteState {
-                state: model.states[s],
-                value: v,
-            });
+        if !all_finite(x) {
+            if let Some((s, &v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(EvaluationError::NonFiniteState {
+                    state: model.states[s],
+                    value: v,
+                });
+            }
         }
         for (c, d) in model.disturbances.iter().enumerate() {
-            let needed = (0..self.order)
-                .filter(|&j| self.error_monomial[c * self.order + j].is_some())
-                .count();
+            let needed = self.orders_read[c];
             if needed == 0 {
                 continue;
             }

@@ -130,3 +130,13 @@ impl Scalar for f64 {
         f64::hypot(self, other)
     }
 }
+
+/// Whether every entry of `values` is finite, without a branch per entry (the fast path
+/// of the finiteness checks on the per-step path; on `false` the caller looks for the
+/// entry to name).
+pub(crate) fn all_finite(values: &[f64]) -> bool {
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    !values
+        .iter()
+        .fold(false, |bad, v| bad | (v.to_bits() & EXPONENT == EXPONENT))
+}

@@ -59,6 +59,7 @@ pub mod clarabel;
 pub mod closed_form;
 pub mod dense;
 
+use crate::model::scalar::all_finite;
 use core::fmt;
 
 /// The most rows a problem may have: a [`RowSet`] holds the rows `0..MAX_ROWS`.
@@ -701,6 +702,14 @@ impl QpData {
     /// [`QpError::NonFinite`] or [`QpError::AsymmetricHessian`] naming the first bad entry.
     pub fn validate(&self) -> Result<(), QpError> {
         let n = self.n;
+        // The usual case first: everything finite, only the symmetry to check.
+        let bounds_ok = !self
+            .b
+            .iter()
+            .fold(false, |bad, v| bad | v.is_nan() | (*v == f64::NEG_INFINITY));
+        if all_finite(&self.h) && all_finite(&self.c) && all_finite(&self.a) && bounds_ok {
+            return self.check_symmetry();
+        }
         for (k, v) in self.h.iter().enumerate() {
             if !v.is_finite() {
                 return Err(QpError::NonFinite {
@@ -710,14 +719,7 @@ impl QpData {
                 });
             }
         }
-        for i in 0..n {
-            for j in (i + 1)..n {
-                let (hij, hji) = (self.h[i * n + j], self.h[j * n + i]);
-                if (hij - hji).abs() > 1e-12 * hij.abs().max(hji.abs()) {
-                    return Err(QpError::AsymmetricHessian { row: i, col: j });
-                }
-            }
-        }
+        self.check_symmetry()?;
         for (j, v) in self.c.iter().enumerate() {
             if !v.is_finite() {
                 return Err(QpError::NonFinite {
@@ -743,6 +745,20 @@ impl QpData {
                     row: i,
                     col: 0,
                 });
+            }
+        }
+        Ok(())
+    }
+
+    /// `H` symmetric to a relative `1e-12`.
+    fn check_symmetry(&self) -> Result<(), QpError> {
+        let n = self.n;
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let (hij, hji) = (self.h[i * n + j], self.h[j * n + i]);
+                if (hij - hji).abs() > 1e-12 * hij.abs().max(hji.abs()) {
+                    return Err(QpError::AsymmetricHessian { row: i, col: j });
+                }
             }
         }
         Ok(())
