@@ -8,7 +8,8 @@ use super::SimError;
 use crate::decide::controller::Fallback;
 
 /// The numbers of one field of a [`Sample`]: a slice (it dereferences to `[f64]`) stored
-/// inline up to six entries, so recording a sample of a small system allocates nothing.
+/// inline up to six entries, so recording a sample of a small system allocates nothing
+/// (56 bytes a field: smallvec's `union` layout, which keeps no separate tag).
 pub type Values = SmallVec<[f64; 6]>;
 
 /// One recorded sample.
@@ -139,5 +140,21 @@ impl Record {
     /// rule.
     pub fn qp_failures(&self) -> usize {
         self.samples.iter().filter(|s| !s.solved).count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Six numbers inline in 56 bytes (the `union` layout), and a seventh spills.
+    #[cfg(target_pointer_width = "64")]
+    #[test]
+    fn values_hold_six_numbers_in_56_bytes() {
+        assert_eq!(core::mem::size_of::<Values>(), 56);
+        let six = Values::from_slice(&[1.0; 6]);
+        assert!(!six.spilled());
+        let seven = Values::from_slice(&[1.0; 7]);
+        assert!(seven.spilled());
     }
 }
