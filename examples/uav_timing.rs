@@ -11,8 +11,9 @@
 //! - `steps`: the sum of the control steps' own wall times (the record's `step_time`,
 //!   measured around `Controller::step` inside the simulation loop);
 //! - `record`: building the record's samples alone, the same number of [`Sample`]s
-//!   with the same vector lengths pushed into a pre-sized `Vec` (seven heap allocations
-//!   per sample), timed separately after the run;
+//!   with the same vector lengths pushed into a pre-sized `Vec` (their numbers inline,
+//!   no heap allocation per sample: the cost is the memory itself, 384 bytes a sample),
+//!   timed separately after the run;
 //! - `summary`: [`summarize`] of the finished record, timed separately;
 //! - `rest`: the remainder of `simulate_run`: the RK4 integration of plant and observers
 //!   (four stages per sample), the wind, and the loop's bookkeeping.
