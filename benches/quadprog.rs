@@ -32,7 +32,7 @@ mod common;
 #[path = "../drcbf-core/tests/qp_problems/mod.rs"]
 mod qp_problems;
 use qp_problems::{
-    Dense, Kind, Rng, classify, enumerate, generic_problem, reference_margin, reference_problem,
+    Dense, Kind, Rng, enumerate, generic_problem, reference_margin, reference_problem, verdict,
 };
 
 /// Counts heap allocations, forwarding to the system allocator.
@@ -164,12 +164,7 @@ fn compare() {
     for i in 0..3000 {
         let kind = [Kind::Feasible, Kind::Infeasible, Kind::Random][i % 3];
         let p = generic_problem(&mut rng, kind);
-        let verdict = match kind {
-            Kind::Feasible => Some(true),
-            Kind::Infeasible => Some(false),
-            Kind::Random => classify(&p),
-        };
-        if let Some(feasible) = verdict {
+        if let Some(feasible) = verdict(kind, &p) {
             judge(&p, feasible);
         }
     }

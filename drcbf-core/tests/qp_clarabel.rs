@@ -539,11 +539,7 @@ fn measure_false_failure_rates() {
     let mut generic = (0..30_000).filter_map(|k| {
         let kind = [Kind::Feasible, Kind::Infeasible, Kind::Random][k % 3];
         let p = generic_problem(&mut rng, kind);
-        match kind {
-            Kind::Feasible => Some((p, true)),
-            Kind::Infeasible => Some((p, false)),
-            Kind::Random => classify(&p).map(|f| (p, f)),
-        }
+        verdict(kind, &p).map(|f| (p, f))
     });
     let bad_generic = count("generic 1-6 inputs, 1-8 rows", &mut generic);
     assert_eq!(bad + bad_generic, 0);

@@ -291,12 +291,7 @@ proptest! {
         let mut rng = Rng(seed);
         let kind = [Kind::Feasible, Kind::Infeasible, Kind::Random][kind];
         let p = generic_problem(&mut rng, kind);
-        let verdict = match kind {
-            Kind::Feasible => Some(true),
-            Kind::Infeasible => Some(false),
-            Kind::Random => classify(&p),
-        };
-        if let Some(feasible) = verdict {
+        if let Some(feasible) = verdict(kind, &p) {
             check(&p, feasible, 1e-6);
         }
     }

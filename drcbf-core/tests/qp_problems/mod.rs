@@ -177,6 +177,16 @@ pub enum Kind {
     Random,
 }
 
+/// The feasibility of a problem of `kind`: known by construction, or classified by the
+/// enumeration (`None`: ambiguous).
+pub fn verdict(kind: Kind, p: &Dense) -> Option<bool> {
+    match kind {
+        Kind::Feasible => Some(true),
+        Kind::Infeasible => Some(false),
+        Kind::Random => classify(p),
+    }
+}
+
 /// A generic random QP with 1-6 inputs (plus a CLF-like slack column half the time) and
 /// 1-8 rows, entries spread over several orders of magnitude.
 pub fn generic_problem(rng: &mut Rng, kind: Kind) -> Dense {
