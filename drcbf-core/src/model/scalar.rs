@@ -140,3 +140,39 @@ pub(crate) fn all_finite(values: &[f64]) -> bool {
         .iter()
         .fold(false, |bad, v| bad | (v.to_bits() & EXPONENT == EXPONENT))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The branch-free check equals `iter().all(is_finite)` on any bit pattern
+        /// (subnormals, signed zeros, infinities, every NaN payload).
+        #[test]
+        fn all_finite_equals_the_plain_check(bits in proptest::collection::vec(any::<u64>(), 0..12),
+                                             pick in any::<u64>()) {
+            let mut values: Vec<f64> = bits.iter().map(|&b| f64::from_bits(b)).collect();
+            // mostly finite slices, so both answers are met
+            if pick % 2 == 0 {
+                values.iter_mut().for_each(|v| if !v.is_finite() { *v = 1.0 });
+            }
+            prop_assert_eq!(all_finite(&values), values.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    #[test]
+    fn all_finite_edge_cases() {
+        assert!(all_finite(&[]));
+        assert!(all_finite(&[
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE / 2.0,
+            f64::MAX,
+            f64::MIN
+        ]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
+            assert!(!all_finite(&[1.0, bad, 2.0]));
+        }
+    }
+}
