@@ -133,6 +133,14 @@ impl GoToGoal {
     pub fn omega(&self, px: f64, py: f64, th: f64) -> f64 {
         self.gain * ((self.goal[1] - py).atan2(self.goal[0] - px) - th).sin()
     }
+
+    /// The reference of a [`crate::simulate::Policy`]: `u_ref[0] = omega` at
+    /// `x = (px, py, th, ..)` (nothing written for shorter slices).
+    pub fn reference(&self, x: &[f64], u_ref: &mut [f64]) {
+        if let ([px, py, th, ..], [omega, ..]) = (x, u_ref) {
+            *omega = self.omega(*px, *py, *th);
+        }
+    }
 }
 
 /// The static-obstacle scenario.
@@ -216,11 +224,7 @@ impl Parameters {
     pub fn simulate(&self, run: Run) -> Result<Outcome, ScenarioError> {
         let mut ctl = self.controller(run)?;
         let policy = self.policy;
-        let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| {
-            if let ([px, py, th, ..], [omega, ..]) = (x, u) {
-                *omega = policy.omega(*px, *py, *th);
-            }
-        };
+        let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| policy.reference(x, u);
         let record = simulate_filter(
             &mut ctl,
             &mut nominal,
@@ -330,11 +334,7 @@ impl MovingParameters {
     pub fn simulate(&self, run: Run) -> Result<Outcome, ScenarioError> {
         let mut ctl = self.controller(run)?;
         let policy = self.policy;
-        let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| {
-            if let ([px, py, th, ..], [omega, ..]) = (x, u) {
-                *omega = policy.omega(*px, *py, *th);
-            }
-        };
+        let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| policy.reference(x, u);
         let record = simulate_filter(
             &mut ctl,
             &mut nominal,

@@ -141,9 +141,7 @@ impl Scenario for UnicycleScenario {
     fn policy(&self) -> Option<Box<dyn Policy>> {
         let policy = self.params.policy;
         Some(Box::new(move |_t: f64, x: &[f64], u: &mut [f64]| {
-            if let ([px, py, th, ..], [omega, ..]) = (x, u) {
-                *omega = policy.omega(*px, *py, *th);
-            }
+            policy.reference(x, u)
         }))
     }
 }
