@@ -124,25 +124,19 @@ impl Split {
             let n = row.len();
             let constant = row[0];
             let (mut alpha, mut gamma) = (constant, 0.0);
+            let top = i == r;
+            if top && constant.abs() > scale_r {
+                scale_r = constant.abs();
+            }
             let terms = row[1..]
                 .iter()
                 .zip(&engine.y_weight[1..n])
                 .zip(&engine.eps_weight[1..n]);
-            if i == r {
-                if constant.abs() > scale_r {
-                    scale_r = constant.abs();
-                }
-                for ((&c, &y), &e) in terms {
-                    alpha += c * y;
-                    gamma += c.abs() * e;
-                    if c.abs() > scale_r {
-                        scale_r = c.abs();
-                    }
-                }
-            } else {
-                for ((&c, &y), &e) in terms {
-                    alpha += c * y;
-                    gamma += c.abs() * e;
+            for ((&c, &y), &e) in terms {
+                alpha += c * y;
+                gamma += c.abs() * e;
+                if top && c.abs() > scale_r {
+                    scale_r = c.abs();
                 }
             }
             for &a in &engine.input_terms {
