@@ -784,6 +784,13 @@ fn square_block(basis: &Basis, c: usize, a: &Sparse, out: &mut [f64], s: f64) {
     }
 }
 
+/// `dst += s src`, entry by entry over the shorter of the two.
+fn add_scaled(dst: &mut [f64], src: &[f64], s: f64) {
+    for (d, &v) in dst.iter_mut().zip(src) {
+        *d += s * v;
+    }
+}
+
 /// The elementary functions evaluated by their series recurrences.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Elementary {
@@ -926,6 +933,8 @@ fn evaluate_elementary(
         let jmax = c.min(la - 1);
         let off = basis.offsets[c];
         let len = basis.prefix[c];
+        // block c of the operand (zero beyond its written blocks)
+        let a_c: &[f64] = if c < la { &a[off..off + len] } else { &[] };
         let y_c = &mut y[off..off + len];
         y_c.fill(0.0);
         let z_c = &mut z[off..off + len];
@@ -959,11 +968,7 @@ fn evaluate_elementary(
                 if c % 2 == 0 {
                     sparse_product(basis, sy.block(c / 2), sy.block(c / 2), y_c, -1.0);
                 }
-                if c < la {
-                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
-                        *v += ac;
-                    }
-                }
+                add_scaled(y_c, a_c, 1.0);
                 let s = 1.0 / (2.0 * y0);
                 y_c.iter_mut().for_each(|v| *v *= s);
             }
@@ -972,11 +977,7 @@ fn evaluate_elementary(
                     let w = -((c - j) as f64);
                     sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
                 }
-                if c < la {
-                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
-                        *v += cf * ac;
-                    }
-                }
+                add_scaled(y_c, a_c, cf);
                 let s = 1.0 / (cf * a0);
                 y_c.iter_mut().for_each(|v| *v *= s);
             }
@@ -1003,11 +1004,7 @@ fn evaluate_elementary(
                     let w = -((c - j) as f64);
                     sparse_product(basis, sz.block(j), sy.block(c - j), y_c, w);
                 }
-                if c < la {
-                    for (v, &ac) in y_c.iter_mut().zip(&a[off..off + len]) {
-                        *v += cf * ac;
-                    }
-                }
+                add_scaled(y_c, a_c, cf);
                 let s = 1.0 / (cf * z0);
                 y_c.iter_mut().for_each(|v| *v *= s);
                 if companion {
