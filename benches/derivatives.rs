@@ -11,6 +11,10 @@
 //! - `split_vs_channels/c{1..4}`: one barrier `1 - x_1^2` of the nonlinear chain of
 //!   relative degree 4 with disturbances on the first 1..4 states.
 //!
+//! Every split runs on the expansion's straight-line plan (`drcbf::derive::plan`);
+//! `split_generic/*` times the first three on the generic expansion the plans are traced
+//! from (`Derivation::set_planning(false)`).
+//!
 //! The states, estimates and bounds are fixed numbers, so runs are comparable. Timed by
 //! the benchmarking thread's CPU clock (`benches/common`), not the wall clock.
 
@@ -200,6 +204,11 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
     c.bench_function("split/uav_four_barriers_r2", |b| {
         b.iter(|| black_box(all.evaluate_all(&sys, black_box(&x), &est).unwrap()[3].gamma[2]))
     });
+    assert!(all.is_planned());
+    all.set_planning(false);
+    c.bench_function("split_generic/uav_four_barriers_r2", |b| {
+        b.iter(|| black_box(all.evaluate_all(&sys, black_box(&x), &est).unwrap()[3].gamma[2]))
+    });
     let sys = Chain4;
     let mut chain = Derivation::new(&sys).unwrap();
     let mut est = Estimates::new(1, 4);
@@ -208,6 +217,11 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
     }
     let x = [0.3, -0.2, 0.5, 0.1];
     c.bench_function("split/chain_r4", |b| {
+        b.iter(|| black_box(chain.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[4]))
+    });
+    assert!(chain.is_planned());
+    chain.set_planning(false);
+    c.bench_function("split_generic/chain_r4", |b| {
         b.iter(|| black_box(chain.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[4]))
     });
     let sys = Chain6;
@@ -221,6 +235,11 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
     }
     let x = [0.3, -0.2, 0.5, 0.1, -0.4, 0.25];
     c.bench_function("split/chain_r6_two_channels", |b| {
+        b.iter(|| black_box(chain6.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[6]))
+    });
+    assert!(chain6.is_planned());
+    chain6.set_planning(false);
+    c.bench_function("split_generic/chain_r6_two_channels", |b| {
         b.iter(|| black_box(chain6.evaluate(&sys, 0, black_box(&x), &est).unwrap().gamma[6]))
     });
 

@@ -13,8 +13,9 @@
 //! [`crate::derive::Split`]'s business, finding the orders [`crate::derive::structure`]'s.
 
 use crate::derive::error::{DeriveError, EvaluationError, StructureError};
+use crate::derive::plan::{self, Probe, ProbeRun, Program, Trace, Verdict};
 use crate::derive::structure::distances;
-use crate::derive::taylor::{Basis, Jet, MAX_ORDER, Tape, Variable};
+use crate::derive::taylor::{Arena, Basis, Coef, Jet, MAX_ORDER, Variable, record_on};
 use crate::estimate::Estimates;
 use crate::model::scalar::all_finite;
 use crate::{Model, System};
@@ -50,19 +51,18 @@ pub(super) struct Engine {
     pub(super) order: usize,
     /// The barriers expanded and the order each needs.
     pub(super) barriers: Vec<(usize, usize)>,
-    /// `error_monomial[c * order + j]`: the monomial of `e_{c,j}`, if in the ring.
-    error_monomial: Vec<Option<usize>>,
+    /// What both routes of the expansion read of the ring.
+    layout: Layout,
     /// Per channel: how many derivative orders of its estimate the ring reads.
     orders_read: Vec<usize>,
-    input_var: Vec<Option<usize>>,
     vars: Vec<Var>,
     pub(super) kinds: Vec<Kind>,
     /// `(variable, exponent)` factors of the pure error monomials.
     pub(super) factors: Vec<(usize, i32)>,
-    tape: Tape,
-    x: Vec<Jet>,
-    f: Vec<Jet>,
-    g: Vec<Jet>,
+    arena: Arena<f64>,
+    jets: Jets,
+    /// The straight-line plan of the expansion, once traced.
+    plan: Planning,
     /// `block_len(order)`: width of one row of a derivative table.
     width: usize,
     /// Per barrier, `(order + 1) x width`: row `i` holds the coefficients of `b^(i)`.
@@ -82,8 +82,6 @@ pub(super) struct Engine {
     pub(super) input_terms: Vec<usize>,
     /// Per barrier, per channel: the number of derivative orders it needs.
     pub(super) needs: Vec<Vec<usize>>,
-    /// The monomial of each input in the ring, if the input is a variable.
-    input_monomial: Vec<Option<usize>>,
     /// `f(x)` and the entries of `g(x)` on plain numbers (the order-0 step).
     f0: Vec<f64>,
     g0: Vec<f64>,
@@ -229,20 +227,28 @@ impl Engine {
         let width = basis.block_len(order);
         let nvars = vars.len();
         let tables = vec![0.0; barriers.len() * (order + 1) * width];
+        let layout = Layout {
+            model,
+            order,
+            barriers: barriers.clone(),
+            error_monomial,
+            input_var,
+            input_monomial,
+            table_len: (order + 1) * width,
+            basis: basis.clone(),
+        };
         Ok(Engine {
             model,
             order,
             barriers,
-            error_monomial,
+            layout,
             orders_read,
-            input_var,
             vars,
             kinds,
             factors,
-            tape: Tape::new(basis),
-            x: vec![Jet::default(); n],
-            f: vec![Jet::default(); n],
-            g: vec![Jet::default(); model.input_entries.len()],
+            arena: Arena::with_basis(basis),
+            jets: Jets::new(&model),
+            plan: Planning::Untried { traces: 0 },
             width,
             tables,
             var_values: vec![0.0; 2 * nvars],
@@ -251,7 +257,6 @@ impl Engine {
             y_weight: unit_weight,
             input_terms,
             needs,
-            input_monomial,
             f0: vec![0.0; n],
             g0: vec![0.0; model.input_entries.len()],
             seeds: Vec::with_capacity(n + model.input_entries.len() + 2 * model.disturbances.len()),
@@ -316,7 +321,9 @@ impl Engine {
         Ok(())
     }
 
-    /// Expands `x(t)` once and fills the derivative table of every barrier.
+    /// Expands `x(t)` once and fills the derivative table of every barrier: by the
+    /// straight-line plan of [`crate::derive::plan`] where one applies, else (and to
+    /// build the plan, which it then checks) by the generic expansion.
     pub(super) fn expand<Sys: System>(
         &mut self,
         sys: &Sys,
@@ -324,93 +331,32 @@ impl Engine {
         est: &Estimates,
     ) -> Result<(), EvaluationError> {
         self.check_inputs(x, est)?;
-        let model = self.model;
-        let order = self.order;
-        let (xs, fs, gs) = (&mut self.x, &mut self.f, &mut self.g);
-        let (error_monomial, input_var) = (&self.error_monomial, &self.input_var);
-        let (barriers, tables) = (&self.barriers, &mut self.tables);
-        let table_len = (order + 1) * self.width;
-        // Order 0 on plain numbers: x_1 = f(x) + g(x) u + d(0).
-        sys.drift(x, &mut self.f0);
-        sys.input_gain(x, &mut self.g0);
-        let (f0, g0, input_monomial) = (&self.f0, &self.g0, &self.input_monomial);
-        let seeds = &mut self.seeds;
-        // Where an invalid jet first poisoned the tape: the dynamics at order k, or a barrier.
-        let fault = self.tape.record(|rec| {
-            let mut fault: Option<(Option<usize>, usize)> = None;
-            rec.constants(x, xs);
-            if order >= 1 {
-                seeds.clear();
-                seeds.extend(xs.iter().zip(f0).map(|(&xj, &fv)| (xj, 1, 0, fv)));
-                for (e, &gv) in model.input_entries.iter().zip(g0.iter()) {
-                    if let Some(mono) = input_monomial[e.input] {
-                        seeds.push((xs[e.state], 1, mono, gv));
-                    }
-                }
-                for (c, d) in model.disturbances.iter().enumerate() {
-                    if let Some(m) = error_monomial[c * order] {
-                        seeds.push((xs[d.state], 1, 0, est.estimate(c, 0)));
-                        seeds.push((xs[d.state], 1, m, 1.0));
-                    }
-                }
-                rec.add_coefficients(seeds);
+        let planned = match &mut self.plan {
+            Planning::Ready(plan) => plan.run(sys, &self.layout, x, est, &mut self.tables),
+            _ => Err(Verdict::Different),
+        };
+        match planned {
+            Ok(()) => {}
+            Err(verdict) => {
+                sys.drift(x, &mut self.f0);
+                sys.input_gain(x, &mut self.g0);
+                expand_series(
+                    sys,
+                    &self.layout,
+                    &mut self.arena,
+                    Seeds {
+                        x,
+                        f0: &self.f0,
+                        g0: &self.g0,
+                        est: |c, k| est.estimate(c, k),
+                    },
+                    &mut self.jets,
+                    &mut self.seeds,
+                    &mut self.tables,
+                )?;
+                self.plan
+                    .update(verdict, sys, &self.layout, x, est, &self.tables);
             }
-            let mut factorial = 1.0;
-            for k in 1..order {
-                factorial *= k as f64;
-                rec.set_active_order(k);
-                let mark = rec.len();
-                sys.drift(xs, fs);
-                sys.input_gain(xs, gs);
-                if fault.is_none() && rec.poisoned() {
-                    fault = Some((None, k));
-                }
-                let inv = 1.0 / (k as f64 + 1.0);
-                for s in 0..xs.len() {
-                    rec.accumulate_shifted(xs[s], fs[s], k, 1, None, inv);
-                }
-                for (e, &gj) in model.input_entries.iter().zip(gs.iter()) {
-                    if let Some(v) = input_var[e.input] {
-                        rec.accumulate_shifted(xs[e.state], gj, k, 1, Some(v), inv);
-                    }
-                }
-                seeds.clear();
-                for (c, d) in model.disturbances.iter().enumerate() {
-                    if let Some(m) = error_monomial[c * order + k] {
-                        let scale = inv / factorial;
-                        seeds.push((xs[d.state], k + 1, 0, est.estimate(c, k) * scale));
-                        seeds.push((xs[d.state], k + 1, m, scale));
-                    }
-                }
-                rec.add_coefficients(seeds);
-                rec.truncate(mark);
-            }
-            rec.set_active_order(order);
-            for (slot, &(k, _)) in barriers.iter().enumerate() {
-                let b = sys.barrier(k, xs);
-                if fault.is_none() && rec.poisoned() {
-                    fault = Some((Some(k), order));
-                }
-                rec.derivative_table(b, &mut tables[slot * table_len..(slot + 1) * table_len]);
-            }
-            if fault.is_none() && rec.poisoned() {
-                fault = Some((None, order));
-            }
-            fault
-        })?;
-        if let Some((barrier, order)) = fault {
-            return Err(match barrier.and_then(|k| model.barriers.get(k)) {
-                Some(b) => EvaluationError::NonFiniteTerm {
-                    barrier: b.name,
-                    order: 0,
-                    term: "b (a value from outside this evaluation)",
-                },
-                None => EvaluationError::InvalidJet {
-                    model: model.name,
-                    within: "the dynamics",
-                    order,
-                },
-            });
         }
         let nv = self.vars.len();
         for (v, var) in self.vars.iter().enumerate() {
@@ -428,13 +374,27 @@ impl Engine {
         Ok(())
     }
 
+    /// Whether the expansions run on a straight-line plan.
+    pub(super) fn planned(&self) -> bool {
+        matches!(self.plan, Planning::Ready(_))
+    }
+
+    /// Allows plans (traced at the next expansion) or turns them off.
+    pub(super) fn set_planning(&mut self, allowed: bool) {
+        self.plan = if allowed {
+            Planning::Untried { traces: 0 }
+        } else {
+            Planning::Off
+        };
+    }
+
     /// The coefficients of `b^(i)` of the barrier in `slot` at the last expansion, one
     /// per monomial of weighted degree `<= i` (the others vanish), indexed like
     /// [`Engine::kinds`].
     pub(super) fn row(&self, slot: usize, i: usize) -> &[f64] {
         let table_len = (self.order + 1) * self.width;
         let start = slot * table_len + i * self.width;
-        &self.tables[start..start + self.tape.basis().block_len(i)]
+        &self.tables[start..start + self.arena.basis().block_len(i)]
     }
 }
 
@@ -460,4 +420,388 @@ fn error_parents(basis: &Basis, kinds: &[Kind]) -> Vec<(usize, usize, usize)> {
         }
     }
     parents
+}
+
+/// What both routes of the expansion read of the ring.
+#[derive(Debug)]
+struct Layout {
+    model: Model,
+    order: usize,
+    barriers: Vec<(usize, usize)>,
+    /// `error_monomial[c * order + j]`: the monomial of `e_{c,j}`, if in the ring.
+    error_monomial: Vec<Option<usize>>,
+    /// Per input: its variable of the ring, if it is one.
+    input_var: Vec<Option<usize>>,
+    /// The monomial of each input in the ring, if the input is a variable.
+    input_monomial: Vec<Option<usize>>,
+    /// `(order + 1) block_len(order)`: the length of one barrier's table.
+    table_len: usize,
+    basis: Basis,
+}
+
+/// The state jets, and the values of `f` and `g` on them, of one expansion.
+#[derive(Debug)]
+struct Jets {
+    x: Vec<Jet>,
+    f: Vec<Jet>,
+    g: Vec<Jet>,
+}
+
+impl Jets {
+    fn new(model: &Model) -> Self {
+        let n = model.state_dim();
+        Jets {
+            x: vec![Jet::default(); n],
+            f: vec![Jet::default(); n],
+            g: vec![Jet::default(); model.input_entries.len()],
+        }
+    }
+}
+
+/// What an expansion starts from: the state, `f(x)`, the entries of `g(x)` and the
+/// estimate of `d_c^(k)` (`est(c, k)`).
+struct Seeds<'a, C, F> {
+    x: &'a [C],
+    f0: &'a [C],
+    g0: &'a [C],
+    est: F,
+}
+
+/// The expansion of (the module docs) on coefficients `C`: the derivative table of every
+/// barrier into `tables`.
+#[allow(clippy::too_many_arguments)]
+fn expand_series<C: Coef, Sys: System, F: Fn(usize, usize) -> C>(
+    sys: &Sys,
+    layout: &Layout,
+    arena: &mut Arena<C>,
+    seeds: Seeds<'_, C, F>,
+    jets: &mut Jets,
+    buf: &mut Vec<(Jet, usize, usize, C)>,
+    tables: &mut [C],
+) -> Result<(), EvaluationError> {
+    let Layout {
+        model,
+        order,
+        ref barriers,
+        ref error_monomial,
+        ref input_var,
+        ref input_monomial,
+        table_len,
+        ..
+    } = *layout;
+    let Jets {
+        x: xs,
+        f: fs,
+        g: gs,
+    } = jets;
+    let poisoned = || C::with_arena(|ar| ar.is_poisoned());
+    // Where an invalid jet first poisoned the tape: the dynamics at order k, or a barrier.
+    let fault = record_on(arena, || {
+        let mut fault: Option<(Option<usize>, usize)> = None;
+        C::with_arena(|ar| ar.constants(seeds.x, xs));
+        // Order 0 from plain numbers: x_1 = f(x) + g(x) u + d(0).
+        if order >= 1 {
+            buf.clear();
+            buf.extend(xs.iter().zip(seeds.f0).map(|(&xj, &fv)| (xj, 1, 0, fv)));
+            for (e, &gv) in model.input_entries.iter().zip(seeds.g0) {
+                if let Some(mono) = input_monomial[e.input] {
+                    buf.push((xs[e.state], 1, mono, gv));
+                }
+            }
+            for (c, d) in model.disturbances.iter().enumerate() {
+                if let Some(m) = error_monomial[c * order] {
+                    buf.push((xs[d.state], 1, 0, (seeds.est)(c, 0)));
+                    buf.push((xs[d.state], 1, m, C::from_f64(1.0)));
+                }
+            }
+            C::with_arena(|ar| ar.add_coefficients(buf));
+        }
+        let mut factorial = 1.0;
+        for k in 1..order {
+            factorial *= k as f64;
+            let mark = C::with_arena(|ar| {
+                ar.set_active_order(k);
+                ar.len()
+            });
+            sys.drift(xs, fs);
+            sys.input_gain(xs, gs);
+            if fault.is_none() && poisoned() {
+                fault = Some((None, k));
+            }
+            let inv = 1.0 / (k as f64 + 1.0);
+            C::with_arena(|ar| {
+                for (&xj, &fj) in xs.iter().zip(fs.iter()) {
+                    ar.accumulate_shifted(xj, fj, k, 1, None, inv);
+                }
+                for (e, &gj) in model.input_entries.iter().zip(gs.iter()) {
+                    if let Some(v) = input_var[e.input] {
+                        ar.accumulate_shifted(xs[e.state], gj, k, 1, Some(v), inv);
+                    }
+                }
+            });
+            buf.clear();
+            for (c, d) in model.disturbances.iter().enumerate() {
+                if let Some(m) = error_monomial[c * order + k] {
+                    let scale = inv / factorial;
+                    buf.push((xs[d.state], k + 1, 0, (seeds.est)(c, k).scale(scale)));
+                    buf.push((xs[d.state], k + 1, m, C::from_f64(scale)));
+                }
+            }
+            C::with_arena(|ar| {
+                ar.add_coefficients(buf);
+                ar.truncate(mark);
+            });
+        }
+        C::with_arena(|ar| ar.set_active_order(order));
+        for (slot, &(k, _)) in barriers.iter().enumerate() {
+            let b = sys.barrier(k, xs);
+            if fault.is_none() && poisoned() {
+                fault = Some((Some(k), order));
+            }
+            let table = &mut tables[slot * table_len..(slot + 1) * table_len];
+            C::with_arena(|ar| ar.derivative_table(b, table));
+        }
+        if fault.is_none() && poisoned() {
+            fault = Some((None, order));
+        }
+        fault
+    })?;
+    match fault {
+        None => Ok(()),
+        Some((barrier, order)) => Err(match barrier.and_then(|k| model.barriers.get(k)) {
+            Some(b) => EvaluationError::NonFiniteTerm {
+                barrier: b.name,
+                order: 0,
+                term: "b (a value from outside this evaluation)",
+            },
+            None => EvaluationError::InvalidJet {
+                model: model.name,
+                within: "the dynamics",
+                order,
+            },
+        }),
+    }
+}
+
+/// How many times a plan is traced again (after the functions' calls changed, say for
+/// a system with other parameters) before the generic expansion is kept for good.
+const MAX_TRACES: u32 = 8;
+
+/// The straight-line plan of an engine.
+#[derive(Debug)]
+enum Planning {
+    /// None yet (`traces` traced so far).
+    Untried {
+        traces: u32,
+    },
+    Ready(Box<Plan>),
+    /// The generic expansion for good: the functions read values of jets, or the plan
+    /// was traced [`MAX_TRACES`] times.
+    Off,
+}
+
+/// A traced expansion with what it reads and writes.
+#[derive(Debug)]
+struct Plan {
+    program: Program,
+    registers: Vec<f64>,
+    /// The calls of the system's functions it was traced with.
+    calls: Vec<u64>,
+    /// Registers of the inputs: the state, `f(x)`, `g(x)`, and the estimates of `est`.
+    x: Vec<u32>,
+    f0: Vec<u32>,
+    g0: Vec<u32>,
+    est_regs: Vec<u32>,
+    /// The estimates read, as `(channel, order)`.
+    est: Vec<(usize, usize)>,
+    /// The register of every entry of the derivative tables.
+    outputs: Vec<u32>,
+    /// Probing buffers: the state, `f` and `g`.
+    px: Vec<Probe>,
+    pf: Vec<Probe>,
+    pg: Vec<Probe>,
+    traces: u32,
+}
+
+impl Plan {
+    /// Probes the system's functions at `x`; if they make the calls traced, runs the
+    /// program into `tables`. Otherwise (or if a number of the run is not finite, where
+    /// the generic expansion says which term) `tables` is left alone.
+    fn run<Sys: System>(
+        &mut self,
+        sys: &Sys,
+        layout: &Layout,
+        x: &[f64],
+        est: &Estimates,
+        tables: &mut [f64],
+    ) -> Result<(), Verdict> {
+        let probe = ProbeRun::start(Some(core::mem::take(&mut self.calls)));
+        for (i, (p, &v)) in self.px.iter_mut().zip(x).enumerate() {
+            *p = probe.input(v, i);
+        }
+        sys.drift(&self.px, &mut self.pf);
+        for (&p, &r) in self.pf.iter().zip(&self.f0) {
+            self.registers[r as usize] = probe.output(p);
+        }
+        sys.input_gain(&self.px, &mut self.pg);
+        for (&p, &r) in self.pg.iter().zip(&self.g0) {
+            self.registers[r as usize] = probe.output(p);
+        }
+        for &(k, _) in &layout.barriers {
+            probe.output(sys.barrier(k, &self.px));
+        }
+        let (verdict, calls) = probe.finish();
+        self.calls = calls;
+        if verdict != Verdict::Same {
+            return Err(verdict);
+        }
+        for (&r, &v) in self.x.iter().zip(x) {
+            self.registers[r as usize] = v;
+        }
+        for (&(c, k), &r) in self.est.iter().zip(&self.est_regs) {
+            self.registers[r as usize] = est.estimate(c, k);
+        }
+        self.program.run(&mut self.registers);
+        if !all_finite(&self.registers) {
+            return Err(Verdict::NotFinite);
+        }
+        for (t, &r) in tables.iter_mut().zip(&self.outputs) {
+            *t = self.registers[r as usize];
+        }
+        Ok(())
+    }
+
+    /// Traces the expansion of `sys` at `x` (any state where it is finite will do: the
+    /// plan holds the structure, not the numbers). `None` where the functions read values
+    /// of jets or the expansion fails.
+    fn trace<Sys: System>(
+        sys: &Sys,
+        layout: &Layout,
+        x: &[f64],
+        est: &Estimates,
+        traces: u32,
+    ) -> Option<Plan> {
+        let model = layout.model;
+        let n = model.state_dim();
+        let entries = model.input_entries.len();
+        // The calls of the functions, and f(x), g(x) on plain numbers.
+        let probe = ProbeRun::start(None);
+        let px: Vec<Probe> = x
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| probe.input(v, i))
+            .collect();
+        let mut pf = vec![Probe::default(); n];
+        let mut pg = vec![Probe::default(); entries];
+        sys.drift(&px, &mut pf);
+        let f0: Vec<f64> = pf.iter().map(|&p| probe.output(p)).collect();
+        sys.input_gain(&px, &mut pg);
+        let g0: Vec<f64> = pg.iter().map(|&p| probe.output(p)).collect();
+        for &(k, _) in &layout.barriers {
+            probe.output(sys.barrier(k, &px));
+        }
+        let (verdict, calls) = probe.finish();
+        if verdict != Verdict::Same {
+            return None;
+        }
+        plan::begin();
+        let tx: Vec<Trace> = x.iter().map(|&v| Trace::input(v)).collect();
+        let tf: Vec<Trace> = f0.iter().map(|&v| Trace::input(v)).collect();
+        let tg: Vec<Trace> = g0.iter().map(|&v| Trace::input(v)).collect();
+        let order = layout.order;
+        let mut te = vec![Trace::ZERO; model.disturbances.len() * order];
+        let (mut est_read, mut est_regs) = (Vec::new(), Vec::new());
+        for (i, m) in layout.error_monomial.iter().enumerate() {
+            if m.is_some() {
+                let (c, k) = (i / order, i % order);
+                te[i] = Trace::input(est.estimate(c, k));
+                est_read.push((c, k));
+                est_regs.push(te[i].register());
+            }
+        }
+        let mut arena = Arena::with_basis(layout.basis.clone());
+        let mut tables = vec![Trace::ZERO; layout.barriers.len() * layout.table_len];
+        let expanded = expand_series(
+            sys,
+            layout,
+            &mut arena,
+            Seeds {
+                x: &tx,
+                f0: &tf,
+                g0: &tg,
+                est: |c, k| te[c * order + k],
+            },
+            &mut Jets::new(&model),
+            &mut Vec::new(),
+            &mut tables,
+        );
+        let mut outputs: Vec<u32> = tables.iter().map(|t| t.register()).collect();
+        let program = plan::finish()?;
+        expanded.ok()?;
+        let mut xr: Vec<u32> = tx.iter().map(|t| t.register()).collect();
+        let mut fr: Vec<u32> = tf.iter().map(|t| t.register()).collect();
+        let mut gr: Vec<u32> = tg.iter().map(|t| t.register()).collect();
+        let program = program.compact(
+            &mut [&mut xr, &mut fr, &mut gr, &mut est_regs],
+            &mut outputs,
+        );
+        let registers = program.registers();
+        Some(Plan {
+            program,
+            registers,
+            calls,
+            x: xr,
+            f0: fr,
+            g0: gr,
+            est_regs,
+            est: est_read,
+            outputs,
+            px,
+            pf,
+            pg,
+            traces: traces + 1,
+        })
+    }
+}
+
+impl Planning {
+    /// After a generic expansion at `x` (its `tables`): traces a plan where none applied
+    /// (checking it against `tables`), or gives planning up.
+    fn update<Sys: System>(
+        &mut self,
+        verdict: Verdict,
+        sys: &Sys,
+        layout: &Layout,
+        x: &[f64],
+        est: &Estimates,
+        tables: &[f64],
+    ) {
+        let traces = match self {
+            Planning::Off => return,
+            Planning::Untried { traces } => *traces,
+            Planning::Ready(plan) => plan.traces,
+        };
+        match verdict {
+            Verdict::Same | Verdict::NotFinite => {}
+            Verdict::ReadsValues => *self = Planning::Off,
+            Verdict::Different if traces >= MAX_TRACES => *self = Planning::Off,
+            Verdict::Different => {
+                *self = match Plan::trace(sys, layout, x, est, traces) {
+                    Some(mut plan) => {
+                        // The plan must give the generic expansion's numbers at the state
+                        // it was traced at.
+                        let mut check = vec![0.0; tables.len()];
+                        match plan.run(sys, layout, x, est, &mut check) {
+                            Ok(()) if check.iter().zip(tables).all(|(a, b)| a == b) => {
+                                Planning::Ready(Box::new(plan))
+                            }
+                            Err(Verdict::NotFinite) => Planning::Untried { traces: traces + 1 },
+                            _ => Planning::Off,
+                        }
+                    }
+                    None => Planning::Off,
+                };
+            }
+        }
+    }
 }

@@ -4,6 +4,9 @@
 //!
 //! - [`taylor`]: truncated Taylor series in time whose coefficients are polynomials in the
 //!   estimation errors and the inputs (DESIGN §2.2);
+//! - [`plan`]: the expansion of a declaration traced once into straight-line code and
+//!   replayed at every state (the generic expansion stays the reference it is checked
+//!   against);
 //! - [`structure`]: each barrier's relative degree (from the dependency graph, raised
 //!   where the input terms cancel in the expansion), the disturbance derivatives it needs
 //!   and the degrees of its `beta_i`;
@@ -14,6 +17,7 @@
 
 mod engine;
 pub mod error;
+pub mod plan;
 pub mod split;
 pub mod structure;
 pub mod taylor;

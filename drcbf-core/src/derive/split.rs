@@ -297,6 +297,22 @@ impl<Sys: System> Derivation<Sys> {
         })
     }
 
+    /// Whether the evaluations run on the straight-line plan of the expansion (see
+    /// [`crate::derive::plan`]): traced at the first evaluation, kept while the system's
+    /// functions make the same calls, and checked against the generic expansion when
+    /// traced.
+    pub fn is_planned(&self) -> bool {
+        self.engine.as_ref().is_some_and(Engine::planned)
+    }
+
+    /// Allows the straight-line plan (the default) or turns it off, so that every
+    /// evaluation runs the generic expansion, the reference the plan is tested against.
+    pub fn set_planning(&mut self, allowed: bool) {
+        if let Some(engine) = &mut self.engine {
+            engine.set_planning(allowed);
+        }
+    }
+
     /// Number of barriers.
     pub fn len(&self) -> usize {
         self.structures.len()

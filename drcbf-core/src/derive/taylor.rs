@@ -56,6 +56,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::Scalar;
+use crate::derive::plan::Trace;
 use core::cell::{Cell, RefCell};
 use core::fmt;
 use core::ops::{Add, Div, Mul, Neg, Sub};
@@ -219,7 +220,7 @@ impl Basis {
         self.offsets[k]
     }
     /// The block `t^k` of the dense `jet`.
-    fn block<'a>(&self, jet: &'a [f64], k: usize) -> &'a [f64] {
+    fn block<'a, C>(&self, jet: &'a [C], k: usize) -> &'a [C] {
         &jet[self.offsets[k]..self.offsets[k] + self.prefix[k]]
     }
     /// The products of monomial `a` with the monomials of weighted degree up to
@@ -279,16 +280,16 @@ fn enumerate(
 /// `live[id]` blocks are written: the blocks above read as zero. Storage is kept between
 /// recordings and never zero-filled on allocation, so an operation writes exactly the
 /// blocks it computes and reads an operand's blocks only below its `live` count.
-#[derive(Debug, Default)]
-struct Arena {
+#[derive(Debug)]
+pub(crate) struct Arena<C> {
     basis: Basis,
     /// Coefficient storage: its length is the high-water mark (a multiple of the stride).
-    slots: Vec<f64>,
+    slots: Vec<C>,
     /// Per jet: the number of written blocks `t^0..`; the number of jets is its length.
     live: Vec<u8>,
-    scratch: [Vec<f64>; 3],
+    scratch: [Vec<C>; 3],
     /// The nonzero coefficients of the operands and results of products.
-    sparse: [Sparse; 3],
+    sparse: [Sparse<C>; 3],
     /// `basis.stride()`.
     stride: usize,
     /// Highest block computed by operations (`<= basis.order`).
@@ -297,7 +298,13 @@ struct Arena {
     poisoned: bool,
 }
 
-impl Arena {
+impl<C> Default for Arena<C> {
+    fn default() -> Self {
+        Arena::empty()
+    }
+}
+
+impl<C> Arena<C> {
     const fn empty() -> Self {
         Arena {
             basis: Basis {
@@ -324,8 +331,10 @@ impl Arena {
     fn stride(&self) -> usize {
         self.stride
     }
+}
 
-    fn len(&self) -> u32 {
+impl<C: Coef> Arena<C> {
+    pub(crate) fn len(&self) -> u32 {
         self.live.len() as u32
     }
 
@@ -340,7 +349,7 @@ impl Arena {
         let id = self.live.len();
         let need = (id + 1) * s;
         if self.slots.len() < need {
-            self.slots.resize(need, 0.0);
+            self.slots.resize(need, C::ZERO);
         }
         self.live.push(0);
         Some(id as u32)
@@ -371,14 +380,14 @@ impl Arena {
             let start = self.start(id);
             let (lo, hi) = (self.width(live), self.width(k + 1));
             for v in &mut self.slots[start + lo..start + hi] {
-                *v = 0.0;
+                *v = C::ZERO;
             }
             self.live[id as usize] = (k + 1) as u8;
         }
     }
 
     /// A jet holding `value` in its constant term (no block above is written).
-    fn constant(&mut self, value: f64) -> u32 {
+    fn constant(&mut self, value: C) -> u32 {
         match self.alloc() {
             Some(id) => {
                 let start = self.start(id);
@@ -392,14 +401,14 @@ impl Arena {
 
     /// Adds `value` to coefficient `a` of block `k` of `dst` (nothing outside the basis;
     /// an invalid handle poisons the arena).
-    fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
+    fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: C) {
         if k > self.basis.order || a >= self.basis.block_len(k) {
             return;
         }
         if let Some(dst) = self.target(dst) {
             self.grow(dst, k);
             let off = self.start(dst) + self.basis.offset(k) + a;
-            self.slots[off] += value;
+            self.slots[off] = self.slots[off] + value;
         }
     }
 
@@ -439,13 +448,14 @@ impl Arena {
         );
         let both = na.min(nb);
         for ((o, &x), &y) in out[..both].iter_mut().zip(&x[..both]).zip(&y[..both]) {
-            *o = sa * x + sb * y;
+            *o = x.scale(sa) + y.scale(sb);
         }
+        let (pad_a, pad_b) = (C::from_f64(sa * 0.0), C::from_f64(sb * 0.0));
         for (o, &x) in out[both..].iter_mut().zip(&x[both..]) {
-            *o = sa * x + sb * 0.0;
+            *o = x.scale(sa) + pad_b;
         }
         for (o, &y) in out[both..].iter_mut().zip(&y[both..]) {
-            *o = sa * 0.0 + sb * y;
+            *o = pad_a + y.scale(sb);
         }
         self.live[id as usize] = la.max(lb) as u8;
         Jet::slot(id)
@@ -465,9 +475,9 @@ impl Arena {
         let (old, new) = self.slots.split_at_mut(so);
         let out = &mut new[..na];
         for (o, &x) in out.iter_mut().zip(&old[sa0..sa0 + na]) {
-            *o = s * x;
+            *o = x.scale(s);
         }
-        out[0] += c;
+        out[0] = out[0] + C::from_f64(c);
         self.live[id as usize] = la as u8;
         Jet::slot(id)
     }
@@ -498,7 +508,7 @@ impl Arena {
         } = self;
         let (old, new) = slots.split_at_mut(so);
         let out = &mut new[..n];
-        out.fill(0.0);
+        out.fill(C::ZERO);
         if n <= DENSE_WIDTH {
             let (x, y) = (&old[sa0..sa0 + s], &old[sb0..sb0 + s]);
             if a == b {
@@ -571,7 +581,7 @@ impl Arena {
         if blocks <= 2 {
             // t^0 and t^1 only (an operand without higher blocks, or the first pass of
             // an expansion): y_1 = phi'(a_0) a_1, by the arithmetic of the recurrence.
-            let (y0, z0) = phi.at(a[0], p);
+            let (y0, z0) = C::elementary_at(phi, a[0], p);
             let y = &mut new[..n];
             y[0] = y0;
             for (v, &a1) in y[1..].iter_mut().zip(&a[1..n]) {
@@ -581,7 +591,7 @@ impl Arena {
             return Jet::slot(id);
         }
         if z.len() < n {
-            z.resize(n, 0.0);
+            z.resize(n, C::ZERO);
         }
         sa.scan(basis, a, la);
         let series = Series {
@@ -594,10 +604,12 @@ impl Arena {
         self.live[id as usize] = blocks as u8;
         Jet::slot(id)
     }
+}
 
+#[cfg(test)]
+impl Arena<f64> {
     /// `phi(a)` from the Taylor coefficients `coef[k] = phi^(k)(a_0) / k!` by Horner's
     /// rule in the ring: the reference the recurrences are tested against.
-    #[cfg(test)]
     fn series(&mut self, a: u32, coef: &[f64]) -> Jet {
         if !self.valid(a) {
             return self.nan();
@@ -661,20 +673,20 @@ fn naive_mul_into(basis: &Basis, active: usize, a: &[f64], b: &[f64], out: &mut 
 /// of the sparse products. Block `k` is `entries[starts[k]..starts[k + 1]]`, as
 /// `(monomial, coefficient)` pairs.
 #[derive(Debug)]
-struct Sparse {
-    entries: Vec<(u32, f64)>,
+struct Sparse<C> {
+    entries: Vec<(u32, C)>,
     starts: [u32; MAX_ORDER + 2],
     /// Number of blocks held.
     blocks: usize,
 }
 
-impl Default for Sparse {
+impl<C> Default for Sparse<C> {
     fn default() -> Self {
         Sparse::empty()
     }
 }
 
-impl Sparse {
+impl<C> Sparse<C> {
     const fn empty() -> Self {
         Sparse {
             entries: Vec::new(),
@@ -687,18 +699,18 @@ impl Sparse {
         self.entries.clear();
         self.blocks = 0;
     }
+}
 
+impl<C: Coef> Sparse<C> {
     /// Appends the next block (its coefficients, indexed by monomial).
-    fn push_block(&mut self, block: &[f64]) {
-        // Jets are sparse: skip runs of four zeros (by their bits; a -0.0 is kept, which
-        // only costs a product by zero).
+    fn push_block(&mut self, block: &[C]) {
+        // Jets are sparse: skip runs of four zeros.
         let mut chunks = block.chunks_exact(4);
         let mut m = 0u32;
         for chunk in &mut chunks {
-            let any = chunk.iter().fold(0u64, |acc, v| acc | v.to_bits());
-            if any != 0 {
+            if C::any_nonzero(chunk) {
                 for (i, &v) in chunk.iter().enumerate() {
-                    if v != 0.0 {
+                    if !v.is_zero() {
                         self.entries.push((m + i as u32, v));
                     }
                 }
@@ -706,7 +718,7 @@ impl Sparse {
             m += 4;
         }
         for (i, &v) in chunks.remainder().iter().enumerate() {
-            if v != 0.0 {
+            if !v.is_zero() {
                 self.entries.push((m + i as u32, v));
             }
         }
@@ -715,7 +727,7 @@ impl Sparse {
     }
 
     /// Holds the blocks `0..blocks` of the dense `jet`.
-    fn scan(&mut self, basis: &Basis, jet: &[f64], blocks: usize) {
+    fn scan(&mut self, basis: &Basis, jet: &[C], blocks: usize) {
         self.clear();
         for k in 0..blocks {
             let o = basis.offsets[k];
@@ -724,7 +736,7 @@ impl Sparse {
     }
 
     /// The nonzero coefficients of block `k` (none above the blocks held).
-    fn block(&self, k: usize) -> &[(u32, f64)] {
+    fn block(&self, k: usize) -> &[(u32, C)] {
         if k < self.blocks {
             &self.entries[self.starts[k] as usize..self.starts[k + 1] as usize]
         } else {
@@ -736,15 +748,16 @@ impl Sparse {
 /// `out += s a b` for a block `a` of degree `i` and a block `b` of degree `j`, both given
 /// by their nonzero coefficients, into the block `out` of degree `i + j <= order`.
 #[inline]
-fn sparse_product(basis: &Basis, a: &[(u32, f64)], b: &[(u32, f64)], out: &mut [f64], s: f64) {
+fn sparse_product<C: Coef>(basis: &Basis, a: &[(u32, C)], b: &[(u32, C)], out: &mut [C], s: f64) {
     for &(ma, av) in a {
         // `b`'s monomials have weighted degree <= j <= order - deg(ma): all in the row.
         let row = basis.row(ma);
-        let av = s * av;
+        let av = av.scale(s);
         for &(mb, bv) in b {
             let mc = row[mb as usize];
             if mc != NO_MONOMIAL {
-                out[mc as usize] += av * bv;
+                let o = &mut out[mc as usize];
+                *o = o.add_product(av, bv);
             }
         }
     }
@@ -755,16 +768,17 @@ fn sparse_product(basis: &Basis, a: &[(u32, f64)], b: &[(u32, f64)], out: &mut [
 /// adds the same nonzero terms in the same order (and products by zero), so both give the
 /// same sums.
 #[inline]
-fn dense_product(basis: &Basis, a: &[f64], b: &[f64], out: &mut [f64], s: f64) {
+fn dense_product<C: Coef>(basis: &Basis, a: &[C], b: &[C], out: &mut [C], s: f64) {
     for (ma, &av) in a.iter().enumerate() {
-        if av == 0.0 {
+        if av.is_zero() {
             continue;
         }
-        let av = s * av;
+        let av = av.scale(s);
         let row = &basis.row(ma as u32)[..b.len()];
         for (&mc, &bv) in row.iter().zip(b) {
             if mc != NO_MONOMIAL {
-                out[mc as usize] += av * bv;
+                let o = &mut out[mc as usize];
+                *o = o.add_product(av, bv);
             }
         }
     }
@@ -775,8 +789,8 @@ fn dense_product(basis: &Basis, a: &[f64], b: &[f64], out: &mut [f64], s: f64) {
 const DENSE_WIDTH: usize = 48;
 
 /// `out = s sum_(i+j=c) a_i a_j`, the block `c` of `s a^2`, by symmetry.
-fn square_block(basis: &Basis, c: usize, a: &Sparse, out: &mut [f64], s: f64) {
-    out.fill(0.0);
+fn square_block<C: Coef>(basis: &Basis, c: usize, a: &Sparse<C>, out: &mut [C], s: f64) {
+    out.fill(C::ZERO);
     let lo = (c + 1).saturating_sub(a.blocks);
     for i in lo..=c / 2 {
         let w = if 2 * i == c { s } else { 2.0 * s };
@@ -785,15 +799,15 @@ fn square_block(basis: &Basis, c: usize, a: &Sparse, out: &mut [f64], s: f64) {
 }
 
 /// `dst += s src`, entry by entry over the shorter of the two.
-fn add_scaled(dst: &mut [f64], src: &[f64], s: f64) {
+fn add_scaled<C: Coef>(dst: &mut [C], src: &[C], s: f64) {
     for (d, &v) in dst.iter_mut().zip(src) {
-        *d += s * v;
+        *d = *d + v.scale(s);
     }
 }
 
 /// The elementary functions evaluated by their series recurrences.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Elementary {
+pub(crate) enum Elementary {
     Recip,
     Exp,
     Ln,
@@ -822,22 +836,23 @@ impl Elementary {
     /// operand (`y0`, `z0` from [`Elementary::at`]), as [`evaluate_elementary`] computes
     /// it for `c = 1`.
     #[inline]
-    fn first_order(self, p: f64, a0: f64, y0: f64, z0: f64, a1: f64) -> f64 {
+    fn first_order<C: Coef>(self, p: f64, a0: C, y0: C, z0: C, a1: C) -> C {
+        let one = C::from_f64(1.0);
         match self {
             Elementary::Recip => (a1 * y0) * -y0,
             Elementary::Exp => a1 * y0,
-            Elementary::Pow => ((p * a1) * y0) * (1.0 / a0),
-            Elementary::Sqrt => a1 * (1.0 / (2.0 * y0)),
-            Elementary::Ln => a1 * (1.0 / a0),
+            Elementary::Pow => (a1.scale(p) * y0) * (one / a0),
+            Elementary::Sqrt => a1 * (one / y0.scale(2.0)),
+            Elementary::Ln => a1 * (one / a0),
             Elementary::Sin | Elementary::Sinh | Elementary::Cosh => a1 * z0,
             Elementary::Cos => -a1 * z0,
-            Elementary::Atan => a1 * (1.0 / z0),
+            Elementary::Atan => a1 * (one / z0),
             Elementary::Tan | Elementary::Tanh => a1 * z0,
         }
     }
 
     /// Whether the recurrence carries a companion series.
-    fn has_companion(self) -> bool {
+    pub(crate) fn has_companion(self) -> bool {
         !matches!(
             self,
             Elementary::Recip
@@ -853,7 +868,7 @@ impl Elementary {
     /// Kept out of line so that a constant exponent never lets the optimiser rewrite
     /// `c.powf(p)` differently for inline constants and for jets of the tape.
     #[inline(never)]
-    fn at(self, c: f64, p: f64) -> (f64, f64) {
+    pub(crate) fn at(self, c: f64, p: f64) -> (f64, f64) {
         match self {
             Elementary::Recip => (1.0 / c, 0.0),
             Elementary::Exp => (c.exp(), 0.0),
@@ -882,11 +897,11 @@ impl Elementary {
 
 /// The result `y` of an elementary function and its companion series `z` (see
 /// [`Elementary`]), each dense and as nonzero coefficients of the blocks done.
-struct Series<'a> {
-    y: &'a mut [f64],
-    sy: &'a mut Sparse,
-    z: &'a mut [f64],
-    sz: &'a mut Sparse,
+struct Series<'a, C> {
+    y: &'a mut [C],
+    sy: &'a mut Sparse<C>,
+    z: &'a mut [C],
+    sz: &'a mut Sparse<C>,
 }
 
 /// The blocks `0..=top` of `y = phi(a)`, where `a` (dense, and `sa` its nonzero
@@ -908,19 +923,20 @@ struct Series<'a> {
 /// tan:    y' = a' z, z = 1 + y^2           (tanh: z = 1 - y^2)
 /// ```
 #[allow(clippy::too_many_arguments)]
-fn evaluate_elementary(
+fn evaluate_elementary<C: Coef>(
     basis: &Basis,
     phi: Elementary,
     p: f64,
-    a: &[f64],
-    sa: &Sparse,
+    a: &[C],
+    sa: &Sparse<C>,
     la: usize,
-    out: Series<'_>,
+    out: Series<'_, C>,
     top: usize,
 ) {
     let Series { y, sy, z, sz } = out;
     let a0 = a[0];
-    let (y0, z0) = phi.at(a0, p);
+    let (y0, z0) = C::elementary_at(phi, a0, p);
+    let one = C::from_f64(1.0);
     y[0] = y0;
     z[0] = z0;
     sy.clear();
@@ -934,9 +950,9 @@ fn evaluate_elementary(
         let off = basis.offsets[c];
         let len = basis.prefix[c];
         // block c of the operand (zero beyond its written blocks)
-        let a_c: &[f64] = if c < la { &a[off..off + len] } else { &[] };
+        let a_c: &[C] = if c < la { &a[off..off + len] } else { &[] };
         let y_c = &mut y[off..off + len];
-        y_c.fill(0.0);
+        y_c.fill(C::ZERO);
         let z_c = &mut z[off..off + len];
         let companion = c < top;
         match phi {
@@ -945,7 +961,7 @@ fn evaluate_elementary(
                     sparse_product(basis, sa.block(j), sy.block(c - j), y_c, 1.0);
                 }
                 let s = -y0;
-                y_c.iter_mut().for_each(|v| *v *= s);
+                y_c.iter_mut().for_each(|v| *v = *v * s);
             }
             Elementary::Exp => {
                 for j in 1..=jmax {
@@ -958,8 +974,8 @@ fn evaluate_elementary(
                     let w = p * j as f64 - (c - j) as f64;
                     sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
                 }
-                let s = 1.0 / (cf * a0);
-                y_c.iter_mut().for_each(|v| *v *= s);
+                let s = one / a0.scale(cf);
+                y_c.iter_mut().for_each(|v| *v = *v * s);
             }
             Elementary::Sqrt => {
                 for j in 1..=(c - 1) / 2 {
@@ -969,8 +985,8 @@ fn evaluate_elementary(
                     sparse_product(basis, sy.block(c / 2), sy.block(c / 2), y_c, -1.0);
                 }
                 add_scaled(y_c, a_c, 1.0);
-                let s = 1.0 / (2.0 * y0);
-                y_c.iter_mut().for_each(|v| *v *= s);
+                let s = one / y0.scale(2.0);
+                y_c.iter_mut().for_each(|v| *v = *v * s);
             }
             Elementary::Ln => {
                 for j in 1..=jmax.min(c - 1) {
@@ -978,8 +994,8 @@ fn evaluate_elementary(
                     sparse_product(basis, sa.block(j), sy.block(c - j), y_c, w);
                 }
                 add_scaled(y_c, a_c, cf);
-                let s = 1.0 / (cf * a0);
-                y_c.iter_mut().for_each(|v| *v *= s);
+                let s = one / a0.scale(cf);
+                y_c.iter_mut().for_each(|v| *v = *v * s);
             }
             Elementary::Sin | Elementary::Cos | Elementary::Sinh | Elementary::Cosh => {
                 // y' = ky a' z, z' = kz a' y
@@ -989,7 +1005,7 @@ fn evaluate_elementary(
                     _ => (1.0, 1.0),
                 };
                 if companion {
-                    z_c.fill(0.0);
+                    z_c.fill(C::ZERO);
                 }
                 for j in 1..=jmax {
                     let w = j as f64 / cf;
@@ -1005,8 +1021,8 @@ fn evaluate_elementary(
                     sparse_product(basis, sz.block(j), sy.block(c - j), y_c, w);
                 }
                 add_scaled(y_c, a_c, cf);
-                let s = 1.0 / (cf * z0);
-                y_c.iter_mut().for_each(|v| *v *= s);
+                let s = one / z0.scale(cf);
+                y_c.iter_mut().for_each(|v| *v = *v * s);
                 if companion {
                     square_block(basis, c, sa, z_c, 1.0);
                 }
@@ -1036,16 +1052,155 @@ fn evaluate_elementary(
 }
 
 thread_local! {
-    static ARENA: RefCell<Arena> = const { RefCell::new(Arena::empty()) };
-}
-
-fn with_arena<R>(f: impl FnOnce(&mut Arena) -> R) -> R {
-    ARENA.with(|cell| f(&mut cell.borrow_mut()))
+    static ARENA: RefCell<Arena<f64>> = const { RefCell::new(Arena::empty()) };
+    static TRACE_ARENA: RefCell<Arena<Trace>> = const { RefCell::new(Arena::empty()) };
 }
 
 thread_local! {
-    /// Whether a [`Tape::record`] is running on this thread.
-    static RECORDING: Cell<bool> = const { Cell::new(false) };
+    /// Whether a recording is running on this thread, and on which arena.
+    static RECORDING: Cell<Mode> = const { Cell::new(Mode::Idle) };
+}
+
+/// What the thread is recording.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Mode {
+    Idle,
+    /// Jets on the plain arena of [`ARENA`].
+    Values,
+    /// Jets on the tracing arena of [`TRACE_ARENA`] (a straight-line plan being built).
+    Trace,
+}
+
+/// Runs `$body` with `$ar` bound to the arena jets currently live on (the plain one
+/// outside a recording).
+macro_rules! on_arena {
+    (|$ar:ident| $body:expr) => {
+        if RECORDING.with(Cell::get) == Mode::Trace {
+            <Trace as Coef>::with_arena(|$ar| $body)
+        } else {
+            <f64 as Coef>::with_arena(|$ar| $body)
+        }
+    };
+}
+
+/// The coefficient types of the ring: `f64`, and [`Trace`], which records the operations
+/// done on it as straight-line code (see [`crate::derive::plan`]).
+///
+/// Every operation of the ring is written once over `Coef`; on `f64` each is the plain
+/// arithmetic it was written as.
+pub(crate) trait Coef:
+    Copy
+    + fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// The coefficient of a block never written.
+    const ZERO: Self;
+    /// The [`Mode`] of a recording on this type.
+    const MODE: Mode;
+    /// The plain number `v`.
+    fn from_f64(v: f64) -> Self;
+    /// Whether `self` is zero: its value for `f64`, its structure for [`Trace`].
+    fn is_zero(self) -> bool;
+    /// Whether any entry of `chunk` is nonzero (in the sense of [`Coef::is_zero`]).
+    fn any_nonzero(chunk: &[Self]) -> bool;
+    /// `s self`.
+    fn scale(self, s: f64) -> Self;
+    /// `self + a b`, rounded after the product and after the sum.
+    fn add_product(self, a: Self, b: Self) -> Self;
+    /// [`Elementary::at`] on this type.
+    fn elementary_at(phi: Elementary, c: Self, p: f64) -> (Self, Self);
+    /// The number held (for [`Trace`], the value it had when traced).
+    fn to_value(self) -> f64;
+    /// `atan2(self, x)`.
+    fn atan2(self, x: Self) -> Self;
+    /// Runs `f` on this type's arena of the current thread.
+    fn with_arena<R>(f: impl FnOnce(&mut Arena<Self>) -> R) -> R;
+    /// [`Coef::with_arena`], or `None` if the arena is in use.
+    fn with_current<R>(f: impl FnOnce(&mut Arena<Self>) -> R) -> Option<R>;
+}
+
+impl Coef for f64 {
+    const ZERO: f64 = 0.0;
+    const MODE: Mode = Mode::Values;
+    #[inline]
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
+    #[inline]
+    fn is_zero(self) -> bool {
+        self == 0.0
+    }
+    #[inline]
+    fn any_nonzero(chunk: &[f64]) -> bool {
+        // By the bits: a -0.0 counts as nonzero, which only costs a product by zero.
+        chunk.iter().fold(0u64, |acc, v| acc | v.to_bits()) != 0
+    }
+    #[inline]
+    fn scale(self, s: f64) -> f64 {
+        s * self
+    }
+    #[inline]
+    fn add_product(self, a: f64, b: f64) -> f64 {
+        self + a * b
+    }
+    #[inline]
+    fn elementary_at(phi: Elementary, c: f64, p: f64) -> (f64, f64) {
+        phi.at(c, p)
+    }
+    #[inline]
+    fn to_value(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn atan2(self, x: f64) -> f64 {
+        f64::atan2(self, x)
+    }
+    #[inline]
+    fn with_arena<R>(f: impl FnOnce(&mut Arena<f64>) -> R) -> R {
+        ARENA.with(|cell| f(&mut cell.borrow_mut()))
+    }
+    fn with_current<R>(f: impl FnOnce(&mut Arena<f64>) -> R) -> Option<R> {
+        ARENA.with(|cell| cell.try_borrow_mut().ok().map(|mut a| f(&mut a)))
+    }
+}
+
+impl Coef for Trace {
+    const ZERO: Trace = Trace::ZERO;
+    const MODE: Mode = Mode::Trace;
+    fn from_f64(v: f64) -> Trace {
+        Trace::constant(v)
+    }
+    fn is_zero(self) -> bool {
+        self.is_structural_zero()
+    }
+    fn any_nonzero(chunk: &[Trace]) -> bool {
+        chunk.iter().any(|v| !v.is_structural_zero())
+    }
+    fn scale(self, s: f64) -> Trace {
+        Trace::constant(s) * self
+    }
+    fn add_product(self, a: Trace, b: Trace) -> Trace {
+        Trace::add_product(self, a, b)
+    }
+    fn elementary_at(phi: Elementary, c: Trace, p: f64) -> (Trace, Trace) {
+        Trace::elementary(phi, c, p)
+    }
+    fn to_value(self) -> f64 {
+        self.observe()
+    }
+    fn atan2(self, x: Trace) -> Trace {
+        Trace::atan2(self, x)
+    }
+    fn with_arena<R>(f: impl FnOnce(&mut Arena<Trace>) -> R) -> R {
+        TRACE_ARENA.with(|cell| f(&mut cell.borrow_mut()))
+    }
+    fn with_current<R>(f: impl FnOnce(&mut Arena<Trace>) -> R) -> Option<R> {
+        TRACE_ARENA.with(|cell| cell.try_borrow_mut().ok().map(|mut a| f(&mut a)))
+    }
 }
 
 /// A value of the jet ring: a handle into the [`Tape`] being recorded, or a constant held
@@ -1099,14 +1254,14 @@ impl Jet {
             Repr::Constant(c) => return if k == 0 && a == 0 { c } else { 0.0 },
             Repr::Slot(id) => id,
         };
-        with_arena(|ar| {
+        on_arena!(|ar| {
             if id >= ar.len() || k > ar.basis.order || a >= ar.basis.block_len(k) {
                 return 0.0;
             }
             if k >= ar.live[id as usize] as usize {
                 return 0.0;
             }
-            ar.slots[ar.start(id) + ar.basis.offset(k) + a]
+            ar.slots[ar.start(id) + ar.basis.offset(k) + a].to_value()
         })
     }
 
@@ -1114,7 +1269,7 @@ impl Jet {
     fn elementary(self, phi: Elementary, p: f64) -> Jet {
         match self.0 {
             Repr::Constant(c) => Jet::constant_value(phi.at(c, p).0),
-            Repr::Slot(id) => with_arena(|ar| ar.elementary(id, phi, p)),
+            Repr::Slot(id) => on_arena!(|ar| ar.elementary(id, phi, p)),
         }
     }
 }
@@ -1126,9 +1281,9 @@ pub const MAX_ORDER: usize = 12;
 fn linear(a: Jet, b: Jet, sa: f64, sb: f64) -> Jet {
     match (a.0, b.0) {
         (Repr::Constant(x), Repr::Constant(y)) => Jet::constant_value(sa * x + sb * y),
-        (Repr::Slot(a), Repr::Constant(y)) => with_arena(|ar| ar.affine(a, sa, sb * y)),
-        (Repr::Constant(x), Repr::Slot(b)) => with_arena(|ar| ar.affine(b, sb, sa * x)),
-        (Repr::Slot(a), Repr::Slot(b)) => with_arena(|ar| ar.linear(a, b, sa, sb)),
+        (Repr::Slot(a), Repr::Constant(y)) => on_arena!(|ar| ar.affine(a, sa, sb * y)),
+        (Repr::Constant(x), Repr::Slot(b)) => on_arena!(|ar| ar.affine(b, sb, sa * x)),
+        (Repr::Slot(a), Repr::Slot(b)) => on_arena!(|ar| ar.linear(a, b, sa, sb)),
     }
 }
 
@@ -1151,7 +1306,7 @@ impl Neg for Jet {
     fn neg(self) -> Jet {
         match self.0 {
             Repr::Constant(c) => Jet::constant_value(-c),
-            Repr::Slot(a) => with_arena(|ar| ar.affine(a, -1.0, 0.0)),
+            Repr::Slot(a) => on_arena!(|ar| ar.affine(a, -1.0, 0.0)),
         }
     }
 }
@@ -1162,9 +1317,9 @@ impl Mul for Jet {
         match (self.0, rhs.0) {
             (Repr::Constant(x), Repr::Constant(y)) => Jet::constant_value(x * y),
             (Repr::Slot(a), Repr::Constant(c)) | (Repr::Constant(c), Repr::Slot(a)) => {
-                with_arena(|ar| ar.affine(a, c, 0.0))
+                on_arena!(|ar| ar.affine(a, c, 0.0))
             }
-            (Repr::Slot(a), Repr::Slot(b)) => with_arena(|ar| ar.mul(a, b)),
+            (Repr::Slot(a), Repr::Slot(b)) => on_arena!(|ar| ar.mul(a, b)),
         }
     }
 }
@@ -1186,7 +1341,7 @@ impl Jet {
 
 impl Scalar for Jet {
     fn constant(self, value: f64) -> Self {
-        if RECORDING.with(Cell::get) {
+        if RECORDING.with(Cell::get) != Mode::Idle {
             Jet::constant_value(value)
         } else {
             Jet::constant_value(f64::NAN)
@@ -1253,12 +1408,16 @@ impl Scalar for Jet {
     }
 
     fn atan2(self, x: Self) -> Self {
-        let (y0, x0) = (self.value(), x.value());
-        let theta0 = y0.atan2(x0);
+        // The constant terms y0, x0 and theta0 = atan2(y0, x0) as jets of their own (not
+        // read out as numbers, so that a traced plan follows them).
+        let (y0, x0, theta0) = match (self.0, x.0) {
+            (Repr::Constant(y), Repr::Constant(c)) => return Jet::constant_value(y.atan2(c)),
+            _ => on_arena!(|ar| ar.constant_terms(self, x)),
+        };
         // tan(theta - theta0) = (x0 y - y0 x) / (x0 x + y0 y): zero constant term.
-        let num = self * x.constant(x0) - x * x.constant(y0);
-        let den = x * x.constant(x0) + self * x.constant(y0);
-        (num / den).atan() + x.constant(theta0)
+        let num = self * x0 - x * y0;
+        let den = x * x0 + self * y0;
+        (num / den).atan() + theta0
     }
 
     fn sinh(self) -> Self {
@@ -1297,18 +1456,14 @@ pub enum TapeError {
 /// An arena of jets over one [`Basis`], reused between evaluations.
 #[derive(Debug, Default)]
 pub struct Tape {
-    arena: Arena,
+    arena: Arena<f64>,
 }
 
 impl Tape {
     /// A tape for jets over `basis`.
     pub fn new(basis: Basis) -> Self {
         Tape {
-            arena: Arena {
-                stride: basis.stride(),
-                basis,
-                ..Arena::empty()
-            },
+            arena: Arena::with_basis(basis),
         }
     }
 
@@ -1334,43 +1489,55 @@ impl Tape {
     /// # Ok::<(), drcbf_core::derive::taylor::TapeError>(())
     /// ```
     pub fn record<R>(&mut self, f: impl FnOnce(&mut Recorder) -> R) -> Result<R, TapeError> {
-        self.arena.live.clear();
-        self.arena.active = self.arena.basis.order;
-        self.arena.poisoned = false;
-        let swapped = ARENA.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut current) if current.basis.offsets.is_empty() => {
-                core::mem::swap(&mut *current, &mut self.arena);
-                true
-            }
-            _ => false,
-        });
-        if !swapped {
-            return Err(TapeError::Busy);
-        }
-        /// Hands the arena back to the tape even if `f` unwinds.
-        struct Restore<'a>(&'a mut Arena);
-        impl Drop for Restore<'_> {
-            fn drop(&mut self) {
-                RECORDING.with(|r| r.set(false));
-                ARENA.with(|cell| {
-                    if let Ok(mut current) = cell.try_borrow_mut() {
-                        core::mem::swap(&mut *current, self.0);
-                    }
-                });
-            }
-        }
-        let _restore = Restore(&mut self.arena);
-        RECORDING.with(|r| r.set(true));
-        let mut recorder = Recorder { _private: () };
-        let out = f(&mut recorder);
-        Ok(out)
+        record_on(&mut self.arena, || f(&mut Recorder { _private: () }))
     }
+}
+
+/// Runs `f` with `arena` as the current arena of its coefficient type (cleared first) and
+/// hands it back afterwards, even if `f` unwinds.
+pub(crate) fn record_on<C: Coef, R>(
+    arena: &mut Arena<C>,
+    f: impl FnOnce() -> R,
+) -> Result<R, TapeError> {
+    if RECORDING.with(Cell::get) != Mode::Idle {
+        return Err(TapeError::Busy);
+    }
+    arena.live.clear();
+    arena.active = arena.basis.order;
+    arena.poisoned = false;
+    let swapped = C::with_current(|current| {
+        if current.basis.offsets.is_empty() {
+            core::mem::swap(current, arena);
+            true
+        } else {
+            false
+        }
+    });
+    if swapped != Some(true) {
+        return Err(TapeError::Busy);
+    }
+    /// Hands the arena back even if `f` unwinds.
+    struct Restore<'a, C: Coef>(&'a mut Arena<C>);
+    impl<C: Coef> Drop for Restore<'_, C> {
+        fn drop(&mut self) {
+            RECORDING.with(|r| r.set(Mode::Idle));
+            C::with_current(|current| core::mem::swap(current, self.0));
+        }
+    }
+    let _restore = Restore(arena);
+    RECORDING.with(|r| r.set(C::MODE));
+    Ok(f())
 }
 
 /// Access to the tape being recorded (handed out by [`Tape::record`]).
 #[derive(Debug)]
 pub struct Recorder {
     _private: (),
+}
+
+/// Runs `f` on the plain arena (the one a [`Recorder`] writes to).
+fn values<R>(f: impl FnOnce(&mut Arena<f64>) -> R) -> R {
+    <f64 as Coef>::with_arena(f)
 }
 
 impl Recorder {
@@ -1380,31 +1547,22 @@ impl Recorder {
     /// coefficients can be set with [`Recorder::add_coefficient`] and
     /// [`Recorder::accumulate_shifted`].
     pub fn constant(&mut self, value: f64) -> Jet {
-        Jet::slot(with_arena(|ar| ar.constant(value)))
+        Jet::slot(values(|ar| ar.constant(value)))
     }
 
     /// The jet `value + rate t` (a time-like variable).
     pub fn time(&mut self, value: f64, rate: f64) -> Jet {
-        let id = with_arena(|ar| {
-            let id = ar.constant(value);
-            if id < ar.len() && ar.basis.order >= 1 {
-                ar.grow(id, 1);
-                let start = ar.start(id) + ar.basis.offset(1);
-                ar.slots[start] = rate;
-            }
-            id
-        });
-        Jet::slot(id)
+        values(|ar| ar.time(value, rate))
     }
 
     /// Limits operations to the blocks `t^0..t^k` (the rest is left zero).
     pub fn set_active_order(&mut self, k: usize) {
-        with_arena(|ar| ar.active = k.min(ar.basis.order));
+        values(|ar| ar.set_active_order(k));
     }
 
     /// Number of jets recorded so far.
     pub fn len(&self) -> u32 {
-        with_arena(|ar| ar.len())
+        values(|ar| ar.len())
     }
 
     /// Whether no jet has been recorded yet.
@@ -1414,12 +1572,12 @@ impl Recorder {
 
     /// Drops every jet recorded after the first `len` (their handles become invalid).
     pub fn truncate(&mut self, len: u32) {
-        with_arena(|ar| ar.live.truncate(len as usize));
+        values(|ar| ar.truncate(len));
     }
 
     /// Whether an operation met an invalid handle (its results are NaN).
     pub fn poisoned(&self) -> bool {
-        with_arena(|ar| ar.poisoned)
+        values(|ar| ar.poisoned)
     }
 
     /// Adds `scale * coefficients of block k of `src` times the variable `v`` into the
@@ -1435,155 +1593,244 @@ impl Recorder {
         variable: Option<usize>,
         scale: f64,
     ) {
-        with_arena(|ar| {
-            let order = ar.basis.order;
-            if k + shift > order {
-                return;
-            }
-            let Some(dst) = ar.target(dst) else {
-                return;
-            };
-            let src = match src.0 {
-                // A constant has only the coefficient 1 of block 0.
-                Repr::Constant(c) => {
-                    if k == 0 {
-                        let target = match variable {
-                            None => 0,
-                            Some(v) => ar.basis.variable_monomial(v).unwrap_or(usize::MAX),
-                        };
-                        if target < ar.basis.block_len(shift) {
-                            ar.grow(dst, shift);
-                            let off = ar.start(dst) + ar.basis.offset(shift) + target;
-                            ar.slots[off] += scale * c;
-                        }
-                    }
-                    return;
-                }
-                Repr::Slot(id) if ar.valid(id) => id,
-                Repr::Slot(_) => return,
-            };
-            if k >= ar.live[src as usize] as usize {
-                return;
-            }
-            ar.grow(dst, k + shift);
-            let basis = &ar.basis;
-            let count = basis.monomial_count();
-            let (len, limit) = (basis.prefix[k], basis.prefix[k + shift]);
-            let src_off = src as usize * ar.stride + basis.offsets[k];
-            let dst_off = dst as usize * ar.stride + basis.offsets[k + shift];
-            let times = match variable {
-                None => None,
-                Some(v) if v < basis.variables.len() => {
-                    Some(&basis.times_variable[v * count..v * count + len])
-                }
-                Some(_) => return,
-            };
-            // Two disjoint blocks: the source lies below the destination (a lower jet, or
-            // a lower block of the same jet) or above it.
-            let (from, to) = if src < dst || (src == dst && shift > 0) {
-                let (lo, hi) = ar.slots.split_at_mut(dst_off);
-                (&lo[src_off..src_off + len], &mut hi[..limit])
-            } else if src > dst {
-                let (lo, hi) = ar.slots.split_at_mut(src_off);
-                (&hi[..len], &mut lo[dst_off..dst_off + limit])
-            } else {
-                // In place (the same block of the same jet), coefficient by coefficient.
-                for a in 0..len {
-                    let t = times.map_or(a, |times| times[a] as usize);
-                    if t < limit {
-                        let v = ar.slots[src_off + a];
-                        ar.slots[dst_off + t] += scale * v;
-                    }
-                }
-                return;
-            };
-            match times {
-                None => {
-                    for (d, &v) in to.iter_mut().zip(from) {
-                        *d += scale * v;
-                    }
-                }
-                Some(times) => {
-                    for (&t, &v) in times.iter().zip(from) {
-                        if let Some(d) = to.get_mut(t as usize) {
-                            *d += scale * v;
-                        }
-                    }
-                }
-            }
-        });
+        values(|ar| ar.accumulate_shifted(dst, src, k, shift, variable, scale));
     }
 
     /// Copies every block of `jet` into `out`, block `k` scaled by `k!` (so `out` holds
     /// the coefficients of the time derivatives), laid out `block_len(order)` apart.
     pub fn derivative_table(&mut self, jet: Jet, out: &mut [f64]) {
-        with_arena(|ar| {
-            let order = ar.basis.order;
-            let width = ar.basis.block_len(order);
-            // (Without a basis, width 0: there is nothing to write.)
-            if width == 0 || out.len() < (order + 1) * width {
-                return;
-            }
-            let out = &mut out[..(order + 1) * width];
-            let id = match jet.0 {
-                Repr::Constant(c) => {
-                    out.fill(0.0);
-                    out[0] = c;
-                    return;
-                }
-                Repr::Slot(id) if ar.valid(id) => id,
-                Repr::Slot(_) => return,
-            };
-            let basis = &ar.basis;
-            let live = ar.live[id as usize] as usize;
-            let base = id as usize * ar.stride;
-            let jet = &ar.slots[base..base + basis.offsets[live]];
-            // A small table is cleared at once, a large one only where no block lands.
-            let whole = out.len() <= 256;
-            if whole {
-                out.fill(0.0);
-            }
-            let rows = if whole { live } else { order + 1 };
-            let mut fact = 1.0;
-            for (k, row) in out.chunks_exact_mut(width).take(rows).enumerate() {
-                if k > 0 {
-                    fact *= k as f64;
-                }
-                let block: &[f64] = if k < live { basis.block(jet, k) } else { &[] };
-                let (head, tail) = row.split_at_mut(block.len());
-                for (d, &v) in head.iter_mut().zip(block) {
-                    *d = fact * v;
-                }
-                if !whole {
-                    tail.fill(0.0);
-                }
-            }
-        });
+        values(|ar| ar.derivative_table(jet, out));
     }
 
     /// Adds `value` to coefficient `a` of block `k` of `dst`.
     pub fn add_coefficient(&mut self, dst: Jet, k: usize, a: usize, value: f64) {
-        with_arena(|ar| ar.add_coefficient(dst, k, a, value));
+        values(|ar| ar.add_coefficient(dst, k, a, value));
     }
 
     /// [`Recorder::add_coefficient`] for each `(dst, k, a, value)` of `entries`, in order,
     /// through one access to the tape (the seeding of a series in one call).
     pub fn add_coefficients(&mut self, entries: &[(Jet, usize, usize, f64)]) {
-        with_arena(|ar| {
-            for &(dst, k, a, value) in entries {
-                ar.add_coefficient(dst, k, a, value);
-            }
-        });
+        values(|ar| ar.add_coefficients(entries));
     }
 
     /// One [`Recorder::constant`] per entry of `values`, written into `out` (the shorter
     /// of the two sets the count), through one access to the tape.
-    pub fn constants(&mut self, values: &[f64], out: &mut [Jet]) {
-        with_arena(|ar| {
-            for (jet, &v) in out.iter_mut().zip(values) {
-                *jet = Jet::slot(ar.constant(v));
+    pub fn constants(&mut self, values_in: &[f64], out: &mut [Jet]) {
+        values(|ar| ar.constants(values_in, out));
+    }
+}
+
+/// The recording steps of [`Recorder`], on either coefficient type.
+impl<C: Coef> Arena<C> {
+    pub(crate) fn with_basis(basis: Basis) -> Self {
+        Arena {
+            stride: basis.stride(),
+            basis,
+            ..Arena::empty()
+        }
+    }
+
+    pub(crate) fn basis(&self) -> &Basis {
+        &self.basis
+    }
+
+    /// See [`Recorder::time`].
+    fn time(&mut self, value: f64, rate: f64) -> Jet {
+        let id = self.constant(C::from_f64(value));
+        if id < self.len() && self.basis.order >= 1 {
+            self.grow(id, 1);
+            let start = self.start(id) + self.basis.offset(1);
+            self.slots[start] = C::from_f64(rate);
+        }
+        Jet::slot(id)
+    }
+
+    /// See [`Recorder::set_active_order`].
+    pub(crate) fn set_active_order(&mut self, k: usize) {
+        self.active = k.min(self.basis.order);
+    }
+
+    /// See [`Recorder::truncate`].
+    pub(crate) fn truncate(&mut self, len: u32) {
+        self.live.truncate(len as usize);
+    }
+
+    pub(crate) fn is_poisoned(&self) -> bool {
+        self.poisoned
+    }
+
+    /// The constant terms of `y` and `x` and `atan2(y_0, x_0)`, each as a jet with only
+    /// its `t^0` block (an inline constant stays one).
+    fn constant_terms(&mut self, y: Jet, x: Jet) -> (Jet, Jet, Jet) {
+        let y0 = self.constant_term(y);
+        let x0 = self.constant_term(x);
+        let theta = match (y0, x0) {
+            (Ok(a), Ok(b)) => C::from_f64(a).atan2(C::from_f64(b)),
+            (Ok(a), Err(b)) => C::from_f64(a).atan2(b),
+            (Err(a), Ok(b)) => a.atan2(C::from_f64(b)),
+            (Err(a), Err(b)) => a.atan2(b),
+        };
+        let lift = |ar: &mut Self, v: Result<f64, C>| match v {
+            Ok(c) => Jet::constant_value(c),
+            Err(c) => Jet::slot(ar.constant(c)),
+        };
+        let theta = Jet::slot(self.constant(theta));
+        (lift(self, y0), lift(self, x0), theta)
+    }
+
+    /// The constant term of `jet`: `Ok` for an inline constant, `Err` (a coefficient) for a
+    /// jet of the arena (NaN for an invalid handle).
+    fn constant_term(&mut self, jet: Jet) -> Result<f64, C> {
+        match jet.0 {
+            Repr::Constant(c) => Ok(c),
+            Repr::Slot(id) if self.valid(id) => Err(self.slots[self.start(id)]),
+            Repr::Slot(_) => Ok(f64::NAN),
+        }
+    }
+
+    /// See [`Recorder::accumulate_shifted`].
+    pub(crate) fn accumulate_shifted(
+        &mut self,
+        dst: Jet,
+        src: Jet,
+        k: usize,
+        shift: usize,
+        variable: Option<usize>,
+        scale: f64,
+    ) {
+        let order = self.basis.order;
+        if k + shift > order {
+            return;
+        }
+        let Some(dst) = self.target(dst) else {
+            return;
+        };
+        let src = match src.0 {
+            // A constant has only the coefficient 1 of block 0.
+            Repr::Constant(c) => {
+                if k == 0 {
+                    let target = match variable {
+                        None => 0,
+                        Some(v) => self.basis.variable_monomial(v).unwrap_or(usize::MAX),
+                    };
+                    if target < self.basis.block_len(shift) {
+                        self.grow(dst, shift);
+                        let off = self.start(dst) + self.basis.offset(shift) + target;
+                        self.slots[off] = self.slots[off] + C::from_f64(scale * c);
+                    }
+                }
+                return;
             }
-        });
+            Repr::Slot(id) if self.valid(id) => id,
+            Repr::Slot(_) => return,
+        };
+        if k >= self.live[src as usize] as usize {
+            return;
+        }
+        self.grow(dst, k + shift);
+        let basis = &self.basis;
+        let count = basis.monomial_count();
+        let (len, limit) = (basis.prefix[k], basis.prefix[k + shift]);
+        let src_off = src as usize * self.stride + basis.offsets[k];
+        let dst_off = dst as usize * self.stride + basis.offsets[k + shift];
+        let times = match variable {
+            None => None,
+            Some(v) if v < basis.variables.len() => {
+                Some(&basis.times_variable[v * count..v * count + len])
+            }
+            Some(_) => return,
+        };
+        // Two disjoint blocks: the source lies below the destination (a lower jet, or
+        // a lower block of the same jet) or above it.
+        let (from, to) = if src < dst || (src == dst && shift > 0) {
+            let (lo, hi) = self.slots.split_at_mut(dst_off);
+            (&lo[src_off..src_off + len], &mut hi[..limit])
+        } else if src > dst {
+            let (lo, hi) = self.slots.split_at_mut(src_off);
+            (&hi[..len], &mut lo[dst_off..dst_off + limit])
+        } else {
+            // In place (the same block of the same jet), coefficient by coefficient.
+            for a in 0..len {
+                let t = times.map_or(a, |times| times[a] as usize);
+                if t < limit {
+                    let v = self.slots[src_off + a];
+                    self.slots[dst_off + t] = self.slots[dst_off + t] + v.scale(scale);
+                }
+            }
+            return;
+        };
+        match times {
+            None => {
+                for (d, &v) in to.iter_mut().zip(from) {
+                    *d = *d + v.scale(scale);
+                }
+            }
+            Some(times) => {
+                for (&t, &v) in times.iter().zip(from) {
+                    if let Some(d) = to.get_mut(t as usize) {
+                        *d = *d + v.scale(scale);
+                    }
+                }
+            }
+        }
+    }
+
+    /// See [`Recorder::derivative_table`].
+    pub(crate) fn derivative_table(&mut self, jet: Jet, out: &mut [C]) {
+        let order = self.basis.order;
+        let width = self.basis.block_len(order);
+        // (Without a basis, width 0: there is nothing to write.)
+        if width == 0 || out.len() < (order + 1) * width {
+            return;
+        }
+        let out = &mut out[..(order + 1) * width];
+        let id = match jet.0 {
+            Repr::Constant(c) => {
+                out.fill(C::ZERO);
+                out[0] = C::from_f64(c);
+                return;
+            }
+            Repr::Slot(id) if self.valid(id) => id,
+            Repr::Slot(_) => return,
+        };
+        let basis = &self.basis;
+        let live = self.live[id as usize] as usize;
+        let base = id as usize * self.stride;
+        let jet = &self.slots[base..base + basis.offsets[live]];
+        // A small table is cleared at once, a large one only where no block lands.
+        let whole = out.len() <= 256;
+        if whole {
+            out.fill(C::ZERO);
+        }
+        let rows = if whole { live } else { order + 1 };
+        let mut fact = 1.0;
+        for (k, row) in out.chunks_exact_mut(width).take(rows).enumerate() {
+            if k > 0 {
+                fact *= k as f64;
+            }
+            let block: &[C] = if k < live { basis.block(jet, k) } else { &[] };
+            let (head, tail) = row.split_at_mut(block.len());
+            for (d, &v) in head.iter_mut().zip(block) {
+                *d = v.scale(fact);
+            }
+            if !whole {
+                tail.fill(C::ZERO);
+            }
+        }
+    }
+
+    /// See [`Recorder::add_coefficients`].
+    pub(crate) fn add_coefficients(&mut self, entries: &[(Jet, usize, usize, C)]) {
+        for &(dst, k, a, value) in entries {
+            self.add_coefficient(dst, k, a, value);
+        }
+    }
+
+    /// See [`Recorder::constants`].
+    pub(crate) fn constants(&mut self, values: &[C], out: &mut [Jet]) {
+        for (jet, &v) in out.iter_mut().zip(values) {
+            *jet = Jet::slot(self.constant(v));
+        }
     }
 }
 
@@ -2114,7 +2361,7 @@ mod tests {
         match name {
             "tan" => horner(a, "sin") * horner(horner(a, "cos"), "recip"),
             "tanh" => horner(a, "sinh") * horner(horner(a, "cosh"), "recip"),
-            _ => with_arena(|ar| {
+            _ => values(|ar| {
                 let Repr::Slot(id) = a.0 else {
                     return ar.nan();
                 };
