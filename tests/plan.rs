@@ -271,3 +271,61 @@ fn non_finite_terms_are_reported_as_by_the_generic_expansion() {
     assert!(d.is_planned());
     same_split(&sys, &mut d, &[0.25, -0.4, 0.6], &[0.3]);
 }
+
+/// `Slider` written by hand, with no `parameter_values`: its plan is checked by probing
+/// the functions call by call.
+#[derive(Clone, Copy, Debug)]
+struct HandSlider {
+    c: f64,
+}
+
+impl System for HandSlider {
+    const MODEL: drcbf::Model = Slider::MODEL;
+    fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
+        Slider { c: self.c }.drift(x, f)
+    }
+    fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) {
+        Slider { c: self.c }.input_gain(x, g)
+    }
+    fn barrier<S: Scalar>(&self, index: usize, x: &[S]) -> S {
+        Slider { c: self.c }.barrier(index, x)
+    }
+}
+
+#[test]
+fn declarations_give_their_parameter_values() {
+    let mut v = [0.0];
+    assert!(Slider { c: -2.5 }.parameter_values(&mut v));
+    assert_eq!(v, [-2.5]);
+    assert!(!Slider::default().parameter_values(&mut [0.0, 0.0]));
+    assert!(Chain6.parameter_values(&mut []));
+    let mut v = [0.0; 2];
+    assert!(Everything { k: 0.1, p: 3.0 }.parameter_values(&mut v));
+    assert_eq!(v, [0.1, 3.0]);
+    assert!(!HandSlider { c: 1.0 }.parameter_values(&mut [0.0]));
+}
+
+/// The probing route: a plan for a hand-written system, the same numbers as the generic
+/// expansion, and other parameters caught by their constants.
+#[test]
+fn probed_plans_follow_the_instance_they_are_given() {
+    let a = HandSlider { c: 0.5 };
+    let b = HandSlider { c: -1.5 };
+    let mut d = Derivation::new(&a).unwrap();
+    same_split(&a, &mut d, &[0.4, -0.3], &[0.2, -0.1]);
+    let (mut ga, mut gb) = (Derivation::new(&a).unwrap(), Derivation::new(&b).unwrap());
+    ga.set_planning(false);
+    gb.set_planning(false);
+    let est = estimates(1, 2, &[0.2, -0.1]);
+    let x = [0.4, -0.3];
+    for i in 0..40 {
+        let (sys, reference) = if i % 3 == 0 {
+            (&b, &mut gb)
+        } else {
+            (&a, &mut ga)
+        };
+        let got = numbers(d.evaluate(sys, 0, &x, &est).unwrap());
+        let want = numbers(reference.evaluate(sys, 0, &x, &est).unwrap());
+        assert_eq!(got, want, "evaluation {i}");
+    }
+}

@@ -258,6 +258,12 @@ pub fn expand(a: &Analysis) -> TokenStream {
     let states = a.states.iter().map(name_lit);
     let inputs = a.inputs.iter().map(name_lit);
     let params = a.params.iter().map(|p| name_lit(&p.name));
+    let param_count = Literal::usize_unsuffixed(a.params.len());
+    let param_values = a.params.iter().enumerate().map(|(i, p)| {
+        let field = &p.name;
+        let i = Literal::usize_unsuffixed(i);
+        quote!(values[#i] = self.#field;)
+    });
     let disturbances = a.disturbances.iter().map(|(d, s)| {
         let d = name_lit(d);
         let s = Literal::usize_unsuffixed(*s);
@@ -354,6 +360,14 @@ pub fn expand(a: &Analysis) -> TokenStream {
                 barriers: &[#(#barriers),*],
                 lyapunov_reads: #lyapunov_reads,
             };
+
+            fn parameter_values(&self, values: &mut [f64]) -> bool {
+                if values.len() != #param_count {
+                    return false;
+                }
+                #(#param_values)*
+                true
+            }
 
             fn drift<S: ::drcbf::Scalar>(&self, #x: &[S], #f: &mut [S]) {
                 #(#drift_rows)*

@@ -607,6 +607,13 @@ struct Plan {
     registers: Vec<f64>,
     /// The calls of the system's functions it was traced with.
     calls: Vec<u64>,
+    /// The parameter values it was traced with, for a system whose functions are fixed
+    /// expressions of them ([`System::parameter_values`]): compared instead of probing.
+    key: Option<Vec<f64>>,
+    /// The current parameter values, and `f(x)` and `g(x)` on plain numbers.
+    values: Vec<f64>,
+    f: Vec<f64>,
+    g: Vec<f64>,
     /// Registers of the inputs: the state, `f(x)`, `g(x)`, and the estimates of `est`.
     x: Vec<u32>,
     f0: Vec<u32>,
@@ -635,6 +642,46 @@ impl Plan {
         est: &Estimates,
         tables: &mut [f64],
     ) -> Result<(), Verdict> {
+        match &self.key {
+            Some(key) => {
+                let same = sys.parameter_values(&mut self.values)
+                    && key
+                        .iter()
+                        .zip(&self.values)
+                        .all(|(a, b)| a.to_bits() == b.to_bits());
+                if !same {
+                    return Err(Verdict::Different);
+                }
+                sys.drift(x, &mut self.f);
+                sys.input_gain(x, &mut self.g);
+                for (&r, &v) in self.f0.iter().zip(&self.f) {
+                    self.registers[r as usize] = v;
+                }
+                for (&r, &v) in self.g0.iter().zip(&self.g) {
+                    self.registers[r as usize] = v;
+                }
+            }
+            None => self.probe(sys, layout, x)?,
+        }
+        for (&r, &v) in self.x.iter().zip(x) {
+            self.registers[r as usize] = v;
+        }
+        for (&(c, k), &r) in self.est.iter().zip(&self.est_regs) {
+            self.registers[r as usize] = est.estimate(c, k);
+        }
+        self.program.run(&mut self.registers);
+        if !all_finite(&self.registers) {
+            return Err(Verdict::NotFinite);
+        }
+        for (t, &r) in tables.iter_mut().zip(&self.outputs) {
+            *t = self.registers[r as usize];
+        }
+        Ok(())
+    }
+
+    /// Runs the system's functions on probing numbers at `x`: `f(x)` and `g(x)` into
+    /// their registers if they make the calls traced.
+    fn probe<Sys: System>(&mut self, sys: &Sys, layout: &Layout, x: &[f64]) -> Result<(), Verdict> {
         let probe = ProbeRun::start(Some(core::mem::take(&mut self.calls)));
         for (i, (p, &v)) in self.px.iter_mut().zip(x).enumerate() {
             *p = probe.input(v, i);
@@ -652,23 +699,11 @@ impl Plan {
         }
         let (verdict, calls) = probe.finish();
         self.calls = calls;
-        if verdict != Verdict::Same {
-            return Err(verdict);
+        if verdict == Verdict::Same {
+            Ok(())
+        } else {
+            Err(verdict)
         }
-        for (&r, &v) in self.x.iter().zip(x) {
-            self.registers[r as usize] = v;
-        }
-        for (&(c, k), &r) in self.est.iter().zip(&self.est_regs) {
-            self.registers[r as usize] = est.estimate(c, k);
-        }
-        self.program.run(&mut self.registers);
-        if !all_finite(&self.registers) {
-            return Err(Verdict::NotFinite);
-        }
-        for (t, &r) in tables.iter_mut().zip(&self.outputs) {
-            *t = self.registers[r as usize];
-        }
-        Ok(())
     }
 
     /// Traces the expansion of `sys` at `x` (any state where it is finite will do: the
@@ -746,10 +781,16 @@ impl Plan {
             &mut outputs,
         );
         let registers = program.registers();
+        let mut values = vec![0.0; model.parameters.len()];
+        let key = sys.parameter_values(&mut values).then(|| values.clone());
         Some(Plan {
             program,
             registers,
             calls,
+            key,
+            values,
+            f: vec![0.0; n],
+            g: vec![0.0; entries],
             x: xr,
             f0: fr,
             g0: gr,

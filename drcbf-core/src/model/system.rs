@@ -113,6 +113,19 @@ pub trait System {
         None
     }
 
+    /// Writes the values of the parameters into `values` (in the order of
+    /// [`Model::parameters`]) and returns `true` if the functions of the system are fixed
+    /// expressions of the state and these values: the same calls of [`Scalar`], with the
+    /// same constants, whenever the values are the same. What `system!` generates does so.
+    ///
+    /// The straight-line plan of the expansion ([`crate::derive::plan`]) is then checked
+    /// by comparing the values with the ones it was traced with; otherwise (the default,
+    /// `false`) it is checked by probing the functions call by call at every evaluation.
+    fn parameter_values(&self, values: &mut [f64]) -> bool {
+        let _ = values;
+        false
+    }
+
     /// The nominal rate `f(x) + g(x) u` (without disturbance) on `f64`.
     ///
     /// `rate.len() == n`; `scratch.len() >= Model::input_entries.len()`.
