@@ -63,6 +63,9 @@ pub(super) struct Engine {
     jets: Jets,
     /// The straight-line plan of the expansion, once traced.
     plan: Planning,
+    /// Whether the last expansion ran on the plan (its tables are then the first
+    /// registers of the plan).
+    ran_plan: bool,
     /// `block_len(order)`: width of one row of a derivative table.
     width: usize,
     /// Per barrier, `(order + 1) x width`: row `i` holds the coefficients of `b^(i)`.
@@ -249,6 +252,7 @@ impl Engine {
             arena: Arena::with_basis(basis),
             jets: Jets::new(&model),
             plan: Planning::Untried { traces: 0 },
+            ran_plan: false,
             width,
             tables,
             var_values: vec![0.0; 2 * nvars],
@@ -332,9 +336,10 @@ impl Engine {
     ) -> Result<(), EvaluationError> {
         self.check_inputs(x, est)?;
         let planned = match &mut self.plan {
-            Planning::Ready(plan) => plan.run(sys, &self.layout, x, est, &mut self.tables),
+            Planning::Ready(plan) => plan.run(sys, &self.layout, x, est),
             _ => Err(Verdict::Different),
         };
+        self.ran_plan = planned.is_ok();
         match planned {
             Ok(()) => {}
             Err(verdict) => {
@@ -394,7 +399,11 @@ impl Engine {
     pub(super) fn row(&self, slot: usize, i: usize) -> &[f64] {
         let table_len = (self.order + 1) * self.width;
         let start = slot * table_len + i * self.width;
-        &self.tables[start..start + self.arena.basis().block_len(i)]
+        let tables = match &self.plan {
+            Planning::Ready(plan) if self.ran_plan => &plan.registers,
+            _ => &self.tables,
+        };
+        &tables[start..start + self.arena.basis().block_len(i)]
     }
 }
 
@@ -621,8 +630,6 @@ struct Plan {
     est_regs: Vec<u32>,
     /// The estimates read, as `(channel, order)`.
     est: Vec<(usize, usize)>,
-    /// The register of every entry of the derivative tables.
-    outputs: Vec<u32>,
     /// Probing buffers: the state, `f` and `g`.
     px: Vec<Probe>,
     pf: Vec<Probe>,
@@ -631,16 +638,16 @@ struct Plan {
 }
 
 impl Plan {
-    /// Probes the system's functions at `x`; if they make the calls traced, runs the
-    /// program into `tables`. Otherwise (or if a number of the run is not finite, where
-    /// the generic expansion says which term) `tables` is left alone.
+    /// Checks that the plan applies to `sys` (its parameters, or a probe of its
+    /// functions) and runs it at `x`: the derivative tables are then the first registers.
+    /// Fails where it does not apply or a number of the run is not finite (where the
+    /// generic expansion says which term).
     fn run<Sys: System>(
         &mut self,
         sys: &Sys,
         layout: &Layout,
         x: &[f64],
         est: &Estimates,
-        tables: &mut [f64],
     ) -> Result<(), Verdict> {
         match &self.key {
             Some(key) => {
@@ -672,9 +679,6 @@ impl Plan {
         self.program.run(&mut self.registers);
         if !all_finite(&self.registers) {
             return Err(Verdict::NotFinite);
-        }
-        for (t, &r) in tables.iter_mut().zip(&self.outputs) {
-            *t = self.registers[r as usize];
         }
         Ok(())
     }
@@ -770,16 +774,13 @@ impl Plan {
             &mut Vec::new(),
             &mut tables,
         );
-        let mut outputs: Vec<u32> = tables.iter().map(|t| t.register()).collect();
+        let outputs: Vec<u32> = tables.iter().map(|t| t.register()).collect();
         let program = plan::finish()?;
         expanded.ok()?;
         let mut xr: Vec<u32> = tx.iter().map(|t| t.register()).collect();
         let mut fr: Vec<u32> = tf.iter().map(|t| t.register()).collect();
         let mut gr: Vec<u32> = tg.iter().map(|t| t.register()).collect();
-        let program = program.compact(
-            &mut [&mut xr, &mut fr, &mut gr, &mut est_regs],
-            &mut outputs,
-        );
+        let program = program.compact(&mut [&mut xr, &mut fr, &mut gr, &mut est_regs], &outputs);
         let registers = program.registers();
         let mut values = vec![0.0; model.parameters.len()];
         let key = sys.parameter_values(&mut values).then(|| values.clone());
@@ -796,7 +797,6 @@ impl Plan {
             g0: gr,
             est_regs,
             est: est_read,
-            outputs,
             px,
             pf,
             pg,
@@ -831,9 +831,8 @@ impl Planning {
                     Some(mut plan) => {
                         // The plan must give the generic expansion's numbers at the state
                         // it was traced at.
-                        let mut check = vec![0.0; tables.len()];
-                        match plan.run(sys, layout, x, est, &mut check) {
-                            Ok(()) if check.iter().zip(tables).all(|(a, b)| a == b) => {
+                        match plan.run(sys, layout, x, est) {
+                            Ok(()) if plan.registers.iter().zip(tables).all(|(a, b)| a == b) => {
                                 Planning::Ready(Box::new(plan))
                             }
                             Err(Verdict::NotFinite) => Planning::Untried { traces: traces + 1 },

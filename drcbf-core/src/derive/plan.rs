@@ -63,6 +63,7 @@ pub(crate) enum Instr {
         a: u32,
     },
     Atan2(u32, u32, u32),
+    Copy(u32, u32),
 }
 
 /// The plan being recorded on this thread.
@@ -73,6 +74,8 @@ struct Builder {
     registers: Vec<f64>,
     /// Per register: whether it is a constant or an input (kept by [`Program::compact`]).
     pinned: Vec<bool>,
+    /// Per register: whether it is an input.
+    input: Vec<bool>,
     constants: HashMap<u64, u32>,
     /// Whether a value of a jet was read (the plan may then depend on the state).
     observed: bool,
@@ -82,6 +85,7 @@ impl Builder {
     fn fresh(&mut self) -> u32 {
         self.registers.push(0.0);
         self.pinned.push(false);
+        self.input.push(false);
         (self.registers.len() - 1) as u32
     }
 
@@ -131,10 +135,12 @@ impl Trace {
 
     /// A new input register holding `value` at the state of the trace.
     pub(crate) fn input(value: f64) -> Trace {
-        Trace {
-            reg: build(Builder::pinned),
-            value,
-        }
+        let reg = build(|b| {
+            let r = b.pinned();
+            b.input[r as usize] = true;
+            r
+        });
+        Trace { reg, value }
     }
 
     fn is_constant(self) -> bool {
@@ -292,6 +298,8 @@ pub(crate) struct Program {
     initial: Vec<f64>,
     /// Per register: a constant or an input.
     pinned: Vec<bool>,
+    /// Per register: an input.
+    input: Vec<bool>,
 }
 
 /// Starts recording a plan on this thread (dropping any unfinished one).
@@ -307,6 +315,7 @@ pub(crate) fn finish() -> Option<Program> {
             instrs: b.instrs,
             initial: b.registers,
             pinned: b.pinned,
+            input: b.input,
         })
     })
 }
@@ -320,7 +329,7 @@ impl Instr {
             | Instr::Mul(_, a, b)
             | Instr::Div(_, a, b)
             | Instr::Atan2(_, a, b) => ([a, b, 0], 2),
-            Instr::Neg(_, a) | Instr::Elementary { a, .. } => ([a, 0, 0], 1),
+            Instr::Neg(_, a) | Instr::Copy(_, a) | Instr::Elementary { a, .. } => ([a, 0, 0], 1),
             Instr::MulAdd { c, a, b, .. } => ([c, a, b], 3),
         }
     }
@@ -334,6 +343,7 @@ impl Instr {
             | Instr::Div(d, ..)
             | Instr::Atan2(d, ..)
             | Instr::Neg(d, _)
+            | Instr::Copy(d, _)
             | Instr::MulAdd { d, .. } => ([d, 0], 1),
             Instr::Elementary { y, z, .. } => ([y, z], 2),
         }
@@ -348,6 +358,7 @@ impl Instr {
             Instr::Div(d, a, b) => Instr::Div(map(d), map(a), map(b)),
             Instr::Atan2(d, a, b) => Instr::Atan2(map(d), map(a), map(b)),
             Instr::Neg(d, a) => Instr::Neg(map(d), map(a)),
+            Instr::Copy(d, a) => Instr::Copy(map(d), map(a)),
             Instr::MulAdd { d, c, a, b } => Instr::MulAdd {
                 d: map(d),
                 c: map(c),
@@ -366,16 +377,18 @@ impl Instr {
 }
 
 impl Program {
-    /// Drops the instructions whose results reach none of `outputs` and lets later
-    /// values reuse the registers of values no longer read (each instruction reads its
-    /// operands before it writes). Constants and inputs keep registers of their own;
-    /// `inputs` and `outputs` are renumbered in place.
-    pub(crate) fn compact(self, inputs: &mut [&mut [u32]], outputs: &mut [u32]) -> Program {
+    /// Drops the instructions whose results reach none of `outputs`, places output `i`
+    /// in register `i` (a constant there for good, a result written there by the
+    /// instruction that computes it, an input or a repeated result copied there last),
+    /// and lets later values reuse the registers of values no longer read (each
+    /// instruction reads its operands before it writes). Constants and inputs keep
+    /// registers of their own; `inputs` are renumbered in place.
+    pub(crate) fn compact(self, inputs: &mut [&mut [u32]], outputs: &[u32]) -> Program {
         let n = self.initial.len();
         const NONE: usize = usize::MAX;
         // Backwards: which instructions are needed, and each register's last reader.
         let mut live = vec![false; n];
-        for &r in outputs.iter() {
+        for &r in outputs {
             live[r as usize] = true;
         }
         let mut keep = vec![false; self.instrs.len()];
@@ -395,21 +408,34 @@ impl Program {
             }
         }
         // Outputs are read after the last instruction.
-        for &r in outputs.iter() {
+        for &r in outputs {
             last_read[r as usize] = self.instrs.len();
         }
+        let m = outputs.len();
         let mut map = vec![u32::MAX; n];
-        let mut initial = Vec::new();
-        let mut pinned = Vec::new();
-        for ((m, &keep), &v) in map.iter_mut().zip(&self.pinned).zip(&self.initial) {
+        let mut initial = vec![0.0; m];
+        let mut pinned = vec![false; m];
+        let mut copies = Vec::new();
+        for (i, &r) in outputs.iter().enumerate() {
+            let r = r as usize;
+            if self.pinned[r] && !self.input[r] {
+                initial[i] = self.initial[r];
+                pinned[i] = true;
+            } else if !self.pinned[r] && map[r] == u32::MAX {
+                map[r] = i as u32;
+            } else {
+                copies.push((i as u32, r));
+            }
+        }
+        for (r, (&keep, &v)) in self.pinned.iter().zip(&self.initial).enumerate() {
             if keep {
-                *m = initial.len() as u32;
+                map[r] = initial.len() as u32;
                 initial.push(v);
                 pinned.push(true);
             }
         }
         let mut free: Vec<u32> = Vec::new();
-        let mut instrs = Vec::with_capacity(self.instrs.len());
+        let mut instrs = Vec::with_capacity(self.instrs.len() + copies.len());
         for (i, instr) in self.instrs.iter().enumerate() {
             if !keep[i] {
                 continue;
@@ -423,11 +449,13 @@ impl Program {
             }
             let (w, nw) = instr.writes();
             for &r in &w[..nw] {
-                map[r as usize] = free.pop().unwrap_or_else(|| {
-                    initial.push(0.0);
-                    pinned.push(false);
-                    (initial.len() - 1) as u32
-                });
+                if map[r as usize] == u32::MAX {
+                    map[r as usize] = free.pop().unwrap_or_else(|| {
+                        initial.push(0.0);
+                        pinned.push(false);
+                        (initial.len() - 1) as u32
+                    });
+                }
             }
             instrs.push(instr.renamed(|r| map[r as usize]));
             // A result nobody reads (the companion of a last block) frees its register.
@@ -437,18 +465,18 @@ impl Program {
                 }
             }
         }
+        instrs.extend(copies.iter().map(|&(i, r)| Instr::Copy(i, map[r])));
         for list in inputs.iter_mut() {
             for r in list.iter_mut() {
                 *r = map[*r as usize];
             }
         }
-        for r in outputs.iter_mut() {
-            *r = map[*r as usize];
-        }
+        let input = (0..initial.len()).map(|_| false).collect();
         Program {
             instrs,
             initial,
             pinned,
+            input,
         }
     }
 
@@ -476,6 +504,7 @@ impl Program {
                     r[z as usize] = vz;
                 }
                 Instr::Atan2(d, a, b) => r[d as usize] = r[a as usize].atan2(r[b as usize]),
+                Instr::Copy(d, a) => r[d as usize] = r[a as usize],
             }
         }
     }
