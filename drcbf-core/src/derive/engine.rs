@@ -677,7 +677,7 @@ impl Plan {
             self.registers[r as usize] = est.estimate(c, k);
         }
         self.program.run(&mut self.registers);
-        if !all_finite(&self.registers) {
+        if !self.program.all_finite(&self.registers) {
             return Err(Verdict::NotFinite);
         }
         Ok(())
@@ -781,6 +781,9 @@ impl Plan {
         let mut fr: Vec<u32> = tf.iter().map(|t| t.register()).collect();
         let mut gr: Vec<u32> = tg.iter().map(|t| t.register()).collect();
         let program = program.compact(&mut [&mut xr, &mut fr, &mut gr, &mut est_regs], &outputs);
+        if !program.constants_finite() {
+            return None;
+        }
         let registers = program.registers();
         let mut values = vec![0.0; model.parameters.len()];
         let key = sys.parameter_values(&mut values).then(|| values.clone());

@@ -23,6 +23,7 @@
 
 use crate::Scalar;
 use crate::derive::taylor::Elementary;
+use crate::model::scalar::all_finite;
 use core::cell::RefCell;
 use core::ops::{Add, Div, Mul, Neg, Sub};
 use std::collections::HashMap;
@@ -300,6 +301,10 @@ pub(crate) struct Program {
     pinned: Vec<bool>,
     /// Per register: an input.
     input: Vec<bool>,
+    /// The registers a run writes, or reads as inputs, below `temporaries` (the rest are
+    /// constants); every register from `temporaries` on is written.
+    checked: Vec<u32>,
+    temporaries: usize,
 }
 
 /// Starts recording a plan on this thread (dropping any unfinished one).
@@ -316,6 +321,8 @@ pub(crate) fn finish() -> Option<Program> {
             initial: b.registers,
             pinned: b.pinned,
             input: b.input,
+            checked: Vec::new(),
+            temporaries: 0,
         })
     })
 }
@@ -427,13 +434,19 @@ impl Program {
                 copies.push((i as u32, r));
             }
         }
+        // Homes of results are written by the run; inputs are written before it.
+        let mut checked: Vec<u32> = (0..m as u32).filter(|&i| !pinned[i as usize]).collect();
         for (r, (&keep, &v)) in self.pinned.iter().zip(&self.initial).enumerate() {
             if keep {
                 map[r] = initial.len() as u32;
+                if self.input[r] {
+                    checked.push(map[r]);
+                }
                 initial.push(v);
                 pinned.push(true);
             }
         }
+        let temporaries = initial.len();
         let mut free: Vec<u32> = Vec::new();
         let mut instrs = Vec::with_capacity(self.instrs.len() + copies.len());
         for (i, instr) in self.instrs.iter().enumerate() {
@@ -477,7 +490,24 @@ impl Program {
             initial,
             pinned,
             input,
+            checked,
+            temporaries,
         }
+    }
+
+    /// Whether every register a run writes or reads as an input is finite in `r` (after
+    /// a run), and every constant is (of [`Program::compact`]'s output).
+    pub(crate) fn all_finite(&self, r: &[f64]) -> bool {
+        all_finite(&r[self.temporaries.min(r.len())..])
+            && self.checked.iter().all(|&i| r[i as usize].is_finite())
+    }
+
+    /// Whether every constant is finite.
+    pub(crate) fn constants_finite(&self) -> bool {
+        self.initial
+            .iter()
+            .zip(&self.pinned)
+            .all(|(v, &p)| !p || v.is_finite())
     }
 
     /// A register file for [`Program::run`].
