@@ -14,6 +14,9 @@ use drcbf::robots::unicycle::{MovingObstacle, Unicycle};
 use drcbf::{Scalar, System};
 use proptest::prelude::*;
 
+mod chains;
+use chains::Chain6;
+
 drcbf::system! {
     /// Every elementary function of the grammar, two channels, r = 3.
     pub struct Everything {
@@ -31,24 +34,6 @@ drcbf::system! {
             reach = 1.0 - x1 * x1 - 0.5 * x2.powi(3);
             level = x2 - 0.2 * x1.cos();
         }
-    }
-}
-
-drcbf::system! {
-    /// A nonlinear chain of relative degree 6 with disturbances on x1 and x3.
-    pub struct Chain6 {
-        states { x1, x2, x3, x4, x5, x6 }
-        inputs { u }
-        disturbances { w1 -> x1, w3 -> x3 }
-        dynamics {
-            dot(x1) = x2 + 0.5 * x1.sin() + w1;
-            dot(x2) = x3 + 0.2 * x2 * x2;
-            dot(x3) = x4.tanh() + 0.3 * x1 * x3 + w3;
-            dot(x4) = x5 - 0.1 * x4 * x4 * x4;
-            dot(x5) = x6 + 0.4 * x2.cos();
-            dot(x6) = u;
-        }
-        barriers { cap = 1.0 - x1 * x1; }
     }
 }
 
@@ -223,33 +208,37 @@ fn functions_that_read_values_get_no_plan() {
     assert!(s != t);
 }
 
-/// Two instances with other parameters through one derivation: each evaluation follows
-/// the instance it is given (the plan is traced again, then given up for the generic
-/// expansion), never the parameters it was traced with.
-#[test]
-fn other_parameters_never_run_a_stale_plan() {
-    let a = Slider { c: 0.5 };
-    let b = Slider { c: -1.5 };
-    let mut d = Derivation::new(&a).unwrap();
-    let (mut ga, mut gb) = (Derivation::new(&a).unwrap(), Derivation::new(&b).unwrap());
+/// Evaluations alternating between `a` (two of three) and `b` through one derivation,
+/// each against the generic expansion of the instance given.
+fn alternate<Sys: System>(a: &Sys, b: &Sys) {
+    let mut d = Derivation::new(a).unwrap();
+    let (mut ga, mut gb) = (Derivation::new(a).unwrap(), Derivation::new(b).unwrap());
     ga.set_planning(false);
     gb.set_planning(false);
     let est = estimates(1, 2, &[0.2, -0.1]);
     let x = [0.4, -0.3];
     for i in 0..40 {
         let (sys, reference) = if i % 3 == 0 {
-            (&b, &mut gb)
+            (b, &mut gb)
         } else {
-            (&a, &mut ga)
+            (a, &mut ga)
         };
         let got = numbers(d.evaluate(sys, 0, &x, &est).unwrap());
         let want = numbers(reference.evaluate(sys, 0, &x, &est).unwrap());
         assert_eq!(got, want, "evaluation {i}");
     }
     assert_ne!(
-        numbers(ga.evaluate(&a, 0, &x, &est).unwrap()),
-        numbers(gb.evaluate(&b, 0, &x, &est).unwrap())
+        numbers(ga.evaluate(a, 0, &x, &est).unwrap()),
+        numbers(gb.evaluate(b, 0, &x, &est).unwrap())
     );
+}
+
+/// Two instances with other parameters through one derivation: each evaluation follows
+/// the instance it is given (the plan is traced again, then given up for the generic
+/// expansion), never the parameters it was traced with.
+#[test]
+fn other_parameters_never_run_a_stale_plan() {
+    alternate(&Slider { c: 0.5 }, &Slider { c: -1.5 });
 }
 
 /// Where a term is not finite (1/x^2 at x = 0 in the last drift), the plan defers to the
@@ -310,22 +299,7 @@ fn declarations_give_their_parameter_values() {
 #[test]
 fn probed_plans_follow_the_instance_they_are_given() {
     let a = HandSlider { c: 0.5 };
-    let b = HandSlider { c: -1.5 };
     let mut d = Derivation::new(&a).unwrap();
     same_split(&a, &mut d, &[0.4, -0.3], &[0.2, -0.1]);
-    let (mut ga, mut gb) = (Derivation::new(&a).unwrap(), Derivation::new(&b).unwrap());
-    ga.set_planning(false);
-    gb.set_planning(false);
-    let est = estimates(1, 2, &[0.2, -0.1]);
-    let x = [0.4, -0.3];
-    for i in 0..40 {
-        let (sys, reference) = if i % 3 == 0 {
-            (&b, &mut gb)
-        } else {
-            (&a, &mut ga)
-        };
-        let got = numbers(d.evaluate(sys, 0, &x, &est).unwrap());
-        let want = numbers(reference.evaluate(sys, 0, &x, &est).unwrap());
-        assert_eq!(got, want, "evaluation {i}");
-    }
+    alternate(&a, &HandSlider { c: -1.5 });
 }

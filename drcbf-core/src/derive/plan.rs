@@ -15,11 +15,22 @@
 //! happens to be zero at a state; a plan skips those that are zero at every state).
 //!
 //! A plan is valid as long as the functions of the system make the same calls of
-//! [`Scalar`] with the same constants. Each evaluation checks that first, by running the
-//! functions once on `Probe` numbers, which evaluate them on `f64` (the values `f(x)`
-//! and `g(x)` the expansion starts from) and compare the sequence of calls, operands and
-//! constants with the one recorded with the plan. A function that reads a value of a jet
-//! ([`Scalar::value`]) gets no plan: what it computes may depend on the state.
+//! [`Scalar`] with the same constants (a parameter that is zero, say, makes structural
+//! zeros of its own). Each evaluation checks that first:
+//!
+//! - a declaration of `system!` is a fixed expression of the state and its parameters
+//!   ([`crate::System::parameter_values`]): the parameter values are compared with the
+//!   ones the plan was traced with;
+//! - any other system is probed: its functions run once on `Probe` numbers, which
+//!   evaluate them on `f64` and compare the sequence of calls, operands and constants
+//!   with the one recorded with the plan.
+//!
+//! A function that reads a value of a jet ([`Scalar::value`]) gets no plan: what it
+//! computes may depend on the state. A run where a number is not finite gives way to the
+//! generic expansion, which says which term; a plan differs from it only in the sign of
+//! zeros. Plans are built and checked by the engine of [`crate::derive::split`]; the
+//! tests compare every number of the split with the generic expansion's
+//! (`tests/plan.rs`).
 
 use crate::Scalar;
 use crate::derive::taylor::Elementary;

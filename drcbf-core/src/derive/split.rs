@@ -300,7 +300,9 @@ impl<Sys: System> Derivation<Sys> {
     /// Whether the evaluations run on the straight-line plan of the expansion (see
     /// [`crate::derive::plan`]): traced at the first evaluation, kept while the system's
     /// functions make the same calls, and checked against the generic expansion when
-    /// traced.
+    /// traced. Evaluating another instance of the system with other parameters traces a
+    /// new plan (which allocates), up to 8 times; the generic expansion then serves for
+    /// good.
     pub fn is_planned(&self) -> bool {
         self.engine.as_ref().is_some_and(Engine::planned)
     }
