@@ -259,6 +259,12 @@ fn non_finite_terms_are_reported_as_by_the_generic_expansion() {
     assert_eq!(a.unwrap_err().to_string(), b.unwrap_err().to_string());
     assert!(d.is_planned());
     same_split(&sys, &mut d, &[0.25, -0.4, 0.6], &[0.3]);
+    // Non-finite states first, then a plan all the same.
+    let mut fresh = Derivation::new(&sys).unwrap();
+    for _ in 0..20 {
+        assert!(fresh.evaluate(&sys, 0, &bad, &est).is_err());
+    }
+    same_split(&sys, &mut fresh, &[0.25, -0.4, 0.6], &[0.3]);
 }
 
 /// `Slider` written by hand, with no `parameter_values`: its plan is checked by probing

@@ -829,6 +829,8 @@ impl Planning {
             Verdict::Same | Verdict::NotFinite => {}
             Verdict::ReadsValues => *self = Planning::Off,
             Verdict::Different if traces >= MAX_TRACES => *self = Planning::Off,
+            // A state where the expansion is not finite is no state to check a plan at.
+            Verdict::Different if !all_finite(tables) => {}
             Verdict::Different => {
                 *self = match Plan::trace(sys, layout, x, est, traces) {
                     Some(mut plan) => {
