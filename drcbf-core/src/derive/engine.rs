@@ -47,12 +47,9 @@ pub(super) enum Kind {
 /// union of their variables, up to the highest order any of them needs.
 #[derive(Debug)]
 pub(super) struct Engine {
-    pub(super) model: Model,
-    pub(super) order: usize,
-    /// The barriers expanded and the order each needs.
-    pub(super) barriers: Vec<(usize, usize)>,
-    /// What both routes of the expansion read of the ring.
-    layout: Layout,
+    /// The model, the barriers expanded and what both routes of the expansion read of the
+    /// ring.
+    pub(super) layout: Layout,
     /// Per channel: how many derivative orders of its estimate the ring reads.
     orders_read: Vec<usize>,
     vars: Vec<Var>,
@@ -66,8 +63,6 @@ pub(super) struct Engine {
     /// Whether the last expansion ran on the plan (its tables are then the first
     /// registers of the plan).
     ran_plan: bool,
-    /// `block_len(order)`: width of one row of a derivative table.
-    width: usize,
     /// Per barrier, `(order + 1) x width`: row `i` holds the coefficients of `b^(i)`.
     tables: Vec<f64>,
     /// Per variable: `eps`, then `-y_hat`.
@@ -233,7 +228,7 @@ impl Engine {
         let layout = Layout {
             model,
             order,
-            barriers: barriers.clone(),
+            barriers,
             error_monomial,
             input_var,
             input_monomial,
@@ -241,9 +236,6 @@ impl Engine {
             basis: basis.clone(),
         };
         Ok(Engine {
-            model,
-            order,
-            barriers,
             layout,
             orders_read,
             vars,
@@ -253,7 +245,6 @@ impl Engine {
             jets: Jets::new(&model),
             plan: Planning::Untried { traces: 0 },
             ran_plan: false,
-            width,
             tables,
             var_values: vec![0.0; 2 * nvars],
             parents,
@@ -269,7 +260,11 @@ impl Engine {
 
     /// Checks the state and the estimates the ring needs.
     fn check_inputs(&self, x: &[f64], est: &Estimates) -> Result<(), EvaluationError> {
-        let model = self.model;
+        let Layout {
+            model,
+            ref barriers,
+            ..
+        } = self.layout;
         if x.len() != model.state_dim() {
             return Err(EvaluationError::StateDimension {
                 model: model.name,
@@ -292,11 +287,11 @@ impl Engine {
             }
             if c >= est.channels() || needed > est.orders() {
                 let available = if c < est.channels() { est.orders() } else { 0 };
-                let slot = (0..self.barriers.len())
+                let slot = (0..barriers.len())
                     .find(|&b| self.needs[b][c] > available)
                     .unwrap_or(0);
                 return Err(EvaluationError::MissingOrder {
-                    barrier: model.barriers[self.barriers[slot].0].name,
+                    barrier: model.barriers[barriers[slot].0].name,
                     channel: d.name,
                     order: self.needs[slot][c].max(1) - 1,
                     available,
@@ -397,13 +392,18 @@ impl Engine {
     /// per monomial of weighted degree `<= i` (the others vanish), indexed like
     /// [`Engine::kinds`].
     pub(super) fn row(&self, slot: usize, i: usize) -> &[f64] {
-        let table_len = (self.order + 1) * self.width;
-        let start = slot * table_len + i * self.width;
+        let Layout {
+            order,
+            table_len,
+            ref basis,
+            ..
+        } = self.layout;
+        let start = slot * table_len + i * (table_len / (order + 1));
         let tables = match &self.plan {
             Planning::Ready(plan) if self.ran_plan => &plan.registers,
             _ => &self.tables,
         };
-        &tables[start..start + self.arena.basis().block_len(i)]
+        &tables[start..start + basis.block_len(i)]
     }
 }
 
@@ -433,10 +433,12 @@ fn error_parents(basis: &Basis, kinds: &[Kind]) -> Vec<(usize, usize, usize)> {
 
 /// What both routes of the expansion read of the ring.
 #[derive(Debug)]
-struct Layout {
-    model: Model,
-    order: usize,
-    barriers: Vec<(usize, usize)>,
+pub(super) struct Layout {
+    pub(super) model: Model,
+    /// The highest order expanded.
+    pub(super) order: usize,
+    /// The barriers expanded and the order each needs.
+    pub(super) barriers: Vec<(usize, usize)>,
     /// `error_monomial[c * order + j]`: the monomial of `e_{c,j}`, if in the ring.
     error_monomial: Vec<Option<usize>>,
     /// Per input: its variable of the ring, if it is one.

@@ -102,8 +102,8 @@ impl Split {
         slot: usize,
         generic_gain: f64,
     ) -> Result<(), EvaluationError> {
-        let (k, r) = engine.barriers[slot];
-        let model = engine.model;
+        let (k, r) = engine.layout.barriers[slot];
+        let model = engine.layout.model;
         let name = model.barriers[k].name;
         self.b = engine.row(slot, 0)[0];
         if !self.b.is_finite() {

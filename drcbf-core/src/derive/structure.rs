@@ -217,13 +217,14 @@ struct Probe {
 /// Expands at the generic points and reads every barrier's table.
 fn probe<Sys: System>(engine: &mut Engine, sys: &Sys) -> Vec<Probe> {
     let model = Sys::MODEL;
-    let mut est = Estimates::new(model.disturbances.len(), engine.order.max(1));
+    let mut est = Estimates::new(model.disturbances.len(), engine.layout.order.max(1));
     for c in 0..est.channels() {
         for j in 0..est.orders() {
             est.put(c, j, 0.31 + 0.17 * (c + 2 * j) as f64, 1.0);
         }
     }
     let mut probes: Vec<Probe> = engine
+        .layout
         .barriers
         .iter()
         .map(|&(_, r)| Probe {
@@ -240,7 +241,7 @@ fn probe<Sys: System>(engine: &mut Engine, sys: &Sys) -> Vec<Probe> {
             continue;
         }
         for (slot, p) in probes.iter_mut().enumerate() {
-            let r = engine.barriers[slot].1;
+            let r = engine.layout.barriers[slot].1;
             if (0..=r).any(|i| engine.row(slot, i).iter().any(|v| !v.is_finite())) {
                 continue;
             }

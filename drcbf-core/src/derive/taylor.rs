@@ -1630,10 +1630,6 @@ impl<C: Coef> Arena<C> {
         }
     }
 
-    pub(crate) fn basis(&self) -> &Basis {
-        &self.basis
-    }
-
     /// See [`Recorder::time`].
     fn time(&mut self, value: f64, rate: f64) -> Jet {
         let id = self.constant(C::from_f64(value));
