@@ -626,9 +626,9 @@ struct Plan {
     f: Vec<f64>,
     g: Vec<f64>,
     /// Registers of the inputs: the state, `f(x)`, `g(x)`, and the estimates of `est`.
-    x: Vec<u32>,
-    f0: Vec<u32>,
-    g0: Vec<u32>,
+    x_regs: Vec<u32>,
+    f_regs: Vec<u32>,
+    g_regs: Vec<u32>,
     est_regs: Vec<u32>,
     /// The estimates read, as `(channel, order)`.
     est: Vec<(usize, usize)>,
@@ -663,16 +663,16 @@ impl Plan {
                 }
                 sys.drift(x, &mut self.f);
                 sys.input_gain(x, &mut self.g);
-                for (&r, &v) in self.f0.iter().zip(&self.f) {
+                for (&r, &v) in self.f_regs.iter().zip(&self.f) {
                     self.registers[r as usize] = v;
                 }
-                for (&r, &v) in self.g0.iter().zip(&self.g) {
+                for (&r, &v) in self.g_regs.iter().zip(&self.g) {
                     self.registers[r as usize] = v;
                 }
             }
             None => self.probe(sys, layout, x)?,
         }
-        for (&r, &v) in self.x.iter().zip(x) {
+        for (&r, &v) in self.x_regs.iter().zip(x) {
             self.registers[r as usize] = v;
         }
         for (&(c, k), &r) in self.est.iter().zip(&self.est_regs) {
@@ -693,11 +693,11 @@ impl Plan {
             *p = probe.input(v, i);
         }
         sys.drift(&self.px, &mut self.pf);
-        for (&p, &r) in self.pf.iter().zip(&self.f0) {
+        for (&p, &r) in self.pf.iter().zip(&self.f_regs) {
             self.registers[r as usize] = probe.output(p);
         }
         sys.input_gain(&self.px, &mut self.pg);
-        for (&p, &r) in self.pg.iter().zip(&self.g0) {
+        for (&p, &r) in self.pg.iter().zip(&self.g_regs) {
             self.registers[r as usize] = probe.output(p);
         }
         for &(k, _) in &layout.barriers {
@@ -749,6 +749,8 @@ impl Plan {
         let tx: Vec<Trace> = x.iter().map(|&v| Trace::input(v)).collect();
         let tf: Vec<Trace> = f0.iter().map(|&v| Trace::input(v)).collect();
         let tg: Vec<Trace> = g0.iter().map(|&v| Trace::input(v)).collect();
+        let registers = |ts: &[Trace]| -> Vec<u32> { ts.iter().map(|t| t.register()).collect() };
+        let (mut x_regs, mut f_regs, mut g_regs) = (registers(&tx), registers(&tf), registers(&tg));
         let order = layout.order;
         let mut te = vec![Trace::ZERO; model.disturbances.len() * order];
         let (mut est_read, mut est_regs) = (Vec::new(), Vec::new());
@@ -777,15 +779,12 @@ impl Plan {
             &mut tables,
         );
         let outputs: Vec<u32> = tables.iter().map(|t| t.register()).collect();
-        let program = plan::finish()?;
+        let recording = plan::finish()?;
         expanded.ok()?;
-        let mut xr: Vec<u32> = tx.iter().map(|t| t.register()).collect();
-        let mut fr: Vec<u32> = tf.iter().map(|t| t.register()).collect();
-        let mut gr: Vec<u32> = tg.iter().map(|t| t.register()).collect();
-        let program = program.compact(&mut [&mut xr, &mut fr, &mut gr, &mut est_regs], &outputs);
-        if !program.constants_finite() {
-            return None;
-        }
+        let program = recording.compact(
+            &mut [&mut x_regs, &mut f_regs, &mut g_regs, &mut est_regs],
+            &outputs,
+        )?;
         let registers = program.registers();
         let mut values = vec![0.0; model.parameters.len()];
         let key = sys.parameter_values(&mut values).then(|| values.clone());
@@ -797,9 +796,9 @@ impl Plan {
             values,
             f: vec![0.0; n],
             g: vec![0.0; entries],
-            x: xr,
-            f0: fr,
-            g0: gr,
+            x_regs,
+            f_regs,
+            g_regs,
             est_regs,
             est: est_read,
             px,

@@ -302,9 +302,10 @@ impl Neg for Trace {
     }
 }
 
-/// A recorded plan: instructions over a register file.
-#[derive(Clone, Debug)]
-pub(crate) struct Program {
+/// The instructions recorded by a trace, one register per value, before
+/// [`Recording::compact`] makes a [`Program`] of them.
+#[derive(Debug)]
+pub(crate) struct Recording {
     instrs: Vec<Instr>,
     /// The register file at the start of a run (the constants in place).
     initial: Vec<f64>,
@@ -312,6 +313,15 @@ pub(crate) struct Program {
     pinned: Vec<bool>,
     /// Per register: an input.
     input: Vec<bool>,
+}
+
+/// A plan ready to run: instructions over a register file whose first registers are the
+/// outputs.
+#[derive(Clone, Debug)]
+pub(crate) struct Program {
+    instrs: Vec<Instr>,
+    /// The register file at the start of a run (the constants in place).
+    initial: Vec<f64>,
     /// The registers a run writes, or reads as inputs, below `temporaries` (the rest are
     /// constants); every register from `temporaries` on is written.
     checked: Vec<u32>,
@@ -323,17 +333,15 @@ pub(crate) fn begin() {
     build(|b| *b = Builder::default());
 }
 
-/// Ends the recording: the program, or `None` if a value of a jet was read.
-pub(crate) fn finish() -> Option<Program> {
+/// Ends the recording: its instructions, or `None` if a value of a jet was read.
+pub(crate) fn finish() -> Option<Recording> {
     build(|b| {
         let b = core::mem::take(b);
-        (!b.observed).then_some(Program {
+        (!b.observed).then_some(Recording {
             instrs: b.instrs,
             initial: b.registers,
             pinned: b.pinned,
             input: b.input,
-            checked: Vec::new(),
-            temporaries: 0,
         })
     })
 }
@@ -394,14 +402,19 @@ impl Instr {
     }
 }
 
-impl Program {
+impl Recording {
     /// Drops the instructions whose results reach none of `outputs`, places output `i`
     /// in register `i` (a constant there for good, a result written there by the
     /// instruction that computes it, an input or a repeated result copied there last),
     /// and lets later values reuse the registers of values no longer read (each
     /// instruction reads its operands before it writes). Constants and inputs keep
-    /// registers of their own; `inputs` are renumbered in place.
-    pub(crate) fn compact(self, inputs: &mut [&mut [u32]], outputs: &[u32]) -> Program {
+    /// registers of their own; `inputs` are renumbered in place. `None` if a constant is
+    /// not finite (no plan is checked for such a system).
+    pub(crate) fn compact(self, inputs: &mut [&mut [u32]], outputs: &[u32]) -> Option<Program> {
+        let constant = |r: usize| self.pinned[r] && !self.input[r];
+        if (0..self.initial.len()).any(|r| constant(r) && !self.initial[r].is_finite()) {
+            return None;
+        }
         let n = self.initial.len();
         const NONE: usize = usize::MAX;
         // Backwards: which instructions are needed, and each register's last reader.
@@ -432,21 +445,23 @@ impl Program {
         let m = outputs.len();
         let mut map = vec![u32::MAX; n];
         let mut initial = vec![0.0; m];
-        let mut pinned = vec![false; m];
         let mut copies = Vec::new();
+        // The outputs a run writes (all but the constants), then the inputs, written
+        // before it.
+        let mut checked = Vec::new();
         for (i, &r) in outputs.iter().enumerate() {
             let r = r as usize;
-            if self.pinned[r] && !self.input[r] {
+            if constant(r) {
                 initial[i] = self.initial[r];
-                pinned[i] = true;
-            } else if !self.pinned[r] && map[r] == u32::MAX {
+                continue;
+            }
+            checked.push(i as u32);
+            if !self.pinned[r] && map[r] == u32::MAX {
                 map[r] = i as u32;
             } else {
                 copies.push((i as u32, r));
             }
         }
-        // Homes of results are written by the run; inputs are written before it.
-        let mut checked: Vec<u32> = (0..m as u32).filter(|&i| !pinned[i as usize]).collect();
         for (r, (&keep, &v)) in self.pinned.iter().zip(&self.initial).enumerate() {
             if keep {
                 map[r] = initial.len() as u32;
@@ -454,7 +469,6 @@ impl Program {
                     checked.push(map[r]);
                 }
                 initial.push(v);
-                pinned.push(true);
             }
         }
         let temporaries = initial.len();
@@ -476,7 +490,6 @@ impl Program {
                 if map[r as usize] == u32::MAX {
                     map[r as usize] = free.pop().unwrap_or_else(|| {
                         initial.push(0.0);
-                        pinned.push(false);
                         (initial.len() - 1) as u32
                     });
                 }
@@ -495,30 +508,21 @@ impl Program {
                 *r = map[*r as usize];
             }
         }
-        let input = (0..initial.len()).map(|_| false).collect();
-        Program {
+        Some(Program {
             instrs,
             initial,
-            pinned,
-            input,
             checked,
             temporaries,
-        }
+        })
     }
+}
 
+impl Program {
     /// Whether every register a run writes or reads as an input is finite in `r` (after
-    /// a run), and every constant is (of [`Program::compact`]'s output).
+    /// a run; the constants are finite, see [`Recording::compact`]).
     pub(crate) fn all_finite(&self, r: &[f64]) -> bool {
         all_finite(&r[self.temporaries.min(r.len())..])
             && self.checked.iter().all(|&i| r[i as usize].is_finite())
-    }
-
-    /// Whether every constant is finite.
-    pub(crate) fn constants_finite(&self) -> bool {
-        self.initial
-            .iter()
-            .zip(&self.pinned)
-            .all(|(v, &p)| !p || v.is_finite())
     }
 
     /// A register file for [`Program::run`].
