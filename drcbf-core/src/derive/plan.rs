@@ -521,35 +521,45 @@ impl Program {
     /// Whether every register a run writes or reads as an input is finite in `r` (after
     /// a run; the constants are finite, see [`Recording::compact`]).
     pub(crate) fn all_finite(&self, r: &[f64]) -> bool {
-        all_finite(&r[self.temporaries.min(r.len())..])
+        all_finite(&r[self.temporaries..self.initial.len()])
             && self.checked.iter().all(|&i| r[i as usize].is_finite())
     }
 
     /// A register file for [`Program::run`].
     pub(crate) fn registers(&self) -> Vec<f64> {
-        self.initial.clone()
+        let mut r = self.initial.clone();
+        r.resize(self.mask() + 1, 0.0);
+        r
+    }
+
+    /// One less than the power of two at or above the number of registers: indices
+    /// masked with it stay what they are, and the masked indexing needs no bounds check.
+    fn mask(&self) -> usize {
+        self.initial.len().next_power_of_two() - 1
     }
 
     /// Runs every instruction on `r` (from [`Program::registers`], inputs written).
     pub(crate) fn run(&self, r: &mut [f64]) {
-        let r = &mut r[..self.initial.len()];
+        let m = self.mask();
+        let r = &mut r[..=m];
+        let at = |i: u32| i as usize & m;
         for &instr in &self.instrs {
             match instr {
-                Instr::Add(d, a, b) => r[d as usize] = r[a as usize] + r[b as usize],
-                Instr::Sub(d, a, b) => r[d as usize] = r[a as usize] - r[b as usize],
-                Instr::Mul(d, a, b) => r[d as usize] = r[a as usize] * r[b as usize],
-                Instr::Div(d, a, b) => r[d as usize] = r[a as usize] / r[b as usize],
-                Instr::Neg(d, a) => r[d as usize] = -r[a as usize],
+                Instr::Add(d, a, b) => r[at(d)] = r[at(a)] + r[at(b)],
+                Instr::Sub(d, a, b) => r[at(d)] = r[at(a)] - r[at(b)],
+                Instr::Mul(d, a, b) => r[at(d)] = r[at(a)] * r[at(b)],
+                Instr::Div(d, a, b) => r[at(d)] = r[at(a)] / r[at(b)],
+                Instr::Neg(d, a) => r[at(d)] = -r[at(a)],
                 Instr::MulAdd { d, c, a, b } => {
-                    r[d as usize] = r[c as usize] + r[a as usize] * r[b as usize];
+                    r[at(d)] = r[at(c)] + r[at(a)] * r[at(b)];
                 }
                 Instr::Elementary { phi, p, y, z, a } => {
-                    let (vy, vz) = phi.at(r[a as usize], p);
-                    r[y as usize] = vy;
-                    r[z as usize] = vz;
+                    let (vy, vz) = phi.at(r[at(a)], p);
+                    r[at(y)] = vy;
+                    r[at(z)] = vz;
                 }
-                Instr::Atan2(d, a, b) => r[d as usize] = r[a as usize].atan2(r[b as usize]),
-                Instr::Copy(d, a) => r[d as usize] = r[a as usize],
+                Instr::Atan2(d, a, b) => r[at(d)] = r[at(a)].atan2(r[at(b)]),
+                Instr::Copy(d, a) => r[at(d)] = r[at(a)],
             }
         }
     }
