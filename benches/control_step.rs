@@ -1,5 +1,5 @@
 //! One full control step of the UAV DRCBF (4 barriers, the path-following CLF, 2
-//! observers) and its parts: observers and bounds (one channel's estimator, and the
+//! observers), with the dense QP back-end and with Clarabel, and its parts: observers and bounds (one channel's estimator, and the
 //! controller's whole estimation stage), the derivative split of all four barriers, the
 //! CLF row, and the dense and Clarabel solves of the QP (21).
 //!
@@ -93,6 +93,21 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
         b.iter(|| {
             t += 1e-3;
             black_box(ctl.step(t, black_box(&x)).unwrap().u[0])
+        })
+    });
+
+    // The same step with the QP solved by Clarabel.
+    let mut forced = drcbf::robots::uav::controller_builder(Run::Drcbf, &params, &timing, None)
+        .unwrap()
+        .qp_backend(QpBackend::Clarabel)
+        .build()
+        .unwrap();
+    forced.start(0.0, &params.x0).unwrap();
+    let mut t_forced = 1.0;
+    c.bench_function("step/uav_drcbf_clarabel", |b| {
+        b.iter(|| {
+            t_forced += 1e-3;
+            black_box(forced.step(t_forced, black_box(&x)).unwrap().u[0])
         })
     });
 

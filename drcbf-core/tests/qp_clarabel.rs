@@ -156,6 +156,83 @@ fn reference_uav_problems_match_the_enumeration() {
     assert!(tally.feasible > 1500 && tally.infeasible > 300, "{tally:?}");
 }
 
+/// The identification attempt changes the cost, not the answers: with it (the default)
+/// and without it, the same minimisers and verdicts.
+#[test]
+fn the_identification_attempt_leaves_the_answers_unchanged() {
+    let mut rng = Rng(11);
+    let settings = QpSettings::default();
+    assert!(settings.identifies());
+    let mut fast = ClarabelQp::new(3, 5, settings).unwrap();
+    let direct = settings.with_identification_tolerance(1e-12).unwrap();
+    assert!(!direct.identifies() && !settings.with_polish(false).identifies());
+    let mut direct = ClarabelQp::new(3, 5, direct).unwrap();
+    let (mut first, mut feasible) = (0, 0);
+    let (mut iterations_fast, mut iterations_direct) = (0, 0);
+    for _ in 0..1000 {
+        let data = reference_problem(&mut rng).to_data();
+        let (mut z_fast, mut z_direct) = ([0.0; 3], [0.0; 3]);
+        match (
+            fast.solve(&data, &mut z_fast),
+            direct.solve(&data, &mut z_direct),
+        ) {
+            (Ok(a), Ok(b)) => {
+                feasible += 1;
+                first += usize::from(a.attempts == 1 && a.polished);
+                iterations_fast += a.iterations;
+                iterations_direct += b.iterations;
+                let size = z_direct.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                for (x, y) in z_fast.iter().zip(&z_direct) {
+                    assert!((x - y).abs() <= 1e-9 * size, "{z_fast:?} {z_direct:?}");
+                }
+            }
+            (
+                Err(QpError::PrimalInfeasible { rows: a }),
+                Err(QpError::PrimalInfeasible { rows: b }),
+            ) => assert!(!a.is_empty() && !b.is_empty()),
+            (a, b) => panic!("{a:?} against {b:?} on {data:?}"),
+        }
+    }
+    assert!(
+        feasible > 500 && first > feasible * 99 / 100,
+        "{first} of {feasible}"
+    );
+    assert!(
+        iterations_fast * 10 < iterations_direct * 9,
+        "{iterations_fast} iterations against {iterations_direct}"
+    );
+}
+
+/// An identification attempt too loose to show the active set is followed by the attempts
+/// at the solver tolerances: the answers still match the enumeration.
+#[test]
+fn a_failed_identification_attempt_is_followed_by_full_attempts() {
+    let mut rng = Rng(13);
+    let loose = QpSettings::default()
+        .with_identification_tolerance(0.5)
+        .unwrap();
+    let mut solver = ClarabelQp::new(3, 5, loose).unwrap();
+    let mut tally = Tally::default();
+    let mut followed = 0;
+    for _ in 0..2000 {
+        let p = reference_problem(&mut rng);
+        let margin = reference_margin(&p);
+        if margin.abs() < 1e-6 {
+            tally.skipped += 1;
+            continue;
+        }
+        check(&mut solver, &p, margin > 0.0, &mut tally);
+        let mut z = [0.0; 3];
+        if let Ok(report) = solver.solve(&p.to_data(), &mut z) {
+            followed += usize::from(report.attempts > 1);
+        }
+    }
+    assert!(
+        tally.feasible > 1000 && followed > 0,
+        "{tally:?}, {followed} followed"
+    );
+}
+
 #[test]
 fn generic_feasible_problems_match_the_enumeration() {
     let mut rng = Rng(11);
@@ -474,13 +551,14 @@ fn fresh_default_clarabel(p: &Dense) -> SolverStatus {
 fn measure_false_failure_rates() {
     let count = |label: &str, problems: &mut dyn Iterator<Item = (Dense, bool)>| {
         let (mut feasible, mut infeasible) = (0usize, 0usize);
-        let (mut plain_bad, mut ours_bad) = (0usize, 0usize);
+        let (mut plain_bad, mut ours_bad, mut retried) = (0usize, 0usize, 0usize);
         let mut plain_status = std::collections::BTreeMap::<String, usize>::new();
         for (p, is_feasible) in problems {
             let status = fresh_default_clarabel(&p);
             let mut solver = ClarabelQp::new(p.n, p.m, QpSettings::default()).unwrap();
             let mut z = vec![0.0; p.n];
             let outcome = solver.solve(&p.to_data(), &mut z);
+            retried += usize::from(outcome.as_ref().is_ok_and(|r| r.attempts > 1));
             if is_feasible {
                 feasible += 1;
                 if status != SolverStatus::Solved {
@@ -515,7 +593,7 @@ fn measure_false_failure_rates() {
         }
         let total = (feasible + infeasible) as f64;
         println!(
-            "{label}: {feasible} feasible, {infeasible} infeasible\n  fresh default Clarabel: {plain_bad} wrong ({:.3}%) {plain_status:?}\n  ClarabelQp: {ours_bad} wrong ({:.3}%)",
+            "{label}: {feasible} feasible, {infeasible} infeasible\n  fresh default Clarabel: {plain_bad} wrong ({:.3}%) {plain_status:?}\n  ClarabelQp: {ours_bad} wrong ({:.3}%), {retried} solved past the first attempt",
             100.0 * plain_bad as f64 / total,
             100.0 * ours_bad as f64 / total
         );
@@ -561,13 +639,27 @@ fn measure_solve_time() {
     }
     let rounds = 5;
     let start = std::time::Instant::now();
-    let mut iterations = 0u64;
+    let (mut iterations, mut retried) = (0u64, 0usize);
     for _ in 0..rounds {
         for d in &problems {
-            iterations += u64::from(solver.solve(d, &mut z).unwrap().iterations);
+            let report = solver.solve(d, &mut z).unwrap();
+            iterations += u64::from(report.iterations);
+            retried += usize::from(report.attempts > 1);
         }
     }
     let per_solve = start.elapsed().as_secs_f64() / (rounds * problems.len()) as f64;
+    // every attempt at the solver tolerances (no identification attempt)
+    let direct = QpSettings::default()
+        .with_identification_tolerance(1e-10)
+        .unwrap();
+    assert!(!direct.identifies());
+    let mut direct = ClarabelQp::new(3, 5, direct).unwrap();
+    let start = std::time::Instant::now();
+    let mut direct_iterations = 0u64;
+    for d in &problems {
+        direct_iterations += u64::from(direct.solve(d, &mut z).unwrap().iterations);
+    }
+    let per_direct = start.elapsed().as_secs_f64() / problems.len() as f64;
     let unpolished = QpSettings::default().with_polish(false);
     let mut plain = ClarabelQp::new(3, 5, unpolished).unwrap();
     let start = std::time::Instant::now();
@@ -629,6 +721,14 @@ fn measure_solve_time() {
         raw.solve();
     }
     let per_updated = start.elapsed().as_secs_f64() / fresh.len() as f64;
+    println!(
+        "reference QP (3 variables, 5 rows): {:.1} us per solve, {:.1} interior-point iterations on average, {:.2}% of the solves past the identification attempt; without it {:.1} us, {:.1} iterations",
+        per_solve * 1e6,
+        iterations as f64 / (rounds * problems.len()) as f64,
+        100.0 * retried as f64 / (rounds * problems.len()) as f64,
+        per_direct * 1e6,
+        direct_iterations as f64 / problems.len() as f64,
+    );
     println!(
         "reference QP (3 variables, 5 rows): {:.1} us per solve, {:.1} interior-point iterations on average; without polish {:.1} us ({solved}/{} accepted); bare Clarabel built fresh per solve {:.1} us, built once and updated {:.1} us",
         per_solve * 1e6,

@@ -21,7 +21,7 @@ pub mod riccati;
 
 use core::fmt;
 
-use crate::decide::controller::{BuildError, Controller, Fallback};
+use crate::decide::controller::{BuildError, Controller, ControllerBuilder, Fallback};
 use crate::estimate::{BoundMethod, ChannelSpec, ObserverUpdate, SourceKind};
 use crate::model::Barrier;
 use crate::simulate::{DisturbanceSignal, Record, Sample, SimError, SimSettings, simulate};
@@ -294,6 +294,28 @@ pub fn controller_with_noise_bound(
     timing: &Timing,
     nu_bar: Option<f64>,
 ) -> Result<Controller<Uav>, ScenarioError> {
+    Ok(controller_builder(run, params, timing, nu_bar)?.build()?)
+}
+
+/// The builder behind [`controller_with_noise_bound`], for changing a setting before
+/// building (the QP back-end, say).
+///
+/// ```
+/// use drcbf::decide::qp::QpBackend;
+/// use drcbf::robots::uav::{controller_builder, Parameters, Run, Timing};
+/// let params = Parameters::default();
+/// let ctl = controller_builder(Run::Drcbf, &params, &Timing::fast(), None)?
+///     .qp_backend(QpBackend::Clarabel)
+///     .build()?;
+/// # let _ = ctl;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn controller_builder(
+    run: Run,
+    params: &Parameters,
+    timing: &Timing,
+    nu_bar: Option<f64>,
+) -> Result<ControllerBuilder<Uav>, ScenarioError> {
     let clf = PathFollowingClf::new(params.path, params.q, params.clf_rate, params.epsilon)?;
     let mut builder = Controller::builder(params.uav)
         .default_pole(params.cascade_poles[0])
@@ -317,7 +339,7 @@ pub fn controller_with_noise_bound(
         }
         builder = builder.disturbance(channel, spec);
     }
-    Ok(builder.build()?)
+    Ok(builder)
 }
 
 /// The figures of one run (the entries of `summary.json`).

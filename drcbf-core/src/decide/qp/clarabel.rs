@@ -1,7 +1,7 @@
 //! The Clarabel back-end of [`QpSolver`].
 //!
 //! Clarabel solves `min 1/2 z^T P z + q^T z  s.t.  A z + s = b, s >= 0` by a homogeneous
-//! interior-point method. [`ClarabelQp`] builds one Clarabel solver per problem size, with a
+//! interior-point method. [`ClarabelQp`] builds its Clarabel solvers once per problem size, with a
 //! fixed dense pattern (upper triangle of `P`, all of `A`, explicit zeros kept, presolve and
 //! Clarabel's own equilibration off), and each [`QpSolver::solve`] overwrites its data in
 //! place through `update_P`, `update_q`, `update_A` and `update_b`.
@@ -50,6 +50,11 @@
 //!   is the reported [`RowSet`];
 //! * an unboundedness ray is projected onto the null space of `H` and must satisfy
 //!   `c^T x < 0`, `A x <= 0`;
+//! * with `polish` on, the first attempt runs at the looser
+//!   [`QpSettings::identification_tolerance`] (a second Clarabel solver, built with those
+//!   tolerances): an interior-point iterate that shows the active set is enough for the
+//!   polish, which then solves its KKT system exactly. Its answer passes the same checks as
+//!   any other; if it fails them, the attempts at the solver tolerances follow;
 //! * anything else triggers another attempt with other scalings: after a false
 //!   certificate a larger `sigma`; after an iterate that stalled, the `sigma` its size
 //!   suggests; after a "solved" point that fails the row-by-row check (typically an
@@ -121,7 +126,11 @@ pub struct ClarabelQp {
     n: usize,
     m: usize,
     settings: QpSettings,
-    solver: DefaultSolver<f64>,
+    /// Clarabel at the solver tolerances (last), preceded when polishing by one at
+    /// [`QpSettings::identification_tolerance`] for the first attempt.
+    ipm: Vec<DefaultSolver<f64>>,
+    /// The entry of `ipm` the current attempt uses.
+    stage: usize,
     // the scaled problem in Clarabel's layout
     p_upper: Vec<f64>,
     q: Vec<f64>,
@@ -197,18 +206,35 @@ impl ClarabelQp {
             a_cols.clone(),
         );
         let cones = [SupportedConeT::NonnegativeConeT(m)];
-        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, clarabel_settings(&settings)?)
+        let build = |identification: Option<f64>| {
+            let solver = DefaultSolver::new(
+                &p,
+                &q,
+                &a,
+                &b,
+                &cones,
+                clarabel_settings(&settings, identification)?,
+            )
             .map_err(|e| QpError::Backend(e.to_string()))?;
-        if !solver.is_data_update_allowed() {
-            return Err(QpError::Backend(
-                "Clarabel does not allow data updates".into(),
-            ));
+            if solver.is_data_update_allowed() {
+                Ok(solver)
+            } else {
+                Err(QpError::Backend(
+                    "Clarabel does not allow data updates".into(),
+                ))
+            }
+        };
+        let mut ipm = Vec::with_capacity(2);
+        if settings.identifies() {
+            ipm.push(build(Some(settings.identification_tolerance))?);
         }
+        ipm.push(build(None)?);
         Ok(Self {
             n,
             m,
             settings,
-            solver,
+            stage: ipm.len() - 1,
+            ipm,
             p_upper,
             q,
             a_cols,
@@ -254,7 +280,7 @@ impl ClarabelQp {
 
     /// Clarabel's status after the last attempt (for diagnostics).
     pub fn last_status(&self) -> SolverStatus {
-        self.solver.solution.status
+        self.ipm[self.stage].solution.status
     }
 
     /// Marks the enabled rows; a zero row with a negative bound is infeasible on its own.
@@ -421,10 +447,11 @@ impl ClarabelQp {
             status: "Clarabel refused the data update",
             attempts: 0,
         };
-        self.solver.update_P(&self.p_upper).map_err(refused)?;
-        self.solver.update_q(&self.q).map_err(refused)?;
-        self.solver.update_A(&self.a_cols).map_err(refused)?;
-        self.solver.update_b(&self.b).map_err(refused)?;
+        let ipm = &mut self.ipm[self.stage];
+        ipm.update_P(&self.p_upper).map_err(refused)?;
+        ipm.update_q(&self.q).map_err(refused)?;
+        ipm.update_A(&self.a_cols).map_err(refused)?;
+        ipm.update_b(&self.b).map_err(refused)?;
         Ok(())
     }
 
@@ -454,7 +481,7 @@ impl ClarabelQp {
         let mut taken = RowSet::empty();
         let mut k = 0;
         while k < n {
-            let sol = &self.solver.solution;
+            let sol = &self.ipm[self.stage].solution;
             let (y, s) = (&sol.z, &sol.s);
             let mut pick: Option<usize> = None;
             for i in self.enabled {
@@ -698,7 +725,7 @@ impl ClarabelQp {
                 best = Some((r, true));
             }
         }
-        let sol = &self.solver.solution;
+        let sol = &self.ipm[self.stage].solution;
         if best.is_none()
             && sol.x.iter().all(|v| v.is_finite())
             && sol.z.iter().all(|v| v.is_finite())
@@ -725,7 +752,7 @@ impl ClarabelQp {
     fn verify_certificate(&mut self, data: &QpData) -> Option<RowSet> {
         let (n, m) = (self.n, self.m);
         let a = data.constraints();
-        let y_hat = &self.solver.solution.z;
+        let y_hat = &self.ipm[self.stage].solution.z;
         let mut y_max = 0.0f64;
         for i in 0..m {
             let yi = if self.enabled.contains(i) {
@@ -875,7 +902,7 @@ impl ClarabelQp {
                 rank += 1;
             }
         }
-        let x_hat = &self.solver.solution.x;
+        let x_hat = &self.ipm[self.stage].solution.x;
         let x = &mut self.z_try;
         for j in 0..n {
             x[j] = self.col_scale[j] * x_hat[j];
@@ -907,11 +934,106 @@ impl ClarabelQp {
 
     /// The size of the last iterate in scaled units (for the next attempt's `sigma`).
     fn iterate_size(&self) -> f64 {
-        self.solver
+        self.ipm[self.stage]
             .solution
             .x
             .iter()
             .fold(0.0f64, |acc, v| acc.max(v.abs()))
+    }
+}
+
+/// What one attempt ended in.
+enum Attempt {
+    /// A verified solution or verdict.
+    Done(Result<QpReport, QpError>),
+    /// Nothing verified: the scaling for the next attempt and the status to report if
+    /// none follows.
+    Retry { next: Scaling, status: &'static str },
+}
+
+impl ClarabelQp {
+    /// One attempt: loads `data` with `scaling` into the current stage's Clarabel, solves,
+    /// and verifies what it returns (`attempt` is its number, for the report).
+    fn attempt(
+        &mut self,
+        data: &QpData,
+        z: &mut [f64],
+        scaling: Scaling,
+        attempt: u32,
+    ) -> Result<Attempt, QpError> {
+        self.set_scaling(scaling);
+        self.load(data).map_err(|e| match e {
+            QpError::NumericalFailure { status, .. } => QpError::NumericalFailure {
+                status,
+                attempts: attempt,
+            },
+            other => other,
+        })?;
+        self.ipm[self.stage].solve();
+        let status = self.ipm[self.stage].solution.status;
+        let sigma = self.magnitude;
+        let (next, status) = match status {
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                if let Some(rows) = self.verify_certificate(data) {
+                    return Ok(Attempt::Done(Err(QpError::PrimalInfeasible { rows })));
+                }
+                // a false certificate comes with a large minimiser: expect a larger one
+                (
+                    Scaling::Sized((sigma * 1e3).min(MAGNITUDE_MAX)),
+                    "unverified infeasibility certificate",
+                )
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                if self.verify_unbounded(data) {
+                    return Ok(Attempt::Done(Err(QpError::Unbounded)));
+                }
+                (
+                    Scaling::Sized((sigma * 1e-3).max(MAGNITUDE_MIN)),
+                    "unverified unboundedness certificate",
+                )
+            }
+            _ => {
+                if let Some((residuals, polished)) = self.accept_iterate(data) {
+                    z.copy_from_slice(&self.z_best);
+                    self.multipliers.copy_from_slice(&self.lambda_best);
+                    let report = data.objective(z).and_then(|objective| {
+                        Ok(QpReport {
+                            objective,
+                            active: data.active_rows(z, self.settings.active_tolerance)?,
+                            residuals,
+                            iterations: self.ipm[self.stage].solution.iterations,
+                            attempts: attempt,
+                            polished,
+                        })
+                    });
+                    return Ok(Attempt::Done(report));
+                }
+                let size = self.iterate_size();
+                let converged = matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+                let name = if converged {
+                    "solution failed the KKT check"
+                } else {
+                    status_name(status)
+                };
+                let next = match scaling {
+                    // Converged by Clarabel's global measures but not row by row: often
+                    // an infeasible problem whose conflict is small next to other rows
+                    // or the cost. Clarabel's own kind of scaling (no solution size)
+                    // detects those; plain data is the last resort.
+                    Scaling::Sized(_) if converged => Scaling::Unsized,
+                    Scaling::Sized(_) if size.is_normal() && !(0.1..=10.0).contains(&size) => {
+                        Scaling::Sized((sigma * size).clamp(MAGNITUDE_MIN, MAGNITUDE_MAX))
+                    }
+                    Scaling::Sized(_) => Scaling::Unsized,
+                    Scaling::Unsized => Scaling::Plain,
+                    Scaling::Plain => {
+                        Scaling::Sized((self.magnitude_estimate * 1e-3).max(MAGNITUDE_MIN))
+                    }
+                };
+                (next, name)
+            }
+        };
+        Ok(Attempt::Retry { next, status })
     }
 }
 
@@ -924,76 +1046,29 @@ impl QpSolver for ClarabelQp {
         data.check_for_solver((self.n, self.m), z.len())?;
         self.classify_rows(data)?;
         self.equilibrate(data);
-        let mut scaling = Scaling::Sized(self.magnitude_estimate);
+        let first = Scaling::Sized(self.magnitude_estimate);
+        // The identification attempt: its answer counts only if it passes the same checks;
+        // otherwise the attempts at the solver tolerances run as if it had not been made.
+        let identifying = self.ipm.len() - 1;
+        if identifying == 1 {
+            self.stage = 0;
+            if let Attempt::Done(result) = self.attempt(data, z, first, 1)? {
+                return result;
+            }
+        }
+        self.stage = identifying;
+        let mut scaling = first;
         let mut last = "no attempt";
-        let attempts = self.settings.max_attempts;
-        for attempt in 1..=attempts {
-            self.set_scaling(scaling);
-            self.load(data).map_err(|e| match e {
-                QpError::NumericalFailure { status, .. } => QpError::NumericalFailure {
-                    status,
-                    attempts: attempt,
-                },
-                other => other,
-            })?;
-            self.solver.solve();
-            let status = self.solver.solution.status;
-            last = status_name(status);
-            let sigma = self.magnitude;
-            scaling = match status {
-                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                    if let Some(rows) = self.verify_certificate(data) {
-                        return Err(QpError::PrimalInfeasible { rows });
-                    }
-                    last = "unverified infeasibility certificate";
-                    // a false certificate comes with a large minimiser: expect a larger one
-                    Scaling::Sized((sigma * 1e3).min(MAGNITUDE_MAX))
+        let made = identifying as u32;
+        let attempts = made + self.settings.max_attempts;
+        for attempt in made + 1..=attempts {
+            match self.attempt(data, z, scaling, attempt)? {
+                Attempt::Done(result) => return result,
+                Attempt::Retry { next, status } => {
+                    scaling = next;
+                    last = status;
                 }
-                SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
-                    if self.verify_unbounded(data) {
-                        return Err(QpError::Unbounded);
-                    }
-                    last = "unverified unboundedness certificate";
-                    Scaling::Sized((sigma * 1e-3).max(MAGNITUDE_MIN))
-                }
-                _ => {
-                    if let Some((residuals, polished)) = self.accept_iterate(data) {
-                        z.copy_from_slice(&self.z_best);
-                        self.multipliers.copy_from_slice(&self.lambda_best);
-                        let objective = data.objective(z)?;
-                        let active = data.active_rows(z, self.settings.active_tolerance)?;
-                        return Ok(QpReport {
-                            objective,
-                            active,
-                            residuals,
-                            iterations: self.solver.solution.iterations,
-                            attempts: attempt,
-                            polished,
-                        });
-                    }
-                    let size = self.iterate_size();
-                    let converged =
-                        matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved);
-                    if converged {
-                        last = "solution failed the KKT check";
-                    }
-                    match scaling {
-                        // Converged by Clarabel's global measures but not row by row: often
-                        // an infeasible problem whose conflict is small next to other rows
-                        // or the cost. Clarabel's own kind of scaling (no solution size)
-                        // detects those; plain data is the last resort.
-                        Scaling::Sized(_) if converged => Scaling::Unsized,
-                        Scaling::Sized(_) if size.is_normal() && !(0.1..=10.0).contains(&size) => {
-                            Scaling::Sized((sigma * size).clamp(MAGNITUDE_MIN, MAGNITUDE_MAX))
-                        }
-                        Scaling::Sized(_) => Scaling::Unsized,
-                        Scaling::Unsized => Scaling::Plain,
-                        Scaling::Plain => {
-                            Scaling::Sized((self.magnitude_estimate * 1e-3).max(MAGNITUDE_MIN))
-                        }
-                    }
-                }
-            };
+            }
         }
         Err(QpError::NumericalFailure {
             status: last,
@@ -1018,14 +1093,22 @@ enum Scaling {
     Plain,
 }
 
-/// Clarabel's settings for these problems.
-fn clarabel_settings(settings: &QpSettings) -> Result<DefaultSettings<f64>, QpError> {
+/// Clarabel's settings for these problems: the solver tolerances of `settings`, or for an
+/// identification attempt `identification` as gap and residual tolerance.
+fn clarabel_settings(
+    settings: &QpSettings,
+    identification: Option<f64>,
+) -> Result<DefaultSettings<f64>, QpError> {
+    let (gap, feasibility) = match identification {
+        Some(tolerance) => (tolerance, tolerance),
+        None => (settings.tol_gap, settings.tol_feasibility),
+    };
     DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(settings.max_iterations)
-        .tol_gap_abs(settings.tol_gap)
-        .tol_gap_rel(settings.tol_gap)
-        .tol_feas(settings.tol_feasibility)
+        .tol_gap_abs(gap)
+        .tol_gap_rel(gap)
+        .tol_feas(feasibility)
         .tol_infeas_abs(settings.tol_infeasibility)
         .tol_infeas_rel(settings.tol_infeasibility)
         .presolve_enable(false)

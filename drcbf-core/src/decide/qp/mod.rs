@@ -1063,10 +1063,11 @@ pub fn make_solver(
 /// | `tol_gap` | 1e-10 | relative (and absolute, on the scaled problem) duality-gap tolerance |
 /// | `tol_feasibility` | 1e-10 | relative primal/dual residual tolerance of the solver |
 /// | `tol_infeasibility` | 1e-10 | tolerance of the solver's infeasibility test |
+/// | `identification_tolerance` | 1e-6 | gap and residual tolerance of Clarabel's first attempt when polishing (see the field) |
 /// | `feasibility_tolerance` | 1e-9 | bound on [`KktResiduals::primal`] (relative row violation) for a solution to be accepted |
 /// | `check_tolerance` | 1e-7 | bound on the other [`KktResiduals`] entries for a solution to be accepted |
 /// | `active_tolerance` | 1e-8 | relative slack below which a row counts as active |
-/// | `max_attempts` | 4 | solves tried (with different scalings) before giving up |
+/// | `max_attempts` | 4 | solves at the solver tolerances tried (with different scalings) before giving up |
 /// | `polish` | true | refine the interior-point answer by solving the KKT system of its active set exactly |
 /// | `equilibration_iterations` | 10 | Ruiz equilibration sweeps applied to the data each solve |
 ///
@@ -1088,6 +1089,13 @@ pub struct QpSettings {
     pub tol_feasibility: f64,
     /// Infeasibility-test tolerance of the solver (in (0, 1)).
     pub tol_infeasibility: f64,
+    /// Gap and residual tolerance of Clarabel's first attempt when `polish` is on and this
+    /// is looser than `tol_gap` and `tol_feasibility` (in (0, 1)). That attempt only has to
+    /// show the active set: the polish solves its KKT system exactly, and the answer is
+    /// returned only if it passes the same acceptance checks as any other. If it does not,
+    /// the attempts at `tol_gap` and `tol_feasibility` follow as if it had not been made
+    /// (up to `max_attempts` of them).
+    pub identification_tolerance: f64,
     /// Acceptance bound on the relative constraint violation of a returned solution, row by
     /// row (in (0, 1)). Kept tight: a barrier row is a safety condition.
     pub feasibility_tolerance: f64,
@@ -1111,6 +1119,7 @@ impl Default for QpSettings {
             tol_gap: 1e-10,
             tol_feasibility: 1e-10,
             tol_infeasibility: 1e-10,
+            identification_tolerance: 1e-6,
             feasibility_tolerance: 1e-9,
             check_tolerance: 1e-7,
             active_tolerance: 1e-8,
@@ -1128,7 +1137,7 @@ impl QpSettings {
     /// [`QpError::InvalidParameter`] naming the first bad field.
     pub fn validate(&self) -> Result<(), QpError> {
         let open_unit = "must lie in (0, 1)";
-        let checks: [(&'static str, f64, bool, &'static str); 8] = [
+        let checks: [(&'static str, f64, bool, &'static str); 9] = [
             (
                 "max_iterations",
                 f64::from(self.max_iterations),
@@ -1151,6 +1160,12 @@ impl QpSettings {
                 "tol_infeasibility",
                 self.tol_infeasibility,
                 in_open_unit(self.tol_infeasibility),
+                open_unit,
+            ),
+            (
+                "identification_tolerance",
+                self.identification_tolerance,
+                in_open_unit(self.identification_tolerance),
                 open_unit,
             ),
             (
@@ -1214,6 +1229,27 @@ impl QpSettings {
             ..self
         }
         .validated()
+    }
+
+    /// Sets `identification_tolerance`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidParameter`] if the result is invalid.
+    pub fn with_identification_tolerance(
+        self,
+        identification_tolerance: f64,
+    ) -> Result<Self, QpError> {
+        Self {
+            identification_tolerance,
+            ..self
+        }
+        .validated()
+    }
+
+    /// Whether Clarabel's first attempt runs at `identification_tolerance` (polishing on,
+    /// and that tolerance looser than both solver tolerances).
+    pub fn identifies(&self) -> bool {
+        self.polish && self.identification_tolerance > self.tol_gap.max(self.tol_feasibility)
     }
 
     /// Sets `check_tolerance`.
