@@ -321,6 +321,10 @@ pub struct DiagonalizationBound {
     /// exactly 0): then the free response is evaluated in real arithmetic, with the same
     /// result bit for bit.
     real: bool,
+    /// When `real`: `Re P`, row-major, and `Re P^-1` transposed (row `j` holds column `j`
+    /// of `P^-1`), so the free response reads both contiguously.
+    p_re: Vec<f64>,
+    p_inv_re_t: Vec<f64>,
 }
 
 impl DiagonalizationBound {
@@ -371,6 +375,16 @@ impl DiagonalizationBound {
             }
         }
         let real = lambda.iter().chain(&p).chain(&p_inv).all(|z| z.im == 0.0);
+        let (p_re, p_inv_re_t) = if real {
+            (
+                p.iter().map(|z| z.re).collect(),
+                (0..q * q)
+                    .map(|jk| p_inv[(jk % q) * q + jk / q].re)
+                    .collect(),
+            )
+        } else {
+            (Vec::new(), Vec::new())
+        };
         Ok(Self {
             q,
             delta_bar: delta[..q].to_vec(),
@@ -379,6 +393,8 @@ impl DiagonalizationBound {
             p_inv,
             forced,
             real,
+            p_re,
+            p_inv_re_t,
         })
     }
 
@@ -411,6 +427,28 @@ impl DiagonalizationBound {
         // `e^(lambda_k t)` and `(e^(Re lambda_k t) - 1) / Re lambda_k` depend on `k` only:
         // computed once per pole (on the stack up to `CACHED` poles).
         const CACHED: usize = 16;
+        if self.real && q <= CACHED {
+            let (mut decay, mut charge) = ([0.0; CACHED], [0.0; CACHED]);
+            for ((d, c), lam) in decay.iter_mut().zip(&mut charge).zip(&self.lambda) {
+                *d = (lam.re * t).exp();
+                *c = (lam.re * t).exp_m1() / lam.re;
+            }
+            let (decay, charge) = (&decay[..q], &charge[..q]);
+            let rows = self.p_re.chunks_exact(q).zip(self.forced.chunks_exact(q));
+            for (out, (p_row, forced_row)) in eps.iter_mut().zip(rows) {
+                let mut free = 0.0;
+                for (p_inv_col, &dj) in self.p_inv_re_t.chunks_exact(q).zip(&self.delta_bar) {
+                    let mut entry = 0.0;
+                    for ((p_ik, d_k), p_inv_kj) in p_row.iter().zip(decay).zip(p_inv_col) {
+                        entry += p_ik * d_k * p_inv_kj;
+                    }
+                    free += entry.abs() * dj;
+                }
+                let forced: f64 = forced_row.iter().zip(charge).map(|(f, c)| f * c).sum();
+                *out = free + forced;
+            }
+            return Ok(());
+        }
         let modes = |k: usize| {
             let lam = self.lambda[k];
             let decay = if lam.im == 0.0 {
@@ -1061,9 +1099,16 @@ mod tests {
 
     #[test]
     fn real_poles_take_the_real_path_with_the_complex_result_bit_for_bit() {
-        for poles in [vec![-20.0, -30.0], vec![-5.0, -40.0, -90.0], vec![-3.0]] {
+        // 17 poles: past the per-pole cache, the general loop's real branch
+        let many: Vec<f64> = (1..=17).map(|k| -f64::from(k)).collect();
+        for poles in [
+            vec![-20.0, -30.0],
+            vec![-5.0, -40.0, -90.0],
+            vec![-3.0],
+            many,
+        ] {
             let gains = ObserverGains::from_real_poles(&poles).unwrap();
-            let real = DiagonalizationBound::new(&gains, &[4.0, 3.0, 2.0, 1.0]).unwrap();
+            let real = DiagonalizationBound::new(&gains, &[1.0; 18]).unwrap();
             assert!(real.real, "{poles:?}");
             let complex = DiagonalizationBound {
                 real: false,
