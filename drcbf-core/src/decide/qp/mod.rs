@@ -840,58 +840,64 @@ impl QpData {
     ) -> Result<SolutionCheck, QpError> {
         check_len("z", self.n, z.len())?;
         check_len("multipliers", self.m, multipliers.len())?;
-        let (n, m) = (self.n, self.m);
+        let n = self.n;
         let mut out = KktResiduals::default();
+        // Rows that add to the stationarity residual: switched on, with a nonzero multiplier
+        // (an inactive row, multiplier exactly zero, adds nothing).
+        let mut pulling = RowSet::empty();
+        for (i, (&l, b)) in multipliers.iter().zip(&self.b).enumerate() {
+            if l != 0.0 && b.is_finite() {
+                pulling.insert(i);
+            }
+        }
         let mut force: f64 = 1.0;
         let (mut quadratic, mut linear, mut objective) = (0.0, 0.0, 0.0);
-        for j in 0..n {
-            let hz: f64 = (0..n).map(|k| self.h[j * n + k] * z[k]).sum();
-            force = force.max(hz.abs()).max(self.c[j].abs());
-            quadratic += 0.5 * z[j] * hz;
-            linear += self.c[j] * z[j];
-            objective += z[j] * (0.5 * hz + self.c[j]);
-        }
-        let cost_scale = 1.0f64.max(quadratic.abs() + linear.abs());
-        let mut gap = 0.0;
-        for j in 0..n {
-            let mut g = self.c[j];
-            let mut scale = self.c[j].abs();
-            for k in 0..n {
-                let t = self.h[j * n + k] * z[k];
-                g += t;
-                scale += t.abs();
-            }
-            for i in 0..m {
-                // An inactive row (multiplier exactly zero) adds nothing.
-                if multipliers[i] == 0.0 || !self.b[i].is_finite() {
-                    continue;
-                }
+        let columns = self.h.chunks_exact(n).zip(&self.c).zip(z);
+        for (j, ((h_row, &cj), &zj)) in columns.enumerate() {
+            // `H z` alone, and `c + H z + A^T lambda` with the size of its terms
+            let (mut g, mut scale) = (cj, cj.abs());
+            let hz: f64 = h_row
+                .iter()
+                .zip(z)
+                .map(|(h, zk)| {
+                    let t = h * zk;
+                    g += t;
+                    scale += t.abs();
+                    t
+                })
+                .sum();
+            force = force.max(hz.abs()).max(cj.abs());
+            quadratic += 0.5 * zj * hz;
+            linear += cj * zj;
+            objective += zj * (0.5 * hz + cj);
+            for i in pulling {
                 let t = self.a[i * n + j] * multipliers[i];
                 g += t;
                 scale += t.abs();
             }
             out.stationarity = nan_max(out.stationarity, g.abs() / scale.max(1.0));
         }
+        let cost_scale = 1.0f64.max(quadratic.abs() + linear.abs());
+        let mut gap = 0.0;
         let mut active = RowSet::empty();
-        for i in 0..m {
-            if !self.b[i].is_finite() {
+        let rows = self.a.chunks_exact(n).zip(&self.b).zip(multipliers);
+        for (i, ((row, &b), &l)) in rows.enumerate() {
+            if !b.is_finite() {
                 continue;
             }
-            let (slack, scale) = self.row_slack(i, z);
+            let (slack, scale) = row_slack(row, b, z);
             if slack <= tolerance * scale {
                 active.insert(i);
             }
-            let lambda = if multipliers[i] == 0.0 {
+            let lambda = if l == 0.0 {
                 0.0
             } else {
-                let row_norm = self.a[i * n..(i + 1) * n]
-                    .iter()
-                    .fold(0.0f64, |acc, v| acc.max(v.abs()));
-                multipliers[i] * row_norm / force
+                let row_norm = row.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                l * row_norm / force
             };
             out.primal = nan_max(out.primal, (-slack).max(0.0) / scale);
             out.dual_sign = nan_max(out.dual_sign, (-lambda).max(0.0));
-            gap += (multipliers[i] * slack).abs();
+            gap += (l * slack).abs();
         }
         out.complementarity = gap / cost_scale;
         Ok(SolutionCheck {
@@ -901,19 +907,21 @@ impl QpData {
         })
     }
 
-    /// `(b_i - A_i z, max(1, |b_i|, sum_j |A_ij z_j|))` for an enabled row.
+    /// [`row_slack`] of enabled row `i`.
     fn row_slack(&self, i: usize, z: &[f64]) -> (f64, f64) {
-        let n = self.n;
-        let row = &self.a[i * n..(i + 1) * n];
-        let mut az = 0.0;
-        let mut size = 0.0;
-        for (a, zj) in row.iter().zip(z) {
-            az += a * zj;
-            size += (a * zj).abs();
-        }
-        let b = self.b[i];
-        (b - az, 1.0f64.max(b.abs()).max(size))
+        row_slack(&self.a[i * self.n..(i + 1) * self.n], self.b[i], z)
     }
+}
+
+/// `(b - a z, max(1, |b|, sum_j |a_j z_j|))` for an enabled row `a z <= b`.
+fn row_slack(row: &[f64], b: f64, z: &[f64]) -> (f64, f64) {
+    let mut az = 0.0;
+    let mut size = 0.0;
+    for (a, zj) in row.iter().zip(z) {
+        az += a * zj;
+        size += (a * zj).abs();
+    }
+    (b - az, 1.0f64.max(b.abs()).max(size))
 }
 
 /// `max` that propagates NaN (so a NaN residual never passes a check).
