@@ -159,8 +159,8 @@ pub struct DenseQp {
     enabled: RowSet,
     /// Working set of the last successful solve (the next solve's start).
     warm: RowSet,
-    /// Cholesky factor `L` of `H`, row-major lower triangle.
-    chol: Vec<f64>,
+    /// Cholesky factor `L` of `H`.
+    chol: Cholesky,
     /// Transformed rows `m_i = L^{-1} a_i`, row-major `m x n`.
     rows: Vec<f64>,
     /// `|m_i|_2`.
@@ -212,7 +212,11 @@ impl DenseQp {
             settings,
             enabled: RowSet::empty(),
             warm: RowSet::empty(),
-            chol: vec![0.0; n * n],
+            chol: Cholesky {
+                l: vec![0.0; n * n],
+                n,
+                diagonal: false,
+            },
             rows: vec![0.0; m * n],
             row_norm: vec![0.0; m],
             x0: vec![0.0; n],
@@ -289,7 +293,7 @@ impl DenseQp {
         let n = self.n;
         let h = data.hessian();
         let scale = (0..n).fold(0.0f64, |acc, j| acc.max(h[j * n + j].abs()));
-        let l = &mut self.chol;
+        let l = &mut self.chol.l;
         l.fill(0.0);
         for j in 0..n {
             let mut d = h[j * n + j];
@@ -309,8 +313,9 @@ impl DenseQp {
                 l[i * n + j] = v / d;
             }
         }
+        self.chol.diagonal = (0..n).all(|i| (0..i).all(|p| l[i * n + p] == 0.0));
         self.x0.copy_from_slice(data.linear());
-        forward(&self.chol, n, &mut self.x0);
+        self.chol.forward(&mut self.x0);
         self.x0.iter_mut().for_each(|v| *v = -*v);
         for i in self.enabled {
             self.transform_row(data, i);
@@ -322,8 +327,8 @@ impl DenseQp {
     fn transform_row(&mut self, data: &QpData, i: usize) {
         let n = self.n;
         let row = &mut self.rows[i * n..(i + 1) * n];
-        row.copy_from_slice(&data.constraints()[i * n..(i + 1) * n]);
-        forward(&self.chol, n, row);
+        self.chol
+            .forward_from(&data.constraints()[i * n..(i + 1) * n], row);
         self.row_norm[i] = norm2(row);
     }
 
@@ -412,7 +417,7 @@ impl DenseQp {
     /// `z = L^{-T} x`.
     fn update_original(&mut self) {
         self.z.copy_from_slice(&self.x);
-        backward_transposed(&self.chol, self.n, &mut self.z);
+        self.chol.backward_transposed(&mut self.z);
     }
 
     /// The most violated enabled row outside the working set (largest distance in the
@@ -763,7 +768,7 @@ impl DenseQp {
         }
         // H dz + A_W^T dl = rhs1, A_W dz = rhs2: with dx = L^T dz, e = L^{-1} rhs1 this is
         // dx + M_W^T dl = e, M_W dx = rhs2, the projection of e onto the affine set
-        forward(&self.chol, n, &mut self.rhs);
+        self.chol.forward(&mut self.rhs);
         project(
             &self.q,
             &self.r_tri,
@@ -773,7 +778,7 @@ impl DenseQp {
             &mut self.scratch,
             &mut self.coef,
         );
-        backward_transposed(&self.chol, n, &mut self.rhs);
+        self.chol.backward_transposed(&mut self.rhs);
         for j in 0..n {
             self.z[j] += self.rhs[j];
         }
@@ -950,25 +955,69 @@ fn project(
     backward(r, n, k, lambda);
 }
 
-/// `v <- L^{-1} v` for the lower triangle `L` (row-major, stride `n`).
-fn forward(l: &[f64], n: usize, v: &mut [f64]) {
-    for i in 0..n {
-        let mut s = v[i];
-        for p in 0..i {
-            s -= l[i * n + p] * v[p];
-        }
-        v[i] = s / l[i * n + i];
-    }
+/// The Cholesky factor `L` of `H = L L^T` (row-major lower triangle, stride `n`), and
+/// whether it is diagonal (a diagonal `H`, as in every controller's QP): then the
+/// triangular solves skip the zeros below the diagonal.
+#[derive(Clone, Debug)]
+struct Cholesky {
+    l: Vec<f64>,
+    n: usize,
+    diagonal: bool,
 }
 
-/// `v <- L^{-T} v` for the lower triangle `L` (row-major, stride `n`).
-fn backward_transposed(l: &[f64], n: usize, v: &mut [f64]) {
-    for i in (0..n).rev() {
-        let mut s = v[i];
-        for p in (i + 1)..n {
-            s -= l[p * n + i] * v[p];
+impl Cholesky {
+    /// `v <- L^{-1} v`.
+    fn forward(&self, v: &mut [f64]) {
+        let (l, n) = (&self.l, self.n);
+        if self.diagonal {
+            for (i, vi) in v[..n].iter_mut().enumerate() {
+                *vi /= l[i * n + i];
+            }
+            return;
         }
-        v[i] = s / l[i * n + i];
+        for i in 0..n {
+            let mut s = v[i];
+            for p in 0..i {
+                s -= l[i * n + p] * v[p];
+            }
+            v[i] = s / l[i * n + i];
+        }
+    }
+
+    /// `out <- L^{-1} v`.
+    fn forward_from(&self, v: &[f64], out: &mut [f64]) {
+        let (l, n) = (&self.l, self.n);
+        if self.diagonal {
+            for (i, (o, vi)) in out[..n].iter_mut().zip(v).enumerate() {
+                *o = vi / l[i * n + i];
+            }
+            return;
+        }
+        for i in 0..n {
+            let mut s = v[i];
+            for p in 0..i {
+                s -= l[i * n + p] * out[p];
+            }
+            out[i] = s / l[i * n + i];
+        }
+    }
+
+    /// `v <- L^{-T} v`.
+    fn backward_transposed(&self, v: &mut [f64]) {
+        let (l, n) = (&self.l, self.n);
+        if self.diagonal {
+            for (i, vi) in v[..n].iter_mut().enumerate() {
+                *vi /= l[i * n + i];
+            }
+            return;
+        }
+        for i in (0..n).rev() {
+            let mut s = v[i];
+            for p in (i + 1)..n {
+                s -= l[p * n + i] * v[p];
+            }
+            v[i] = s / l[i * n + i];
+        }
     }
 }
 
