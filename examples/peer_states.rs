@@ -22,9 +22,10 @@
 //! `min 1/2 z^T H z + c^T z  s.t.  A z <= b` with `z = (u_psi, u_theta, delta)`, and
 //! drcbf's `z`.
 //!
-//! Timed here, each state once per pass, `--passes` passes in state order (so the dense
-//! back-end's warm start carries over from the previous state, as in a control loop),
-//! every call on its own with [`Instant`]:
+//! Timed here, each call below in passes of its own (as each peer is timed in a loop of its
+//! own): a warm-up pass, then `--passes` passes over all states in state order (so the
+//! dense back-end's warm start carries over from the previous state, as in a control
+//! loop), every call on its own with [`Instant`]:
 //!
 //! - `drcbf baseline step`: [`Controller::step`] of the baseline controller: the
 //!   derivative split of the four barriers, the cascade rows, the CLF row, the dense QP
@@ -115,6 +116,28 @@ fn quantiles(times: &mut [f64]) -> (f64, f64) {
     times.sort_by(f64::total_cmp);
     let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize] * 1e6;
     (at(0.5), at(0.9))
+}
+
+/// Times `call` on every case, each call on its own with [`Instant`]: a warm-up pass,
+/// then `passes` timed passes in state order (seconds per call). `call` is told whether
+/// its pass is timed.
+fn timed(
+    cases: &[Case],
+    passes: usize,
+    mut call: impl FnMut(&Case, bool) -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<Vec<f64>, Box<dyn std::error::Error>> {
+    let mut times = Vec::with_capacity(passes * cases.len());
+    for pass in 0..=passes {
+        for case in cases {
+            let clock = Instant::now();
+            call(case, pass > 0)?;
+            let elapsed = clock.elapsed().as_secs_f64();
+            if pass > 0 {
+                times.push(elapsed);
+            }
+        }
+    }
+    Ok(times)
 }
 
 /// One state of the comparison.
@@ -218,51 +241,45 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut data = QpData::new(3, 5)?;
     data.set_hessian_diagonal(&[1.0, 1.0, params.slack_weight])?;
     let mut z = [0.0; 3];
-    let mut times: [Vec<f64>; 4] = Default::default();
+    // Each call in passes of its own over all states, as each peer is timed in a loop of
+    // its own (interleaved, every step would follow a Clarabel solve and find the caches
+    // and branch predictors filled by it).
     let (mut fallbacks, mut max_dev) = (0usize, 0.0_f64);
-    for pass in 0..=args.passes {
-        for case in &cases {
-            t += timing.sample_time;
-            let clock = Instant::now();
-            let u0 = base.step(t, &case.x)?.u[0];
-            let baseline = clock.elapsed().as_secs_f64();
-            let clock = Instant::now();
-            let solved = drcbf.step(t, &case.x)?.status.is_solved();
-            let drcbf_step = clock.elapsed().as_secs_f64();
-            let clock = Instant::now();
-            load(
-                &mut data,
-                &box_rows(&uav, k, &case.x),
-                case.gain,
-                case.bound,
-            );
-            dense.solve(&data, &mut z)?;
-            let dense_qp = clock.elapsed().as_secs_f64();
-            max_dev = max_dev
-                .max((z[0] - case.z[0]).abs())
-                .max((u0 - case.z[0]).abs());
-            let clock = Instant::now();
-            load(
-                &mut data,
-                &box_rows(&uav, k, &case.x),
-                case.gain,
-                case.bound,
-            );
-            clarabel.solve(&data, &mut z)?;
-            let clarabel_qp = clock.elapsed().as_secs_f64();
-            max_dev = max_dev.max((z[0] - case.z[0]).abs());
-            // pass 0 warms up
-            if pass > 0 {
-                fallbacks += usize::from(!solved);
-                for (v, s) in times
-                    .iter_mut()
-                    .zip([baseline, drcbf_step, dense_qp, clarabel_qp])
-                {
-                    v.push(s);
-                }
-            }
-        }
-    }
+    let baseline = timed(&cases, args.passes, |case, _| {
+        t += timing.sample_time;
+        let u0 = base.step(t, &case.x)?.u[0];
+        max_dev = max_dev.max((u0 - case.z[0]).abs());
+        Ok(())
+    })?;
+    let drcbf_step = timed(&cases, args.passes, |case, counted| {
+        t += timing.sample_time;
+        let solved = drcbf.step(t, &case.x)?.status.is_solved();
+        fallbacks += usize::from(counted && !solved);
+        Ok(())
+    })?;
+    let dense_qp = timed(&cases, args.passes, |case, _| {
+        load(
+            &mut data,
+            &box_rows(&uav, k, &case.x),
+            case.gain,
+            case.bound,
+        );
+        dense.solve(&data, &mut z)?;
+        max_dev = max_dev.max((z[0] - case.z[0]).abs());
+        Ok(())
+    })?;
+    let clarabel_qp = timed(&cases, args.passes, |case, _| {
+        load(
+            &mut data,
+            &box_rows(&uav, k, &case.x),
+            case.gain,
+            case.bound,
+        );
+        clarabel.solve(&data, &mut z)?;
+        max_dev = max_dev.max((z[0] - case.z[0]).abs());
+        Ok(())
+    })?;
+    let mut times = [baseline, drcbf_step, dense_qp, clarabel_qp];
     let names = [
         "drcbf baseline step",
         "drcbf DRCBF step",

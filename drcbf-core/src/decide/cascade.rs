@@ -180,9 +180,8 @@ impl Cascade {
         let k = self.coefficients();
         row.phi0 = (0..k.len()).map(|j| k[j] * split.derivative(j)).sum();
         row.mu = (1..k.len()).map(|j| k[j] * split.gamma[j]).sum();
-        row.phi1.iter_mut().for_each(|v| *v = 0.0);
-        for (dst, src) in row.phi1.iter_mut().zip(&split.beta_u) {
-            *dst = *src;
+        for (j, dst) in row.phi1.iter_mut().enumerate() {
+            *dst = split.beta_u.get(j).copied().unwrap_or(0.0);
         }
         Ok(())
     }

@@ -120,13 +120,17 @@ impl Problem {
     ) -> Result<(), QpError> {
         let m = self.model.input_dim();
         let n = self.data.n_vars();
-        for (k, report) in barriers.iter().enumerate() {
-            let c = &mut self.coeffs[..n];
-            c.iter_mut().for_each(|v| *v = 0.0);
-            for (dst, src) in c.iter_mut().zip(&report.row.phi1) {
-                *dst = -src;
+        // The barrier rows come first (`Problem::new` sized the data for them): the
+        // coefficients `-phi_1` then 0 for the slack, bound `phi_0 - mu`.
+        let a = self.data.constraints_mut();
+        for (row, report) in a.chunks_exact_mut(n).zip(barriers) {
+            for (j, dst) in row.iter_mut().enumerate() {
+                *dst = report.row.phi1.get(j).map_or(0.0, |v| -v);
             }
-            self.data.set_row(k, c, report.row.phi0 - report.row.mu)?;
+        }
+        let b = self.data.bounds_mut();
+        for (bound, report) in b.iter_mut().zip(barriers) {
+            *bound = report.row.phi0 - report.row.mu;
         }
         if let (true, Some(row)) = (self.clf, clf) {
             let c = &mut self.coeffs[..n];
