@@ -1094,7 +1094,9 @@ enum Scaling {
 }
 
 /// Clarabel's settings for these problems: the solver tolerances of `settings`, or for an
-/// identification attempt `identification` as gap and residual tolerance.
+/// identification attempt `identification` as gap and residual tolerance and no
+/// iterative refinement of the Newton steps (the polish solves the KKT system of the
+/// active set it shows; the later attempts keep the refinement).
 fn clarabel_settings(
     settings: &QpSettings,
     identification: Option<f64>,
@@ -1115,6 +1117,7 @@ fn clarabel_settings(
         .input_sparse_dropzeros(false)
         .equilibrate_enable(false)
         .direct_solve_method("qdldl".to_string())
+        .iterative_refinement_enable(identification.is_none())
         .build()
         .map_err(|e| QpError::Backend(e.to_string()))
 }
