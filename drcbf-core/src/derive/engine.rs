@@ -232,6 +232,7 @@ impl Engine {
             error_monomial,
             input_var,
             input_monomial,
+            width,
             table_len: (order + 1) * width,
             basis: basis.clone(),
         };
@@ -393,12 +394,12 @@ impl Engine {
     /// [`Engine::kinds`].
     pub(super) fn row(&self, slot: usize, i: usize) -> &[f64] {
         let Layout {
-            order,
+            width,
             table_len,
             ref basis,
             ..
         } = self.layout;
-        let start = slot * table_len + i * (table_len / (order + 1));
+        let start = slot * table_len + i * width;
         let tables = match &self.plan {
             Planning::Ready(plan) if self.ran_plan => &plan.registers,
             _ => &self.tables,
@@ -445,7 +446,9 @@ pub(super) struct Layout {
     input_var: Vec<Option<usize>>,
     /// The monomial of each input in the ring, if the input is a variable.
     input_monomial: Vec<Option<usize>>,
-    /// `(order + 1) block_len(order)`: the length of one barrier's table.
+    /// `block_len(order)`: the length of one order's row of a table.
+    width: usize,
+    /// `(order + 1) width`: the length of one barrier's table.
     table_len: usize,
     basis: Basis,
 }
