@@ -339,12 +339,12 @@ impl DenseQp {
         let (n, k) = (self.n, self.k);
         let v = &self.rows[i * n..(i + 1) * n];
         self.step.copy_from_slice(v);
-        self.coef[..k].fill(0.0);
+        let coef = &mut self.coef[..k];
+        coef.fill(0.0);
         for _ in 0..2 {
-            for t in 0..k {
-                let q = &self.q[t * n..(t + 1) * n];
+            for (q, c) in self.q[..k * n].chunks_exact(n).zip(coef.iter_mut()) {
                 let dot = dot(q, &self.step);
-                self.coef[t] += dot;
+                *c += dot;
                 self.step
                     .iter_mut()
                     .zip(q)
@@ -935,22 +935,19 @@ fn project(
         b[t] = s / r[t * n + t];
     }
     // g = Q^T x, with a second pass for the part left by rounding
-    for t in 0..k {
-        lambda[t] = 0.0;
-    }
+    let (basis, lambda_w, b_w) = (&q[..k * n], &mut lambda[..k], &b[..k]);
+    lambda_w.fill(0.0);
     for _ in 0..2 {
-        for t in 0..k {
-            let qt = &q[t * n..(t + 1) * n];
+        for (qt, l) in basis.chunks_exact(n).zip(lambda_w.iter_mut()) {
             let g = dot(qt, x);
-            lambda[t] += g;
+            *l += g;
             x.iter_mut().zip(qt).for_each(|(xj, qj)| *xj -= g * qj);
         }
     }
     // x = (I - Q Q^T) x_in + Q v, lambda = R^{-1} (g - v)
-    for t in 0..k {
-        let qt = &q[t * n..(t + 1) * n];
-        x.iter_mut().zip(qt).for_each(|(xj, qj)| *xj += b[t] * qj);
-        lambda[t] -= b[t];
+    for ((qt, l), &bt) in basis.chunks_exact(n).zip(lambda_w.iter_mut()).zip(b_w) {
+        x.iter_mut().zip(qt).for_each(|(xj, qj)| *xj += bt * qj);
+        *l -= bt;
     }
     backward(r, n, k, lambda);
 }
