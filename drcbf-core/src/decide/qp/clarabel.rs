@@ -51,9 +51,10 @@
 //! * an unboundedness ray is projected onto the null space of `H` and must satisfy
 //!   `c^T x < 0`, `A x <= 0`;
 //! * with `polish` on, the first attempt runs at the looser
-//!   [`QpSettings::identification_tolerance`] (a second Clarabel solver, built with those
-//!   tolerances): an interior-point iterate that shows the active set is enough for the
-//!   polish, which then solves its KKT system exactly. Its answer passes the same checks as
+//!   [`QpSettings::identification_tolerance`], without iterative refinement of the Newton
+//!   steps (a second Clarabel solver, built with those settings): an interior-point
+//!   iterate that shows the active set is enough for the polish, which then solves its
+//!   KKT system exactly. Its answer passes the same checks as
 //!   any other; if it fails them, the attempts at the solver tolerances follow;
 //! * anything else triggers another attempt with other scalings: after a false
 //!   certificate a larger `sigma`; after an iterate that stalled, the `sigma` its size

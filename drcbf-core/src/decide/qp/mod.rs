@@ -1098,8 +1098,8 @@ pub struct QpSettings {
     /// Infeasibility-test tolerance of the solver (in (0, 1)).
     pub tol_infeasibility: f64,
     /// Gap and residual tolerance of Clarabel's first attempt when `polish` is on and this
-    /// is looser than `tol_gap` and `tol_feasibility` (in (0, 1)). That attempt only has to
-    /// show the active set: the polish solves its KKT system exactly, and the answer is
+    /// is looser than `tol_gap` and `tol_feasibility` (in (0, 1)); that attempt also skips
+    /// the iterative refinement of its Newton steps. It only has to show the active set: the polish solves its KKT system exactly, and the answer is
     /// returned only if it passes the same acceptance checks as any other. If it does not,
     /// the attempts at `tol_gap` and `tol_feasibility` follow as if it had not been made
     /// (up to `max_attempts` of them).
