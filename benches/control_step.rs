@@ -86,30 +86,28 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
     let timing = Timing::fast();
     // A state on the way along the path, after the observers have converged.
     let x = [-120.0, 12.0, 0.3, 10.0, 1.2];
-    let mut ctl = drcbf::robots::uav::controller(Run::Drcbf, &params, &timing).unwrap();
-    ctl.start(0.0, &params.x0).unwrap();
+    // The step with the dense back-end (what `Auto` picks here) and with Clarabel.
+    let [mut ctl, mut forced] = [QpBackend::Auto, QpBackend::Clarabel].map(|backend| {
+        let mut ctl = drcbf::robots::uav::controller_builder(Run::Drcbf, &params, &timing, None)
+            .unwrap()
+            .qp_backend(backend)
+            .build()
+            .unwrap();
+        ctl.start(0.0, &params.x0).unwrap();
+        ctl
+    });
     let mut t = 1.0;
-    c.bench_function("step/uav_drcbf_full", |b| {
-        b.iter(|| {
-            t += 1e-3;
-            black_box(ctl.step(t, black_box(&x)).unwrap().u[0])
-        })
-    });
-
-    // The same step with the QP solved by Clarabel.
-    let mut forced = drcbf::robots::uav::controller_builder(Run::Drcbf, &params, &timing, None)
-        .unwrap()
-        .qp_backend(QpBackend::Clarabel)
-        .build()
-        .unwrap();
-    forced.start(0.0, &params.x0).unwrap();
-    let mut t_forced = 1.0;
-    c.bench_function("step/uav_drcbf_clarabel", |b| {
-        b.iter(|| {
-            t_forced += 1e-3;
-            black_box(forced.step(t_forced, black_box(&x)).unwrap().u[0])
-        })
-    });
+    for (name, ctl) in [
+        ("step/uav_drcbf_full", &mut ctl),
+        ("step/uav_drcbf_clarabel", &mut forced),
+    ] {
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                t += 1e-3;
+                black_box(ctl.step(t, black_box(&x)).unwrap().u[0])
+            })
+        });
+    }
 
     // The whole estimation stage of the controller (both channels' observers, bounds,
     // saturation and the alarm check), at the same state.

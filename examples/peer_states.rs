@@ -257,29 +257,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         fallbacks += usize::from(counted && !solved);
         Ok(())
     })?;
-    let dense_qp = timed(&cases, args.passes, |case, _| {
-        load(
-            &mut data,
-            &box_rows(&uav, k, &case.x),
-            case.gain,
-            case.bound,
-        );
-        dense.solve(&data, &mut z)?;
-        max_dev = max_dev.max((z[0] - case.z[0]).abs());
-        Ok(())
-    })?;
-    let clarabel_qp = timed(&cases, args.passes, |case, _| {
-        load(
-            &mut data,
-            &box_rows(&uav, k, &case.x),
-            case.gain,
-            case.bound,
-        );
-        clarabel.solve(&data, &mut z)?;
-        max_dev = max_dev.max((z[0] - case.z[0]).abs());
-        Ok(())
-    })?;
-    let mut times = [baseline, drcbf_step, dense_qp, clarabel_qp];
+    let mut times = vec![baseline, drcbf_step];
+    for solver in [&mut dense as &mut dyn QpSolver, &mut clarabel] {
+        times.push(timed(&cases, args.passes, |case, _| {
+            load(
+                &mut data,
+                &box_rows(&uav, k, &case.x),
+                case.gain,
+                case.bound,
+            );
+            solver.solve(&data, &mut z)?;
+            max_dev = max_dev.max((z[0] - case.z[0]).abs());
+            Ok(())
+        })?);
+    }
     let names = [
         "drcbf baseline step",
         "drcbf DRCBF step",

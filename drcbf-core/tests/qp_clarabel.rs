@@ -136,6 +136,26 @@ fn check(solver: &mut ClarabelQp, p: &Dense, feasible: bool, tally: &mut Tally) 
     }
 }
 
+/// `count` reference problems with their verdict (feasible or not); those within 1e-6 of
+/// the boundary are left out and counted as skipped.
+fn classified_reference_problems(
+    rng: &mut Rng,
+    count: usize,
+    tally: &mut Tally,
+) -> Vec<(Dense, bool)> {
+    let mut problems = Vec::new();
+    for _ in 0..count {
+        let p = reference_problem(rng);
+        let margin = reference_margin(&p);
+        if margin.abs() < 1e-6 {
+            tally.skipped += 1;
+        } else {
+            problems.push((p, margin > 0.0));
+        }
+    }
+    problems
+}
+
 // ---------------------------------------------------------------------------------------
 // tests against the reference
 
@@ -144,14 +164,8 @@ fn reference_uav_problems_match_the_enumeration() {
     let mut rng = Rng(7);
     let mut solver = ClarabelQp::new(3, 5, QpSettings::default()).unwrap();
     let mut tally = Tally::default();
-    for _ in 0..3000 {
-        let p = reference_problem(&mut rng);
-        let margin = reference_margin(&p);
-        if margin.abs() < 1e-6 {
-            tally.skipped += 1;
-            continue;
-        }
-        check(&mut solver, &p, margin > 0.0, &mut tally);
+    for (p, feasible) in classified_reference_problems(&mut rng, 3000, &mut tally) {
+        check(&mut solver, &p, feasible, &mut tally);
     }
     assert!(tally.feasible > 1500 && tally.infeasible > 300, "{tally:?}");
 }
@@ -214,14 +228,8 @@ fn a_failed_identification_attempt_is_followed_by_full_attempts() {
     let mut solver = ClarabelQp::new(3, 5, loose).unwrap();
     let mut tally = Tally::default();
     let mut followed = 0;
-    for _ in 0..2000 {
-        let p = reference_problem(&mut rng);
-        let margin = reference_margin(&p);
-        if margin.abs() < 1e-6 {
-            tally.skipped += 1;
-            continue;
-        }
-        check(&mut solver, &p, margin > 0.0, &mut tally);
+    for (p, feasible) in classified_reference_problems(&mut rng, 2000, &mut tally) {
+        check(&mut solver, &p, feasible, &mut tally);
         let mut z = [0.0; 3];
         if let Ok(report) = solver.solve(&p.to_data(), &mut z) {
             followed += usize::from(report.attempts > 1);

@@ -965,33 +965,25 @@ struct Cholesky {
 impl Cholesky {
     /// `v <- L^{-1} v`.
     fn forward(&self, v: &mut [f64]) {
-        let (l, n) = (&self.l, self.n);
-        if self.diagonal {
-            for (i, vi) in v[..n].iter_mut().enumerate() {
-                *vi /= l[i * n + i];
-            }
-            return;
-        }
-        for i in 0..n {
-            let mut s = v[i];
-            for p in 0..i {
-                s -= l[i * n + p] * v[p];
-            }
-            v[i] = s / l[i * n + i];
-        }
+        self.forward_with(v, |out, i| out[i]);
     }
 
     /// `out <- L^{-1} v`.
     fn forward_from(&self, v: &[f64], out: &mut [f64]) {
+        self.forward_with(out, |_, i| v[i]);
+    }
+
+    /// `out <- L^{-1} v` with `v_i = entry(out, i)`, read before `out_i` is written.
+    fn forward_with(&self, out: &mut [f64], entry: impl Fn(&[f64], usize) -> f64) {
         let (l, n) = (&self.l, self.n);
         if self.diagonal {
-            for (i, (o, vi)) in out[..n].iter_mut().zip(v).enumerate() {
-                *o = vi / l[i * n + i];
+            for i in 0..n {
+                out[i] = entry(out, i) / l[i * n + i];
             }
             return;
         }
         for i in 0..n {
-            let mut s = v[i];
+            let mut s = entry(out, i);
             for p in 0..i {
                 s -= l[i * n + p] * out[p];
             }
@@ -1003,8 +995,8 @@ impl Cholesky {
     fn backward_transposed(&self, v: &mut [f64]) {
         let (l, n) = (&self.l, self.n);
         if self.diagonal {
-            for (i, vi) in v[..n].iter_mut().enumerate() {
-                *vi /= l[i * n + i];
+            for i in 0..n {
+                v[i] /= l[i * n + i];
             }
             return;
         }
