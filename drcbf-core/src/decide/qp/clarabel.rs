@@ -1,10 +1,11 @@
 //! The Clarabel back-end of [`QpSolver`].
 //!
 //! Clarabel solves `min 1/2 z^T P z + q^T z  s.t.  A z + s = b, s >= 0` by a homogeneous
-//! interior-point method. [`ClarabelQp`] builds its Clarabel solvers once per problem size, with a
-//! fixed dense pattern (upper triangle of `P`, all of `A`, explicit zeros kept, presolve and
-//! Clarabel's own equilibration off), and each [`QpSolver::solve`] overwrites its data in
-//! place through `update_P`, `update_q`, `update_A` and `update_b`.
+//! interior-point method. [`ClarabelQp`] builds its Clarabel solvers once per problem
+//! size, with a fixed dense pattern (upper triangle of `P`, all of `A`, explicit zeros
+//! kept, presolve and Clarabel's own equilibration off), and each [`QpSolver::solve`]
+//! overwrites their data in place through `update_P`, `update_q`, `update_A` and
+//! `update_b`.
 //!
 //! # Why Clarabel's own equilibration is off
 //!
@@ -54,8 +55,8 @@
 //!   [`QpSettings::identification_tolerance`], without iterative refinement of the Newton
 //!   steps (a second Clarabel solver, built with those settings): an interior-point
 //!   iterate that shows the active set is enough for the polish, which then solves its
-//!   KKT system exactly. Its answer passes the same checks as
-//!   any other; if it fails them, the attempts at the solver tolerances follow;
+//!   KKT system exactly. Its answer passes the same checks as any other; if it fails
+//!   them, the attempts at the solver tolerances follow;
 //! * anything else triggers another attempt with other scalings: after a false
 //!   certificate a larger `sigma`; after an iterate that stalled, the `sigma` its size
 //!   suggests; after a "solved" point that fails the row-by-row check (typically an
