@@ -1099,10 +1099,11 @@ pub struct QpSettings {
     pub tol_infeasibility: f64,
     /// Gap and residual tolerance of Clarabel's first attempt when `polish` is on and this
     /// is looser than `tol_gap` and `tol_feasibility` (in (0, 1)); that attempt also skips
-    /// the iterative refinement of its Newton steps. It only has to show the active set: the polish solves its KKT system exactly, and the answer is
-    /// returned only if it passes the same acceptance checks as any other. If it does not,
-    /// the attempts at `tol_gap` and `tol_feasibility` follow as if it had not been made
-    /// (up to `max_attempts` of them).
+    /// the iterative refinement of its Newton steps. It only has to show the active set:
+    /// the polish solves its KKT system exactly, and the answer is returned only if it
+    /// passes the same acceptance checks as any other. If it does not, the attempts at
+    /// `tol_gap` and `tol_feasibility` follow as if it had not been made (up to
+    /// `max_attempts` of them).
     pub identification_tolerance: f64,
     /// Acceptance bound on the relative constraint violation of a returned solution, row by
     /// row (in (0, 1)). Kept tight: a barrier row is a safety condition.
@@ -1648,6 +1649,22 @@ mod tests {
         );
         assert!(QpSettings::default().with_active_tolerance(0.0).is_ok());
         assert!(QpSettings::default().with_max_attempts(0).is_err());
+        for bad in [0.0, 1.0, f64::NAN] {
+            let err = QpSettings::default()
+                .with_identification_tolerance(bad)
+                .unwrap_err();
+            assert!(
+                matches!(
+                    err,
+                    QpError::InvalidParameter {
+                        name: "identification_tolerance",
+                        ..
+                    }
+                ),
+                "{err:?}"
+            );
+        }
+        assert!(!QpSettings::default().with_polish(false).identifies());
         let s = QpSettings::default()
             .with_polish(false)
             .with_equilibration_iterations(0);
