@@ -318,8 +318,8 @@ pub struct DiagonalizationBound {
     /// `|P_ik| |P^-1_(k,q)| delta_q`, row-major `(i, k)`.
     forced: Vec<f64>,
     /// Whether every pole and every entry of `P` and `P^-1` is real (imaginary part
-    /// exactly 0): then the free response is evaluated in real arithmetic, with the same
-    /// result bit for bit.
+    /// exactly 0): then, up to 16 poles, the free response is evaluated in real
+    /// arithmetic, with the complex path's result bit for bit.
     real: bool,
     /// When `real`: `Re P`, row-major, and `Re P^-1` transposed (row `j` holds column `j`
     /// of `P^-1`), so the free response reads both contiguously.
@@ -466,22 +466,11 @@ impl DiagonalizationBound {
         for (i, out) in eps.iter_mut().enumerate() {
             let mut free = 0.0;
             for (j, &dj) in self.delta_bar.iter().enumerate() {
-                let magnitude = if self.real {
-                    // (a + 0i)(b + 0i) = ab + 0i and |x + 0i| = |x|: the complex sum below
-                    // with every imaginary part 0.
-                    let mut entry = 0.0;
-                    for k in 0..q {
-                        entry += self.p[i * q + k].re * mode(k).0.re * self.p_inv[k * q + j].re;
-                    }
-                    entry.abs()
-                } else {
-                    let mut entry = Complex::new(0.0, 0.0);
-                    for k in 0..q {
-                        entry += self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
-                    }
-                    entry.norm()
-                };
-                free += magnitude * dj;
+                let mut entry = Complex::new(0.0, 0.0);
+                for k in 0..q {
+                    entry += self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
+                }
+                free += entry.norm() * dj;
             }
             let forced: f64 = (0..q).map(|k| self.forced[i * q + k] * mode(k).1).sum();
             *out = free + forced;
@@ -1099,16 +1088,9 @@ mod tests {
 
     #[test]
     fn real_poles_take_the_real_path_with_the_complex_result_bit_for_bit() {
-        // 17 poles: past the per-pole cache, the general loop's real branch
-        let many: Vec<f64> = (1..=17).map(|k| -f64::from(k)).collect();
-        for poles in [
-            vec![-20.0, -30.0],
-            vec![-5.0, -40.0, -90.0],
-            vec![-3.0],
-            many,
-        ] {
+        for poles in [vec![-20.0, -30.0], vec![-5.0, -40.0, -90.0], vec![-3.0]] {
             let gains = ObserverGains::from_real_poles(&poles).unwrap();
-            let real = DiagonalizationBound::new(&gains, &[1.0; 18]).unwrap();
+            let real = DiagonalizationBound::new(&gains, &[4.0, 3.0, 2.0, 1.0]).unwrap();
             assert!(real.real, "{poles:?}");
             let complex = DiagonalizationBound {
                 real: false,
