@@ -61,6 +61,11 @@ fn numbers(s: &Split) -> Vec<f64> {
 
 /// Splits of every barrier of `sys` at `x`, by the plan and by the generic expansion:
 /// equal as numbers, and the plan in use.
+/// [`same_split`] through a new derivation.
+fn same_split_fresh<Sys: System>(sys: &Sys, x: &[f64], y: &[f64]) {
+    same_split(sys, &mut Derivation::new(sys).unwrap(), x, y);
+}
+
 fn same_split<Sys: System>(sys: &Sys, planned: &mut Derivation<Sys>, x: &[f64], y: &[f64]) {
     let model = Sys::MODEL;
     let est = estimates(model.disturbances.len(), 8, y);
@@ -107,15 +112,12 @@ proptest! {
     fn plans_equal_the_generic_expansion_on_every_elementary_function(
         x in state(3), y in ys(),
     ) {
-        let sys = Everything::default();
-        let mut d = Derivation::new(&sys).unwrap();
-        same_split(&sys, &mut d, &x, &y);
+        same_split_fresh(&Everything::default(), &x, &y);
     }
 
     #[test]
     fn plans_equal_the_generic_expansion_at_r6(x in state(6), y in ys()) {
-        let mut d = Derivation::new(&Chain6).unwrap();
-        same_split(&Chain6, &mut d, &x, &y);
+        same_split_fresh(&Chain6, &x, &y);
     }
 
     #[test]
@@ -123,18 +125,12 @@ proptest! {
         x in state(8), y in ys(), scale in 1.0..60.0f64,
     ) {
         let xs: Vec<f64> = x.iter().map(|v| v * scale).collect();
-        let uav = Uav::default();
-        same_split(&uav, &mut Derivation::new(&uav).unwrap(), &xs[..5], &y);
-        let uni = Unicycle::default();
-        same_split(&uni, &mut Derivation::new(&uni).unwrap(), &x[..3], &y);
-        let mov = MovingObstacle::default();
-        same_split(&mov, &mut Derivation::new(&mov).unwrap(), &x[..7], &y);
-        let acc = Acc::default();
-        same_split(&acc, &mut Derivation::new(&acc).unwrap(), &xs[..2], &y);
-        let quad = PlanarQuadrotor::default();
-        same_split(&quad, &mut Derivation::new(&quad).unwrap(), &x[..6], &y);
-        let joint = FlexibleJoint::default();
-        same_split(&joint, &mut Derivation::new(&joint).unwrap(), &x[..4], &y);
+        same_split_fresh(&Uav::default(), &xs[..5], &y);
+        same_split_fresh(&Unicycle::default(), &x[..3], &y);
+        same_split_fresh(&MovingObstacle::default(), &x[..7], &y);
+        same_split_fresh(&Acc::default(), &xs[..2], &y);
+        same_split_fresh(&PlanarQuadrotor::default(), &x[..6], &y);
+        same_split_fresh(&FlexibleJoint::default(), &x[..4], &y);
     }
 }
 
