@@ -14,8 +14,7 @@ use quote::{format_ident, quote};
 use syn::ext::IdentExt;
 use syn::{Ident, LitStr};
 
-use crate::check::Analysis;
-use crate::expr::{Const, Kind, Node, Op, Var};
+use drcbf_grammar::{Analysis, Const, Kind, Node, Op, Var};
 
 const ADD: u8 = 1;
 const MUL: u8 = 2;

@@ -1,6 +1,6 @@
 //! The declaration front end never panics: random and mutated token streams go through
-//! the whole pipeline (`syn::parse2` into [`Declaration`], [`analyze`], [`expand`]) and
-//! each ends in success or in compile errors, never in a panic.
+//! the whole pipeline (`syn::parse2` into [`Declaration`], then [`analyze`]) and each
+//! ends in success or in compile errors, never in a panic.
 //!
 //! The mutations start from valid declarations and act on the token tree at any depth:
 //! delete, duplicate, swap with the next sibling, replace by a random identifier, literal
@@ -15,7 +15,6 @@ use proptest::prelude::*;
 
 use crate::check::analyze;
 use crate::check::tests::UAV;
-use crate::expand::expand;
 use crate::parse::Declaration;
 
 const UNICYCLE: &str = "/// A unicycle.
@@ -304,10 +303,7 @@ fn front_end(tokens: TokenStream) -> Result<(), usize> {
         Err(e) => return Err(check_error(e)),
     };
     match analyze(declaration) {
-        Ok(analysis) => {
-            let _code: TokenStream = expand(&analysis);
-            Ok(())
-        }
+        Ok(_analysis) => Ok(()),
         Err(e) => Err(check_error(e)),
     }
 }

@@ -83,31 +83,47 @@ pub enum Const {
 /// The elementary functions of one argument.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Func1 {
+    /// `a.sqrt()`
     Sqrt,
+    /// `a.exp()`
     Exp,
+    /// `a.ln()`
     Ln,
+    /// `a.sin()`
     Sin,
+    /// `a.cos()`
     Cos,
+    /// `a.tan()`
     Tan,
+    /// `a.atan()`
     Atan,
+    /// `a.sinh()`
     Sinh,
+    /// `a.cosh()`
     Cosh,
+    /// `a.tanh()`
     Tanh,
 }
 
 /// The elementary functions of two arguments (`a.f(b)`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Func2 {
+    /// `a.atan2(b)`: the angle of the point `(b, a)`.
     Atan2,
+    /// `a.hypot(b)`: `sqrt(a^2 + b^2)`.
     Hypot,
 }
 
 /// The four arithmetic operations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Op {
+    /// `a + b`
     Add,
+    /// `a - b`
     Sub,
+    /// `a * b`
     Mul,
+    /// `a / b`
     Div,
 }
 
