@@ -29,15 +29,21 @@
 //!   closure must contain a state with a non-zero entry of `g`; otherwise the barrier
 //!   has no finite input relative degree;
 //! - `powi` takes an integer literal, `powf` a constant exponent.
+//!
+//! Each rule is one function over a shared context ([`Checker`]: the names declared, what
+//! earlier rules found, the errors), as serde_derive's `internals::check` does it;
+//! [`analyze`] runs them in turn, and the errors come in the order the rules find them.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::{BTreeSet, HashMap, HashSet};
 
 use quote::ToTokens;
 use syn::ext::IdentExt;
-use syn::{Attribute, Ident, Visibility};
+use syn::{Attribute, Expr, Ident, Visibility};
 
 use crate::expr::{Entity, Kind, Loc, Lowerer, Node, Op, Scope, Var};
-use crate::parse::{Declaration, Equation, SectionBody};
+use crate::parse::{
+    BarrierDef, Declaration, DisturbanceDecl, Equation, Named, Param, Section, SectionBody,
+};
 
 /// Collects errors and reports them together (as serde_derive's `Ctxt`).
 #[derive(Default)]
@@ -215,49 +221,209 @@ fn name_of(ident: &Ident) -> String {
     ident.unraw().to_string()
 }
 
-/// A name being declared, for the duplicate check.
-struct Declared<'a> {
-    ident: &'a Ident,
-    entity: Entity,
+/// The sections of a declaration, each taken at its first occurrence.
+#[derive(Default)]
+struct Sections {
+    /// The keywords of the sections present.
+    seen: HashSet<String>,
+    params: Vec<Param>,
+    /// The `states` keyword, for spans, and the declared states.
+    states: Option<(Ident, Vec<Named>)>,
+    /// The `inputs` keyword, for spans, and the declared inputs.
+    inputs: Option<(Ident, Vec<Named>)>,
+    disturbances: Vec<DisturbanceDecl>,
+    dynamics: Vec<Equation>,
+    barriers: Vec<BarrierDef>,
+    /// The `lyapunov` keyword, for spans, and the function.
+    lyapunov: Option<(Ident, Box<Expr>)>,
+}
+
+impl Sections {
+    fn states(&self) -> &[Named] {
+        self.states.as_ref().map_or(&[], |(_, s)| s)
+    }
+
+    fn inputs(&self) -> &[Named] {
+        self.inputs.as_ref().map_or(&[], |(_, i)| i)
+    }
+}
+
+/// What the rules share (as serde_derive's `internals::check` passes its container): the
+/// names the declaration declares, what earlier rules found, and the errors.
+struct Checker<'a> {
+    cx: Ctxt,
+    /// Every declared name and what it is (the first declaration wins).
+    scope: Scope,
+    /// Parameters, states, inputs, disturbances and barriers without the duplicates, in
+    /// declaration order; a variable's index is its position here.
+    params: Vec<&'a Param>,
+    states: Vec<Ident>,
+    inputs: Vec<Ident>,
+    dists: Vec<&'a DisturbanceDecl>,
+    barriers: Vec<&'a BarrierDef>,
+    /// The state each disturbance enters (`None`: an unknown state, already reported).
+    channels: Vec<Option<usize>>,
+    /// Whether each state has an equation.
+    defined: Vec<bool>,
+    /// Whether each disturbance occurs in its own channel.
+    dist_seen: Vec<bool>,
+    /// No error in the dynamics: `f` and `g` are right, so reachability can be checked.
+    dynamics_ok: bool,
+}
+
+impl Checker<'_> {
+    /// The index of the state named `ident`.
+    fn state_index(&self, ident: &Ident) -> Option<usize> {
+        let n = name_of(ident);
+        self.states.iter().position(|s| name_of(s) == n)
+    }
+
+    /// `"; did you mean `px`?"` for a misspelt state, or nothing.
+    fn state_hint(&self, ident: &Ident) -> String {
+        let names: Vec<String> = self.states.iter().map(name_of).collect();
+        crate::expr::closest(&name_of(ident), names.iter())
+            .map(|c| format!("; did you mean `{c}`?"))
+            .unwrap_or_default()
+    }
+
+    /// The declared name of `v`.
+    fn var_name(&self, v: Var) -> String {
+        let ident = match v {
+            Var::Param(i) => self.params.get(i).map(|p| &p.name),
+            Var::State(i) => self.states.get(i),
+            Var::Input(i) => self.inputs.get(i),
+            Var::Dist(i) => self.dists.get(i).map(|d| &d.name),
+        };
+        ident.map(name_of).unwrap_or_default()
+    }
+
+    /// Declares `ident` as `entity`, unless the name is reserved or already declared.
+    fn declare(&mut self, ident: &Ident, entity: Entity) -> bool {
+        let n = name_of(ident);
+        if n == "PI" || n == "E" {
+            self.cx.error_spanned(
+                ident,
+                format!("`{n}` is reserved for the built-in constant; choose another name"),
+            );
+            return false;
+        }
+        if let Some(previous) = self.scope.names.get(&n) {
+            self.cx.error_spanned(
+                ident,
+                format!(
+                    "duplicate name `{n}`: already declared as {}",
+                    previous.describe()
+                ),
+            );
+            return false;
+        }
+        self.scope.names.insert(n, entity);
+        true
+    }
 }
 
 /// Checks `decl` and computes its structure, reporting every error together.
+///
+/// Each rule of the [crate documentation](crate#checks) is one function below, run in
+/// this order over a shared context; the errors come in the order the rules find them,
+/// combined into one [`syn::Error`] (iterate it for each).
 pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
-    let mut cx = Ctxt::default();
     let Declaration {
         attrs,
         vis,
         name,
         sections,
     } = decl;
+    let mut cx = Ctxt::default();
+    let sections = check_sections(&mut cx, &name, sections);
+    check_item_attributes(&mut cx, &sections);
+    let mut ck = declare_names(cx, &sections);
+    check_nonempty(&mut ck, &sections);
+    let params = check_parameters(&mut ck);
+    check_disturbance_channels(&mut ck);
+    let equations = check_equations(&mut ck, &sections.dynamics);
+    check_every_state_has_dynamics(&mut ck);
 
-    // Sections: at most once each; states, inputs, dynamics required.
-    let mut params = None;
-    let mut states = None;
-    let mut inputs = None;
-    let mut disturbances = None;
-    let mut dynamics = None;
-    let mut barriers = None;
-    let mut lyapunov = None;
-    let mut seen: HashMap<String, Ident> = HashMap::new();
+    let (n, m) = (ck.states.len(), ck.inputs.len());
+    let mut drift = vec![None; n];
+    let mut gains: Vec<Vec<Option<Node>>> = vec![vec![None; m]; n];
+    for (i, equation) in equations.iter().enumerate() {
+        if let Some(node) = equation {
+            let split = check_equation(&mut ck, i, node);
+            drift[i] = split.drift;
+            gains[i] = split.gains;
+        }
+    }
+    check_disturbances_present(&mut ck, &equations);
+    check_inputs_used(&mut ck, &equations);
+    let (drift_reads, entries) = structure(&drift, gains);
+
+    let barriers: Vec<Function> = ck
+        .barriers
+        .clone()
+        .into_iter()
+        .filter_map(|b| {
+            let what = format!("barrier `{}`", name_of(&b.name));
+            check_function(&mut ck, &b.name, &what, &b.expr)
+        })
+        .collect();
+    let lyapunov = sections
+        .lyapunov
+        .as_ref()
+        .and_then(|(kw, e)| check_function(&mut ck, kw, "the Lyapunov function", e));
+    check_reachability(&mut ck, &barriers, &drift_reads, &entries);
+
+    let Checker {
+        cx,
+        states,
+        inputs,
+        dists,
+        channels,
+        ..
+    } = ck;
+    cx.check()?;
+    let disturbances = dists
+        .iter()
+        .zip(channels)
+        .map(|(d, s)| (d.name.clone(), s.unwrap_or_default()))
+        .collect();
+    Ok(Analysis {
+        attrs,
+        vis,
+        name,
+        params,
+        states,
+        inputs,
+        disturbances,
+        drift,
+        drift_reads,
+        entries,
+        barriers,
+        lyapunov,
+    })
+}
+
+/// Sections: at most once each; `states`, `inputs` and `dynamics` required.
+fn check_sections(cx: &mut Ctxt, name: &Ident, sections: Vec<Section>) -> Sections {
+    let mut out = Sections::default();
     for section in sections {
         let key = section.keyword.to_string();
-        if seen.contains_key(&key) {
+        if out.seen.contains(&key) {
             cx.error_spanned(
                 &section.keyword,
                 format!("section `{key}` appears more than once"),
             );
             continue;
         }
-        seen.insert(key, section.keyword.clone());
+        out.seen.insert(key);
         match section.body {
-            SectionBody::Params(p) => params = Some(p),
-            SectionBody::States(s) => states = Some((section.keyword, s)),
-            SectionBody::Inputs(i) => inputs = Some((section.keyword, i)),
-            SectionBody::Disturbances(d) => disturbances = Some(d),
-            SectionBody::Dynamics(d) => dynamics = Some(d),
-            SectionBody::Barriers(b) => barriers = Some(b),
-            SectionBody::Lyapunov(l) => lyapunov = Some((section.keyword, l)),
+            SectionBody::Params(p) => out.params = p,
+            SectionBody::States(s) => out.states = Some((section.keyword, s)),
+            SectionBody::Inputs(i) => out.inputs = Some((section.keyword, i)),
+            SectionBody::Disturbances(d) => out.disturbances = d,
+            SectionBody::Dynamics(d) => out.dynamics = d,
+            SectionBody::Barriers(b) => out.barriers = b,
+            SectionBody::Lyapunov(l) => out.lyapunov = Some((section.keyword, l)),
         }
     }
     for (required, example) in [
@@ -265,29 +431,25 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
         ("inputs", "inputs { u }"),
         ("dynamics", "dynamics { dot(x) = v; dot(v) = u; }"),
     ] {
-        if !seen.contains_key(required) {
+        if !out.seen.contains(required) {
             cx.error_spanned(
-                &name,
+                name,
                 format!("`{name}` has no `{required}` section; add one, e.g. `{example}`"),
             );
         }
     }
-    let params = params.unwrap_or_default();
-    let (states_kw, state_decls) = states.unwrap_or_else(|| (name.clone(), Vec::new()));
-    let (inputs_kw, input_decls) = inputs.unwrap_or_else(|| (name.clone(), Vec::new()));
-    let disturbances = disturbances.unwrap_or_default();
-    let dynamics = dynamics.unwrap_or_default();
-    let barriers = barriers.unwrap_or_default();
+    out
+}
 
-    // Attributes inside the declaration: doc comments only.
-    let mut item_attrs: Vec<&Attribute> = Vec::new();
-    item_attrs.extend(params.iter().flat_map(|p| &p.attrs));
-    item_attrs.extend(state_decls.iter().flat_map(|s| &s.attrs));
-    item_attrs.extend(input_decls.iter().flat_map(|s| &s.attrs));
-    item_attrs.extend(disturbances.iter().flat_map(|d| &d.attrs));
-    item_attrs.extend(dynamics.iter().flat_map(|e| &e.attrs));
-    item_attrs.extend(barriers.iter().flat_map(|b| &b.attrs));
-    for attr in item_attrs {
+/// Attributes inside the declaration: doc comments only.
+fn check_item_attributes(cx: &mut Ctxt, sections: &Sections) {
+    let attrs = (sections.params.iter().flat_map(|p| &p.attrs))
+        .chain(sections.states().iter().flat_map(|s| &s.attrs))
+        .chain(sections.inputs().iter().flat_map(|s| &s.attrs))
+        .chain(sections.disturbances.iter().flat_map(|d| &d.attrs))
+        .chain(sections.dynamics.iter().flat_map(|e| &e.attrs))
+        .chain(sections.barriers.iter().flat_map(|b| &b.attrs));
+    for attr in attrs {
         if !is_doc(attr) {
             cx.error_spanned(
                 attr,
@@ -295,116 +457,77 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
             );
         }
     }
+}
 
-    // Names: first declaration wins, later duplicates are reported and dropped.
-    let mut declared: Vec<Declared> = Vec::new();
-    let mut param_list = Vec::new();
-    let mut state_list: Vec<Ident> = Vec::new();
-    let mut input_list: Vec<Ident> = Vec::new();
-    let mut dist_list: Vec<&crate::parse::DisturbanceDecl> = Vec::new();
-    let mut barrier_list = Vec::new();
-    let mut scope = Scope {
-        names: HashMap::new(),
+/// Names: unique across parameters, states, inputs, disturbances and barriers, `PI` and
+/// `E` reserved. The first declaration wins; later duplicates are reported and dropped.
+fn declare_names(cx: Ctxt, sections: &Sections) -> Checker<'_> {
+    let mut ck = Checker {
+        cx,
+        scope: Scope {
+            names: HashMap::new(),
+        },
+        params: Vec::new(),
+        states: Vec::new(),
+        inputs: Vec::new(),
+        dists: Vec::new(),
+        barriers: Vec::new(),
+        channels: Vec::new(),
+        defined: Vec::new(),
+        dist_seen: Vec::new(),
+        dynamics_ok: true,
     };
-    let mut declare =
-        |cx: &mut Ctxt, ident: &Ident, entity: Entity, declared: &mut Vec<Declared>| {
-            let n = name_of(ident);
-            if n == "PI" || n == "E" {
-                cx.error_spanned(
-                    ident,
-                    format!("`{n}` is reserved for the built-in constant; choose another name"),
-                );
-                return false;
-            }
-            if let Some(previous) = declared.iter().find(|d| name_of(d.ident) == n) {
-                cx.error_spanned(
-                    ident,
-                    format!(
-                        "duplicate name `{n}`: already declared as {}",
-                        previous.entity.describe()
-                    ),
-                );
-                return false;
-            }
-            scope.names.insert(n, entity);
-            true
-        };
-    for p in &params {
-        let entity = Entity::Var(Var::Param(param_list.len()));
-        if declare(&mut cx, &p.name, entity, &mut declared) {
-            declared.push(Declared {
-                ident: &p.name,
-                entity,
-            });
-            param_list.push(p);
+    for p in &sections.params {
+        if ck.declare(&p.name, Entity::Var(Var::Param(ck.params.len()))) {
+            ck.params.push(p);
         }
     }
-    for s in &state_decls {
-        let entity = Entity::Var(Var::State(state_list.len()));
-        if declare(&mut cx, &s.name, entity, &mut declared) {
-            declared.push(Declared {
-                ident: &s.name,
-                entity,
-            });
-            state_list.push(s.name.clone());
+    for s in sections.states() {
+        if ck.declare(&s.name, Entity::Var(Var::State(ck.states.len()))) {
+            ck.states.push(s.name.clone());
         }
     }
-    for s in &input_decls {
-        let entity = Entity::Var(Var::Input(input_list.len()));
-        if declare(&mut cx, &s.name, entity, &mut declared) {
-            declared.push(Declared {
-                ident: &s.name,
-                entity,
-            });
-            input_list.push(s.name.clone());
+    for s in sections.inputs() {
+        if ck.declare(&s.name, Entity::Var(Var::Input(ck.inputs.len()))) {
+            ck.inputs.push(s.name.clone());
         }
     }
-    for d in &disturbances {
-        let entity = Entity::Var(Var::Dist(dist_list.len()));
-        if declare(&mut cx, &d.name, entity, &mut declared) {
-            declared.push(Declared {
-                ident: &d.name,
-                entity,
-            });
-            dist_list.push(d);
+    for d in &sections.disturbances {
+        if ck.declare(&d.name, Entity::Var(Var::Dist(ck.dists.len()))) {
+            ck.dists.push(d);
         }
     }
-    for b in &barriers {
-        if declare(&mut cx, &b.name, Entity::Barrier, &mut declared) {
-            declared.push(Declared {
-                ident: &b.name,
-                entity: Entity::Barrier,
-            });
-            barrier_list.push(b);
+    for b in &sections.barriers {
+        if ck.declare(&b.name, Entity::Barrier) {
+            ck.barriers.push(b);
         }
     }
-    if seen.contains_key("states") && state_list.is_empty() && state_decls.is_empty() {
-        cx.error_spanned(&states_kw, "declare at least one state");
-    }
-    if seen.contains_key("inputs") && input_list.is_empty() && input_decls.is_empty() {
-        cx.error_spanned(&inputs_kw, "declare at least one input");
-    }
-    let n = state_list.len();
-    let m = input_list.len();
-    let state_index = |ident: &Ident| {
-        let n = name_of(ident);
-        state_list.iter().position(|s| name_of(s) == n)
-    };
-    let state_hint = |ident: &Ident| {
-        let names: Vec<String> = state_list.iter().map(name_of).collect();
-        crate::expr::closest(&name_of(ident), names.iter())
-            .map(|c| format!("; did you mean `{c}`?"))
-            .unwrap_or_default()
-    };
+    ck
+}
 
-    // Parameters: f64 with a constant default.
-    let mut param_infos = Vec::new();
-    for p in &param_list {
+/// A `states` or `inputs` section, when written, declares at least one name.
+fn check_nonempty(ck: &mut Checker, sections: &Sections) {
+    if let Some((keyword, states)) = &sections.states
+        && states.is_empty()
+    {
+        ck.cx.error_spanned(keyword, "declare at least one state");
+    }
+    if let Some((keyword, inputs)) = &sections.inputs
+        && inputs.is_empty()
+    {
+        ck.cx.error_spanned(keyword, "declare at least one input");
+    }
+}
+
+/// Parameters: type `f64` and a constant default (literals, `PI`, `E`).
+fn check_parameters(ck: &mut Checker) -> Vec<ParamInfo> {
+    let mut infos = Vec::new();
+    for p in ck.params.clone() {
         let pname = name_of(&p.name);
         let is_f64 =
             matches!(&p.ty, syn::Type::Path(t) if t.qself.is_none() && t.path.is_ident("f64"));
         if !is_f64 {
-            cx.error_spanned(
+            ck.cx.error_spanned(
                 &p.ty,
                 format!(
                     "parameter `{pname}` has type `{}`; parameters must be `f64`",
@@ -413,98 +536,98 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
             );
         }
         let Some(default) = &p.default else {
-            cx.error_spanned(
+            ck.cx.error_spanned(
                 &p.name,
                 format!("parameter `{pname}` has no default; write `{pname}: f64 = <value>`"),
             );
             continue;
         };
-        let lowered = Lowerer::new(&scope, &mut cx.errors).lower(default);
-        if let Some(node) = lowered {
-            let mut vars = Vec::new();
-            node.vars(&mut vars);
-            let mut constant = true;
-            for (v, loc) in vars {
-                constant = false;
-                cx.error_at(
-                    loc,
-                    format!(
-                        "the default of `{pname}` must be a constant made of literals, `PI` and \
-                         `E`; `{}` is {}",
-                        var_name(v, &param_list, &state_list, &input_list, &dist_list),
-                        Entity::Var(v).describe()
-                    ),
-                );
-            }
-            if constant {
-                param_infos.push(ParamInfo {
-                    docs: p.attrs.iter().filter(|a| is_doc(a)).cloned().collect(),
-                    name: p.name.clone(),
-                    default: node,
-                    default_src: compact(&default.to_token_stream().to_string()),
-                });
-            }
+        let Some(node) = Lowerer::new(&ck.scope, &mut ck.cx.errors).lower(default) else {
+            continue;
+        };
+        let mut vars = Vec::new();
+        node.vars(&mut vars);
+        let constant = vars.is_empty();
+        for (v, loc) in vars {
+            let message = format!(
+                "the default of `{pname}` must be a constant made of literals, `PI` and `E`; \
+                 `{}` is {}",
+                ck.var_name(v),
+                Entity::Var(v).describe()
+            );
+            ck.cx.error_at(loc, message);
+        }
+        if constant {
+            infos.push(ParamInfo {
+                docs: p.attrs.iter().filter(|a| is_doc(a)).cloned().collect(),
+                name: p.name.clone(),
+                default: node,
+                default_src: compact(&default.to_token_stream().to_string()),
+            });
         }
     }
+    infos
+}
 
-    // Disturbances: a known state, at most one per state.
-    let mut dist_infos: Vec<(Ident, Option<usize>)> = Vec::new();
+/// Disturbances: declared on a known state, at most one per state.
+fn check_disturbance_channels(ck: &mut Checker) {
     let mut channel_of_state: HashMap<usize, String> = HashMap::new();
-    for d in &dist_list {
+    for d in ck.dists.clone() {
         let dname = name_of(&d.name);
-        let state = state_index(&d.state);
+        let state = ck.state_index(&d.state);
         match state {
-            None => cx.error_spanned(
-                &d.state,
-                format!(
+            None => {
+                let message = format!(
                     "disturbance `{dname}` enters unknown state `{}`{}",
                     name_of(&d.state),
-                    state_hint(&d.state)
-                ),
-            ),
+                    ck.state_hint(&d.state)
+                );
+                ck.cx.error_spanned(&d.state, message);
+            }
             Some(i) => {
                 if let Some(other) = channel_of_state.get(&i) {
-                    cx.error_spanned(
-                        &d.name,
-                        format!(
-                            "state `{}` already carries disturbance `{other}`; a state carries at \
-                             most one disturbance (sum them into one)",
-                            name_of(&state_list[i])
-                        ),
+                    let message = format!(
+                        "state `{}` already carries disturbance `{other}`; a state carries at \
+                         most one disturbance (sum them into one)",
+                        name_of(&ck.states[i])
                     );
+                    ck.cx.error_spanned(&d.name, message);
                 } else {
                     channel_of_state.insert(i, dname);
                 }
             }
         }
-        dist_infos.push((d.name.clone(), state));
+        ck.channels.push(state);
     }
+    ck.dist_seen = vec![false; ck.dists.len()];
+}
 
-    // Dynamics: one equation per known state.
-    let mut equations: Vec<Option<&Equation>> = vec![None; n];
+/// Dynamics: every name known and only supported operations (the lowering), at most one
+/// equation per state, none for an undeclared state. Returns the lowered right-hand side
+/// of each state's equation (`None`: no equation, or one with errors).
+fn check_equations(ck: &mut Checker, dynamics: &[Equation]) -> Vec<Option<Node>> {
+    let n = ck.states.len();
+    let mut defined = vec![false; n];
     let mut lowered_eqs: Vec<Option<Node>> = vec![None; n];
-    let mut dynamics_ok = true;
-    for eq in &dynamics {
-        let before = cx.len();
-        let lowered = Lowerer::new(&scope, &mut cx.errors).lower(&eq.rhs);
-        if cx.len() > before || lowered.is_none() {
-            dynamics_ok = false;
+    for eq in dynamics {
+        let before = ck.cx.len();
+        let lowered = Lowerer::new(&ck.scope, &mut ck.cx.errors).lower(&eq.rhs);
+        if ck.cx.len() > before || lowered.is_none() {
+            ck.dynamics_ok = false;
         }
-        match state_index(&eq.state) {
+        match ck.state_index(&eq.state) {
             None => {
-                dynamics_ok = false;
-                cx.error_spanned(
-                    &eq.state,
-                    format!(
-                        "dynamics for unknown state `{}`{}",
-                        name_of(&eq.state),
-                        state_hint(&eq.state)
-                    ),
+                ck.dynamics_ok = false;
+                let message = format!(
+                    "dynamics for unknown state `{}`{}",
+                    name_of(&eq.state),
+                    ck.state_hint(&eq.state)
                 );
+                ck.cx.error_spanned(&eq.state, message);
             }
-            Some(i) if equations[i].is_some() => {
-                dynamics_ok = false;
-                cx.error_spanned(
+            Some(i) if defined[i] => {
+                ck.dynamics_ok = false;
+                ck.cx.error_spanned(
                     &eq.state,
                     format!(
                         "duplicate dynamics: `dot({})` is already defined",
@@ -513,105 +636,130 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
                 );
             }
             Some(i) => {
-                equations[i] = Some(eq);
+                defined[i] = true;
                 lowered_eqs[i] = lowered;
             }
         }
     }
-    for (i, s) in state_list.iter().enumerate() {
-        if equations[i].is_none() {
-            dynamics_ok = false;
+    ck.defined = defined;
+    lowered_eqs
+}
+
+/// Dynamics: every state has an equation.
+fn check_every_state_has_dynamics(ck: &mut Checker) {
+    for (i, s) in ck.states.iter().enumerate() {
+        if !ck.defined[i] {
+            ck.dynamics_ok = false;
             let sname = name_of(s);
-            cx.error_spanned(
+            ck.cx.error_spanned(
                 s,
                 format!("state `{sname}` has no dynamics; add `dot({sname}) = ...;`"),
             );
         }
     }
+}
 
-    // Disturbance placement, then the affine split of each equation.
-    let mut dist_seen = vec![false; dist_infos.len()];
-    let mut drift = vec![None; n];
-    let mut gains: Vec<Vec<Option<Node>>> = vec![vec![None; m]; n];
-    for i in 0..n {
-        let Some(node) = &lowered_eqs[i] else {
+/// The rules on one equation `dot(x_i) = node`, in this order: the placement of the
+/// disturbances, the `powf` exponents, and the affine split in the inputs, which is
+/// returned.
+fn check_equation(ck: &mut Checker, i: usize, node: &Node) -> Affine {
+    let before = ck.cx.len();
+    check_disturbance_terms(ck, i, node);
+    check_powf_exponents(ck, node);
+    let sname = name_of(&ck.states[i]);
+    let split = affine(node, ck.inputs.len(), &sname, &ck.inputs, &mut ck.cx);
+    if ck.cx.len() > before {
+        ck.dynamics_ok = false;
+    }
+    split
+}
+
+/// Disturbances in `dot(x_i)`: only the one declared on `x_i`, exactly once, as an
+/// additive term with coefficient +1.
+fn check_disturbance_terms(ck: &mut Checker, i: usize, node: &Node) {
+    let sname = name_of(&ck.states[i]);
+    let mut occurrences = Vec::new();
+    disturbance_terms(node, true, None, &mut occurrences);
+    let mut additive_seen: HashSet<usize> = HashSet::new();
+    for occ in occurrences {
+        let dname = name_of(&ck.dists[occ.dist].name);
+        let Some(channel) = ck.channels[occ.dist] else {
             continue;
         };
-        let sname = name_of(&state_list[i]);
-        let before = cx.len();
-        let mut occurrences = Vec::new();
-        disturbance_terms(node, true, None, &mut occurrences);
-        let mut additive_seen: HashMap<usize, ()> = HashMap::new();
-        for occ in occurrences {
-            let (dident, channel) = &dist_infos[occ.dist];
-            let dname = name_of(dident);
-            let Some(channel) = *channel else {
-                continue;
-            };
-            if channel != i {
-                cx.error_at(
-                    occ.loc,
-                    format!(
-                        "disturbance `{dname}` enters `{}` (declared `{dname} -> {}`); it cannot \
-                         appear in `dot({sname})`",
-                        name_of(&state_list[channel]),
-                        name_of(&state_list[channel]),
-                    ),
-                );
-                continue;
-            }
-            dist_seen[occ.dist] = true;
-            if let Some(term) = occ.term {
-                cx.error_at(
-                    term,
-                    format!(
-                        "disturbance `{dname}` must enter `dot({sname})` additively with \
-                         coefficient +1, as `... + {dname}`; here it is part of a larger term"
-                    ),
-                );
-            } else if !occ.positive {
-                cx.error_at(
-                    occ.loc,
-                    format!(
-                        "disturbance `{dname}` enters `dot({sname})` with coefficient -1; it must \
-                         enter additively with coefficient +1, as `... + {dname}` (flip the sign \
-                         of the disturbance instead)"
-                    ),
-                );
-            } else if additive_seen.insert(occ.dist, ()).is_some() {
-                cx.error_at(
-                    occ.loc,
-                    format!(
-                        "disturbance `{dname}` appears more than once in `dot({sname})`; it must \
-                         enter exactly once, as `... + {dname}`"
-                    ),
-                );
-            }
+        if channel != i {
+            let channel_name = name_of(&ck.states[channel]);
+            ck.cx.error_at(
+                occ.loc,
+                format!(
+                    "disturbance `{dname}` enters `{channel_name}` (declared `{dname} -> \
+                     {channel_name}`); it cannot appear in `dot({sname})`"
+                ),
+            );
+            continue;
         }
-        powf_exponents(
-            node,
-            &mut cx,
-            &param_list,
-            &state_list,
-            &input_list,
-            &dist_list,
-        );
-        let split = affine(node, m, &sname, &input_list, &mut cx);
-        if cx.len() > before {
-            dynamics_ok = false;
+        ck.dist_seen[occ.dist] = true;
+        if let Some(term) = occ.term {
+            ck.cx.error_at(
+                term,
+                format!(
+                    "disturbance `{dname}` must enter `dot({sname})` additively with \
+                     coefficient +1, as `... + {dname}`; here it is part of a larger term"
+                ),
+            );
+        } else if !occ.positive {
+            ck.cx.error_at(
+                occ.loc,
+                format!(
+                    "disturbance `{dname}` enters `dot({sname})` with coefficient -1; it must \
+                     enter additively with coefficient +1, as `... + {dname}` (flip the sign \
+                     of the disturbance instead)"
+                ),
+            );
+        } else if !additive_seen.insert(occ.dist) {
+            ck.cx.error_at(
+                occ.loc,
+                format!(
+                    "disturbance `{dname}` appears more than once in `dot({sname})`; it must \
+                     enter exactly once, as `... + {dname}`"
+                ),
+            );
         }
-        drift[i] = split.drift;
-        gains[i] = split.gains;
     }
-    for (k, (dident, channel)) in dist_infos.iter().enumerate() {
-        if let Some(i) = channel
-            && lowered_eqs[*i].is_some()
-            && !dist_seen[k]
+}
+
+/// `powf` takes a constant exponent: every non-constant name in one is reported.
+fn check_powf_exponents(ck: &mut Checker, node: &Node) {
+    if let Kind::Powf(_, exponent) = &node.kind {
+        let mut vars = Vec::new();
+        exponent.vars(&mut vars);
+        for (v, loc) in vars {
+            if !matches!(v, Var::Param(_)) {
+                let message = format!(
+                    "the exponent of `powf` must be constant (parameters and literals); `{}` is \
+                     {}",
+                    ck.var_name(v),
+                    Entity::Var(v).describe()
+                );
+                ck.cx.error_at(loc, message);
+            }
+        }
+    }
+    for child in node.children() {
+        check_powf_exponents(ck, child);
+    }
+}
+
+/// Disturbances: each occurs in the equation of its state (when that equation lowered).
+fn check_disturbances_present(ck: &mut Checker, equations: &[Option<Node>]) {
+    for (k, d) in ck.dists.iter().enumerate() {
+        if let Some(i) = ck.channels[k]
+            && equations[i].is_some()
+            && !ck.dist_seen[k]
         {
-            let dname = name_of(dident);
-            let sname = name_of(&state_list[*i]);
-            cx.error_spanned(
-                dident,
+            let dname = name_of(&d.name);
+            let sname = name_of(&ck.states[i]);
+            ck.cx.error_spanned(
+                &d.name,
                 format!(
                     "disturbance `{dname}` is declared to enter `{sname}`, but `dot({sname})` does \
                      not contain it; add `+ {dname}` to `dot({sname})`"
@@ -619,35 +767,46 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
             );
         }
     }
+}
 
-    // Every input enters some equation.
-    if lowered_eqs.iter().all(Option::is_some) {
-        for (j, input) in input_list.iter().enumerate() {
-            let used = lowered_eqs
-                .iter()
-                .flatten()
-                .any(|e| e.any_var(&|v| v == Var::Input(j)));
-            if !used {
-                dynamics_ok = false;
-                cx.error_spanned(
-                    input,
-                    format!(
-                        "input `{}` does not enter any dynamics equation",
-                        name_of(input)
-                    ),
-                );
+/// Inputs: every input enters some equation (checked once every equation lowered).
+fn check_inputs_used(ck: &mut Checker, equations: &[Option<Node>]) {
+    if !equations.iter().all(Option::is_some) {
+        return;
+    }
+    for (j, input) in ck.inputs.iter().enumerate() {
+        let used = equations
+            .iter()
+            .flatten()
+            .any(|e| e.any_var(&|v| v == Var::Input(j)));
+        if !used {
+            ck.dynamics_ok = false;
+            ck.cx.error_spanned(
+                input,
+                format!(
+                    "input `{}` does not enter any dynamics equation",
+                    name_of(input)
+                ),
+            );
+        }
+    }
+}
+
+/// The states each `f_i` reads, and the non-zero entries of `g` (row-major) with theirs.
+fn structure(
+    drift: &[Option<Node>],
+    gains: Vec<Vec<Option<Node>>>,
+) -> (Vec<Vec<usize>>, Vec<Entry>) {
+    let drift_reads = drift
+        .iter()
+        .map(|f| {
+            let mut reads = BTreeSet::new();
+            if let Some(f) = f {
+                f.state_reads(&mut reads);
             }
-        }
-    }
-
-    let mut drift_reads = Vec::with_capacity(n);
-    for f in &drift {
-        let mut reads = BTreeSet::new();
-        if let Some(f) = f {
-            f.state_reads(&mut reads);
-        }
-        drift_reads.push(reads.into_iter().collect::<Vec<_>>());
-    }
+            reads.into_iter().collect()
+        })
+        .collect();
     let mut entries = Vec::new();
     for (i, row) in gains.into_iter().enumerate() {
         for (j, g) in row.into_iter().enumerate() {
@@ -663,107 +822,82 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
             }
         }
     }
+    (drift_reads, entries)
+}
 
-    // Barriers and the Lyapunov function.
-    let lower_function = |cx: &mut Ctxt, fname: &Ident, what: &str, expr: &syn::Expr| {
-        let lowered = Lowerer::new(&scope, &mut cx.errors).lower(expr)?;
-        let mut vars = Vec::new();
-        lowered.vars(&mut vars);
-        let mut ok = true;
-        for (v, loc) in vars {
-            if matches!(v, Var::Input(_) | Var::Dist(_)) {
-                ok = false;
-                cx.error_at(
-                    loc,
-                    format!(
-                        "{what} reads {} `{}`; barriers and the Lyapunov function may read only \
-                         states and parameters",
-                        Entity::Var(v).noun(),
-                        var_name(v, &param_list, &state_list, &input_list, &dist_list),
-                    ),
-                );
-            }
-        }
-        let before = cx.len();
-        powf_exponents(
-            &lowered,
-            cx,
-            &param_list,
-            &state_list,
-            &input_list,
-            &dist_list,
-        );
-        if !ok || cx.len() > before {
-            return None;
-        }
-        let mut reads = BTreeSet::new();
-        lowered.state_reads(&mut reads);
-        Some(Function {
-            name: fname.clone(),
-            expr: lowered,
-            reads: reads.into_iter().collect(),
-        })
-    };
-    let mut barrier_fns = Vec::new();
-    for b in &barrier_list {
-        let what = format!("barrier `{}`", name_of(&b.name));
-        if let Some(f) = lower_function(&mut cx, &b.name, &what, &b.expr) {
-            barrier_fns.push(f);
+/// Barriers and the Lyapunov function: read no input and no disturbance, and take
+/// constant `powf` exponents. `what` names the function in messages.
+fn check_function(ck: &mut Checker, fname: &Ident, what: &str, expr: &Expr) -> Option<Function> {
+    let lowered = Lowerer::new(&ck.scope, &mut ck.cx.errors).lower(expr)?;
+    let mut vars = Vec::new();
+    lowered.vars(&mut vars);
+    let mut ok = true;
+    for (v, loc) in vars {
+        if matches!(v, Var::Input(_) | Var::Dist(_)) {
+            ok = false;
+            let message = format!(
+                "{what} reads {} `{}`; barriers and the Lyapunov function may read only \
+                 states and parameters",
+                Entity::Var(v).noun(),
+                ck.var_name(v),
+            );
+            ck.cx.error_at(loc, message);
         }
     }
-    let lyapunov_fn = lyapunov
-        .as_ref()
-        .and_then(|(kw, e)| lower_function(&mut cx, kw, "the Lyapunov function", e));
-
-    // Reachability, once the structure of f and g is known to be right.
-    if dynamics_ok {
-        let driven: BTreeSet<usize> = entries.iter().map(|e| e.state).collect();
-        for b in &barrier_fns {
-            let closure = influence_closure(&b.reads, &drift_reads, &entries);
-            if closure.is_disjoint(&driven) {
-                let read_names: Vec<String> = b
-                    .reads
-                    .iter()
-                    .map(|&i| format!("`{}`", name_of(&state_list[i])))
-                    .collect();
-                let reason = if read_names.is_empty() {
-                    "it reads no state".to_string()
-                } else {
-                    format!(
-                        "it reads {}, and no input drives these states or any state their \
-                         dynamics depend on",
-                        read_names.join(", ")
-                    )
-                };
-                cx.error_spanned(
-                    &b.name,
-                    format!(
-                        "barrier `{}` can never be influenced by an input: {reason}",
-                        name_of(&b.name)
-                    ),
-                );
-            }
-        }
+    let before = ck.cx.len();
+    check_powf_exponents(ck, &lowered);
+    if !ok || ck.cx.len() > before {
+        return None;
     }
-
-    cx.check()?;
-    Ok(Analysis {
-        attrs,
-        vis,
-        name,
-        params: param_infos,
-        states: state_list,
-        inputs: input_list,
-        disturbances: dist_infos
-            .into_iter()
-            .map(|(d, s)| (d, s.unwrap_or_default()))
-            .collect(),
-        drift,
-        drift_reads,
-        entries,
-        barriers: barrier_fns,
-        lyapunov: lyapunov_fn,
+    let mut reads = BTreeSet::new();
+    lowered.state_reads(&mut reads);
+    Some(Function {
+        name: fname.clone(),
+        expr: lowered,
+        reads: reads.into_iter().collect(),
     })
+}
+
+/// Reachability: some input can influence each barrier, checked once the structure of
+/// `f` and `g` is known to be right. The closure of the barrier's states under the states
+/// their `f` and `g` read must contain a state driven by an input (a non-zero row of `g`).
+fn check_reachability(
+    ck: &mut Checker,
+    barriers: &[Function],
+    drift_reads: &[Vec<usize>],
+    entries: &[Entry],
+) {
+    if !ck.dynamics_ok {
+        return;
+    }
+    let driven: BTreeSet<usize> = entries.iter().map(|e| e.state).collect();
+    for b in barriers {
+        let closure = influence_closure(&b.reads, drift_reads, entries);
+        if !closure.is_disjoint(&driven) {
+            continue;
+        }
+        let read_names: Vec<String> = b
+            .reads
+            .iter()
+            .map(|&i| format!("`{}`", name_of(&ck.states[i])))
+            .collect();
+        let reason = if read_names.is_empty() {
+            "it reads no state".to_string()
+        } else {
+            format!(
+                "it reads {}, and no input drives these states or any state their dynamics \
+                 depend on",
+                read_names.join(", ")
+            )
+        };
+        ck.cx.error_spanned(
+            &b.name,
+            format!(
+                "barrier `{}` can never be influenced by an input: {reason}",
+                name_of(&b.name)
+            ),
+        );
+    }
 }
 
 /// `tokens` as written by hand: no spaces around `.` nor before a call's `(`.
@@ -806,54 +940,6 @@ fn influence_closure(
         }
     }
     closure
-}
-
-/// The declared name of `v`.
-fn var_name(
-    v: Var,
-    params: &[&crate::parse::Param],
-    states: &[Ident],
-    inputs: &[Ident],
-    dists: &[&crate::parse::DisturbanceDecl],
-) -> String {
-    let ident = match v {
-        Var::Param(i) => params.get(i).map(|p| &p.name),
-        Var::State(i) => states.get(i),
-        Var::Input(i) => inputs.get(i),
-        Var::Dist(i) => dists.get(i).map(|d| &d.name),
-    };
-    ident.map(name_of).unwrap_or_default()
-}
-
-/// Reports every non-constant name in the exponent of a `powf`.
-fn powf_exponents(
-    node: &Node,
-    cx: &mut Ctxt,
-    params: &[&crate::parse::Param],
-    states: &[Ident],
-    inputs: &[Ident],
-    dists: &[&crate::parse::DisturbanceDecl],
-) {
-    if let Kind::Powf(_, exponent) = &node.kind {
-        let mut vars = Vec::new();
-        exponent.vars(&mut vars);
-        for (v, loc) in vars {
-            if !matches!(v, Var::Param(_)) {
-                cx.error_at(
-                    loc,
-                    format!(
-                        "the exponent of `powf` must be constant (parameters and literals); `{}` \
-                         is {}",
-                        var_name(v, params, states, inputs, dists),
-                        Entity::Var(v).describe()
-                    ),
-                );
-            }
-        }
-    }
-    for child in node.children() {
-        powf_exponents(child, cx, params, states, inputs, dists);
-    }
 }
 
 /// One occurrence of a disturbance in an equation.
