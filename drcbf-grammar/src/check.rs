@@ -17,7 +17,9 @@
 //!
 //! - sections: `states`, `inputs` and `dynamics` required, each section at most once;
 //! - names: no duplicates across parameters, states, inputs, disturbances and barriers;
-//!   `PI` and `E` reserved; only doc comments as attributes inside the declaration;
+//!   `PI` and `E` reserved; only doc comments as attributes inside the declaration; no
+//!   two states, inputs, disturbances or barriers whose names differ only in case (the
+//!   macro gives each the upper-case associated constant `Name::PX`);
 //! - parameters: type `f64` and a constant default (literals, `PI`, `E`);
 //! - dynamics: one equation per state, none for an undeclared state; every name known;
 //!   only supported operations; inputs enter affinely; every input enters somewhere;
@@ -372,6 +374,7 @@ pub fn analyze(decl: Declaration) -> syn::Result<Analysis> {
         .as_ref()
         .and_then(|(kw, e)| check_function(&mut ck, kw, "the Lyapunov function", e));
     check_reachability(&mut ck, &barriers, &drift_reads, &entries);
+    check_constant_names(&mut ck, &name);
 
     let Checker {
         cx,
@@ -900,6 +903,30 @@ fn check_reachability(
     }
 }
 
+/// Names: no two states, inputs, disturbances or barriers give the same upper-case
+/// associated constant (`V` and `v` both give `Plant::V`); the later one is reported.
+fn check_constant_names(ck: &mut Checker, name: &Ident) {
+    let idents = (ck.states.iter())
+        .chain(&ck.inputs)
+        .chain(ck.dists.iter().map(|d| &d.name))
+        .chain(ck.barriers.iter().map(|b| &b.name));
+    let mut seen: Vec<(String, &Ident)> = Vec::new();
+    for ident in idents {
+        let upper = name_of(ident).to_uppercase();
+        if let Some((_, first)) = seen.iter().find(|(u, _)| *u == upper) {
+            ck.cx.error_spanned(
+                ident,
+                format!(
+                    "`{ident}` and `{first}` both give the constant `{name}::{upper}`; names \
+                     must differ in more than case"
+                ),
+            );
+            continue;
+        }
+        seen.push((upper, ident));
+    }
+}
+
 /// `tokens` as written by hand: no spaces around `.` nor before a call's `(`.
 fn compact(tokens: &str) -> String {
     let mut out = String::with_capacity(tokens.len());
@@ -1249,6 +1276,33 @@ pub(crate) mod tests {
         assert_eq!(m.len(), 2, "{m:?}");
         assert!(m[0].contains("cannot appear in `dot(y)`"), "{m:?}");
         assert!(m[1].contains("does not contain it"), "{m:?}");
+    }
+
+    #[test]
+    fn names_that_differ_only_in_case() {
+        let m = messages(
+            "struct Plant { states { x, v } inputs { u } dynamics { dot(x) = v; dot(v) = u; }
+               barriers { V = 1.0 - x; } }",
+        );
+        assert_eq!(
+            m,
+            ["`V` and `v` both give the constant `Plant::V`; names must differ in more than case"]
+        );
+        // Across every group, raw names unescaped; parameters are fields, not constants.
+        let m = messages(
+            "struct P { params { X: f64 = 1.0 } states { x, r#type } inputs { U, u }
+               disturbances { TYPE -> x } dynamics { dot(x) = U + u + TYPE; dot(r#type) = x; }
+               barriers { b = x; } }",
+        );
+        assert_eq!(m.len(), 2, "{m:?}");
+        assert!(
+            m[0].starts_with("`u` and `U` both give the constant `P::U`"),
+            "{m:?}"
+        );
+        assert!(
+            m[1].starts_with("`TYPE` and `r#type` both give the constant `P::TYPE`"),
+            "{m:?}"
+        );
     }
 
     #[test]

@@ -57,7 +57,8 @@
 //! by their `f` and `g`, contain no state driven by an input); unsupported functions,
 //! operators or free-function syntax (`sin(x)`: write `x.sin()`); `powi` without an
 //! integer literal; `powf` with a non-constant exponent; a parameter type other than
-//! `f64`; a parameter without default.
+//! `f64`; a parameter without default; two states, inputs, disturbances or barriers
+//! whose names differ only in case (the macro gives each an upper-case constant).
 
 #![deny(missing_docs)]
 

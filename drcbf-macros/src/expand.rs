@@ -389,8 +389,8 @@ fn upper_snake(ident: &Ident) -> String {
 }
 
 /// One associated constant per declared state, input, disturbance and barrier, of the
-/// typed names of `::drcbf::model::names`; two names that differ only in case collide and
-/// are reported at the second.
+/// typed names of `::drcbf::model::names`. The checker has rejected two names that differ
+/// only in case, so the constants are distinct.
 fn typed_names(a: &Analysis) -> TokenStream {
     let name = &a.name;
     let groups: [(&str, &str, Vec<&Ident>); 4] = [
@@ -407,21 +407,11 @@ fn typed_names(a: &Analysis) -> TokenStream {
             a.barriers.iter().map(|b| &b.name).collect(),
         ),
     ];
-    let mut seen: Vec<(String, &Ident)> = Vec::new();
     let mut items = Vec::new();
     for (ty, what, idents) in &groups {
         let ty = format_ident!("{}", ty);
         for (i, ident) in idents.iter().enumerate() {
-            let upper = upper_snake(ident);
-            if let Some((_, first)) = seen.iter().find(|(u, _)| *u == upper) {
-                let msg = format!(
-                    "`{ident}` and `{first}` both give the constant `{name}::{upper}`; names must differ in more than case"
-                );
-                items.push(syn::Error::new(ident.span(), msg).to_compile_error());
-                continue;
-            }
-            seen.push((upper.clone(), ident));
-            let konst = Ident::new(&upper, ident.span());
+            let konst = Ident::new(&upper_snake(ident), ident.span());
             let lit = name_lit(ident);
             let index = Literal::usize_unsuffixed(i);
             let doc = format!("The {what} `{}`.", ident.unraw());

@@ -63,6 +63,21 @@
 
 mod expand;
 
+use proc_macro::TokenStream;
+
+/// Declares a control-affine system with disturbances and safety functions.
+///
+/// See the [crate documentation](crate) for the syntax, the generated code and the
+/// checks.
+#[proc_macro]
+pub fn system(input: TokenStream) -> TokenStream {
+    let declaration = syn::parse_macro_input!(input as drcbf_grammar::Declaration);
+    match drcbf_grammar::analyze(declaration) {
+        Ok(analysis) => expand::expand(&analysis).into(),
+        Err(errors) => errors.to_compile_error().into(),
+    }
+}
+
 /// What the expansion tests of [`expand`] take from the checker: [`analyze`] and the UAV
 /// declaration.
 #[cfg(test)]
@@ -86,20 +101,5 @@ mod check {
             barriers { x_low = xb + px; x_high = xb - px; y_low = yb + py; y_high = yb - py; }
             lyapunov = px * px + py * py;
         }";
-    }
-}
-
-use proc_macro::TokenStream;
-
-/// Declares a control-affine system with disturbances and safety functions.
-///
-/// See the [crate documentation](crate) for the syntax, the generated code and the
-/// checks.
-#[proc_macro]
-pub fn system(input: TokenStream) -> TokenStream {
-    let declaration = syn::parse_macro_input!(input as drcbf_grammar::Declaration);
-    match drcbf_grammar::analyze(declaration) {
-        Ok(analysis) => expand::expand(&analysis).into(),
-        Err(errors) => errors.to_compile_error().into(),
     }
 }
