@@ -49,28 +49,32 @@ use crate::parse::{
 
 /// Collects errors and reports them together (as serde_derive's `Ctxt`).
 #[derive(Default)]
-pub struct Ctxt {
+pub(crate) struct Ctxt {
     errors: Vec<syn::Error>,
 }
 
 impl Ctxt {
     /// Records an error spanning `tokens`.
-    pub fn error_spanned(&mut self, tokens: &impl ToTokens, message: impl std::fmt::Display) {
+    pub(crate) fn error_spanned(
+        &mut self,
+        tokens: &impl ToTokens,
+        message: impl std::fmt::Display,
+    ) {
         self.errors.push(syn::Error::new_spanned(tokens, message));
     }
 
     /// Records an error at `loc`.
-    pub fn error_at(&mut self, loc: Loc, message: impl std::fmt::Display) {
+    pub(crate) fn error_at(&mut self, loc: Loc, message: impl std::fmt::Display) {
         self.errors.push(loc.error(message));
     }
 
     /// Number of errors so far.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.errors.len()
     }
 
     /// All errors combined into one, or `Ok` if there are none.
-    pub fn check(self) -> syn::Result<()> {
+    pub(crate) fn check(self) -> syn::Result<()> {
         let mut iter = self.errors.into_iter();
         match iter.next() {
             None => Ok(()),
@@ -85,6 +89,7 @@ impl Ctxt {
 }
 
 /// A parameter: a `pub f64` field with a default.
+#[derive(Clone, Debug)]
 pub struct ParamInfo {
     /// Doc comments of the field.
     pub docs: Vec<Attribute>,
@@ -97,6 +102,7 @@ pub struct ParamInfo {
 }
 
 /// A structurally non-zero coefficient `g[state][input]`.
+#[derive(Clone, Debug)]
 pub struct Entry {
     /// Row.
     pub state: usize,
@@ -109,6 +115,7 @@ pub struct Entry {
 }
 
 /// A barrier or the Lyapunov function.
+#[derive(Clone, Debug)]
 pub struct Function {
     /// Name (the barrier's, or `lyapunov`).
     pub name: Ident,
@@ -119,6 +126,7 @@ pub struct Function {
 }
 
 /// A fully checked declaration, ready for code generation.
+#[derive(Clone, Debug)]
 pub struct Analysis {
     /// Attributes on the struct.
     pub attrs: Vec<Attribute>,

@@ -22,7 +22,7 @@ use syn::{BinOp, Expr, Lit, UnOp};
 
 /// A source range (first and last token), so that an error underlines a whole
 /// sub-expression on stable Rust.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 pub struct Loc {
     start: Span,
     end: Span,
@@ -47,6 +47,22 @@ impl Loc {
             start: span,
             end: span,
         }
+    }
+
+    /// The span of the first token.
+    pub fn start(self) -> Span {
+        self.start
+    }
+
+    /// The span of the last token.
+    pub fn end(self) -> Span {
+        self.end
+    }
+
+    /// The whole range as one span where the spans can be joined (always at run time,
+    /// on nightly compilers in a macro), else the first token's.
+    pub fn span(self) -> Span {
+        self.start.join(self.end).unwrap_or(self.start)
     }
 
     /// An error spanning this range.
@@ -183,7 +199,7 @@ pub const SUPPORTED: &str = "powi, powf, sqrt, exp, ln, sin, cos, tan, atan, sin
                              atan2, hypot";
 
 /// One node of an expression tree.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub struct Node {
     /// What the node computes.
     pub kind: Kind,
@@ -192,7 +208,7 @@ pub struct Node {
 }
 
 /// The operations of the expression language.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub enum Kind {
     /// A numeric literal.
     Lit(f64),
@@ -327,7 +343,7 @@ impl Node {
 
 /// What a declared name is, for lookups and messages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Entity {
+pub(crate) enum Entity {
     /// A name expressions may read.
     Var(Var),
     /// A barrier name (not readable in expressions).
@@ -336,7 +352,7 @@ pub enum Entity {
 
 impl Entity {
     /// `"parameter"`, `"state"`, ...
-    pub fn noun(self) -> &'static str {
+    pub(crate) fn noun(self) -> &'static str {
         match self {
             Entity::Var(Var::Param(_)) => "parameter",
             Entity::Var(Var::State(_)) => "state",
@@ -347,7 +363,7 @@ impl Entity {
     }
 
     /// `"a parameter"`, `"a state"`, ...
-    pub fn describe(self) -> &'static str {
+    pub(crate) fn describe(self) -> &'static str {
         match self {
             Entity::Var(Var::Param(_)) => "a parameter",
             Entity::Var(Var::State(_)) => "a state",
@@ -359,20 +375,20 @@ impl Entity {
 }
 
 /// The names in scope of every expression of a declaration.
-pub struct Scope {
+pub(crate) struct Scope {
     /// Declared names and what they are (the first declaration wins on duplicates).
-    pub names: HashMap<String, Entity>,
+    pub(crate) names: HashMap<String, Entity>,
 }
 
 /// Lowers syn expressions to [`Node`]s, collecting errors.
-pub struct Lowerer<'a> {
+pub(crate) struct Lowerer<'a> {
     scope: &'a Scope,
     errors: &'a mut Vec<syn::Error>,
 }
 
 impl<'a> Lowerer<'a> {
     /// A lowerer reading names from `scope` and pushing errors to `errors`.
-    pub fn new(scope: &'a Scope, errors: &'a mut Vec<syn::Error>) -> Self {
+    pub(crate) fn new(scope: &'a Scope, errors: &'a mut Vec<syn::Error>) -> Self {
         Lowerer { scope, errors }
     }
 
@@ -382,7 +398,7 @@ impl<'a> Lowerer<'a> {
     }
 
     /// The tree of `expr`, or `None` if it contains an error (all of which are reported).
-    pub fn lower(&mut self, expr: &Expr) -> Option<Node> {
+    pub(crate) fn lower(&mut self, expr: &Expr) -> Option<Node> {
         let loc = Loc::of(expr);
         match expr {
             Expr::Paren(p) => self.lower(&p.expr),
@@ -650,7 +666,10 @@ fn integer_literal(expr: &Expr) -> Option<i32> {
 }
 
 /// The declared name closest to `name` (edit distance at most 2), for hints.
-pub fn closest<'s>(name: &str, candidates: impl Iterator<Item = &'s String>) -> Option<&'s str> {
+pub(crate) fn closest<'s>(
+    name: &str,
+    candidates: impl Iterator<Item = &'s String>,
+) -> Option<&'s str> {
     let mut best: Option<(usize, &str)> = None;
     for candidate in candidates {
         let d = edit_distance(name, candidate);

@@ -37,6 +37,7 @@ pub const SECTIONS: [&str; 7] = [
 ];
 
 /// A whole `system!` invocation.
+#[derive(Clone, Debug)]
 pub struct Declaration {
     /// Attributes and doc comments on the struct, carried over verbatim.
     pub attrs: Vec<Attribute>,
@@ -49,6 +50,7 @@ pub struct Declaration {
 }
 
 /// One section of a declaration, with the keyword that opened it.
+#[derive(Clone, Debug)]
 pub struct Section {
     /// The section keyword (`params`, `states`, ...), for spans.
     pub keyword: Ident,
@@ -57,6 +59,7 @@ pub struct Section {
 }
 
 /// The contents of a section.
+#[derive(Clone, Debug)]
 pub enum SectionBody {
     /// `params { va: f64 = 15.0, ... }`
     Params(Vec<Param>),
@@ -75,6 +78,7 @@ pub enum SectionBody {
 }
 
 /// A declared name with its attributes (doc comments).
+#[derive(Clone, Debug)]
 pub struct Named {
     /// Attributes written before the name.
     pub attrs: Vec<Attribute>,
@@ -83,6 +87,7 @@ pub struct Named {
 }
 
 /// `va: f64 = 15.0`, with its doc comments.
+#[derive(Clone, Debug)]
 pub struct Param {
     /// Attributes written before the parameter (doc comments).
     pub attrs: Vec<Attribute>,
@@ -95,6 +100,7 @@ pub struct Param {
 }
 
 /// `wx -> px`: disturbance `wx` enters the rate of state `px`.
+#[derive(Clone, Debug)]
 pub struct DisturbanceDecl {
     /// Attributes written before the disturbance (doc comments).
     pub attrs: Vec<Attribute>,
@@ -105,6 +111,7 @@ pub struct DisturbanceDecl {
 }
 
 /// `dot(px) = expr`.
+#[derive(Clone, Debug)]
 pub struct Equation {
     /// Attributes written before the equation (doc comments).
     pub attrs: Vec<Attribute>,
@@ -115,6 +122,7 @@ pub struct Equation {
 }
 
 /// `x_low = expr`.
+#[derive(Clone, Debug)]
 pub struct BarrierDef {
     /// Attributes written before the barrier (doc comments).
     pub attrs: Vec<Attribute>,
@@ -352,18 +360,14 @@ mod tests {
 
     #[test]
     fn rejects_unknown_section_and_bad_equation() {
-        let err = parse("struct A { foo { } }").err().expect("error");
+        let err = parse("struct A { foo { } }").expect_err("error");
         assert!(err.to_string().starts_with("unknown section `foo`"));
-        let err = parse("struct A { dynamics { x = 1.0; } }")
-            .err()
-            .expect("error");
+        let err = parse("struct A { dynamics { x = 1.0; } }").expect_err("error");
         assert_eq!(
             err.to_string(),
             "expected a dynamics equation `dot(state) = expression`"
         );
-        let err = parse("struct A { disturbances { w: x } }")
-            .err()
-            .expect("error");
+        let err = parse("struct A { disturbances { w: x } }").expect_err("error");
         assert!(err.to_string().starts_with("expected `->`"));
     }
 }
