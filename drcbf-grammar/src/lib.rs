@@ -7,9 +7,33 @@
 //! x' = f(x) + g(x) u + d,      b_k(x) >= 0,      V(x)
 //! ```
 //!
-//! The `drcbf::system!` macro (crate `drcbf-macros`) parses the tokens it is given into
-//! a [`Declaration`], checks it with [`analyze`] and generates code from the
-//! [`Analysis`].
+//! The same front end serves two callers: the `drcbf::system!` macro (crate
+//! `drcbf-macros`), which parses the tokens it is given into a [`Declaration`], checks
+//! it with [`analyze`] and generates code from the [`Analysis`]; and programs that read
+//! a declaration at run time, through [`parse()`], which takes the text that goes inside
+//! `system! { ... }` and reports every mistake as a [`Diagnostic`] with its line and
+//! column. Both reject the same declarations with the same messages.
+//!
+//! ```
+//! let analysis = drcbf_grammar::parse(
+//!     "pub struct Cart {
+//!          params { k: f64 = 2.0 }
+//!          states { x, v }
+//!          inputs { u }
+//!          dynamics { dot(x) = v; dot(v) = -k * x + u; }
+//!          barriers { wall = 1.0 - x; }
+//!      }",
+//! )?;
+//! assert_eq!(analysis.states.len(), 2);
+//! assert_eq!(analysis.drift_reads, [vec![1], vec![0]]);
+//! assert_eq!(analysis.barriers[0].reads, [0]);
+//!
+//! let error = drcbf_grammar::parse("struct Cart { states { x } inputs { u } dynamics { dot(x) = u * u; } }")
+//!     .unwrap_err();
+//! assert_eq!(error.diagnostics()[0].line, 1);
+//! assert!(error.to_string().contains("non-affinely"));
+//! # Ok::<(), drcbf_grammar::ParseError>(())
+//! ```
 //!
 //! # Grammar
 //!
@@ -65,6 +89,7 @@
 mod check;
 mod expr;
 mod parse;
+mod text;
 
 #[cfg(test)]
 mod fuzz;
@@ -75,3 +100,4 @@ pub use parse::{
     BarrierDef, Declaration, DisturbanceDecl, Equation, Named, Param, SECTIONS, Section,
     SectionBody,
 };
+pub use text::{Diagnostic, MAX_NESTING, MAX_TEXT_LEN, ParseError, parse};
