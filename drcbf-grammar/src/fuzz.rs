@@ -1,12 +1,18 @@
-//! The declaration front end never panics: random and mutated token streams go through
-//! the whole pipeline (`syn::parse2` into [`Declaration`], then [`analyze`]) and each
-//! ends in success or in compile errors, never in a panic.
+//! The declaration front ends never panic. Random and mutated token streams go through
+//! the macro's pipeline (`syn::parse2` into [`Declaration`], then [`analyze`]), random
+//! and mutated text through the run-time one ([`parse`](crate::parse)); each ends in
+//! success or in errors, never in a panic.
 //!
-//! The mutations start from valid declarations and act on the token tree at any depth:
-//! delete, duplicate, swap with the next sibling, replace by a random identifier, literal
-//! or punctuation, wrap in a random group, or splice a group's contents into its parent.
-//! Fully random token trees (random nesting) are fed as well. Nothing is caught: a panic
-//! anywhere fails the test.
+//! The token mutations start from valid declarations and act on the token tree at any
+//! depth: delete, duplicate, swap with the next sibling, replace by a random identifier,
+//! literal or punctuation, wrap in a random group, or splice a group's contents into its
+//! parent. Fully random token trees (random nesting) are fed as well. The text mutations
+//! act on characters: delete or duplicate a range, insert characters that matter to the
+//! lexer (delimiters, quotes, comment openers, `#`, `'`, non-ASCII, control characters,
+//! line breaks) or a word of the grammar, swap two ranges; random text of any characters, and the mutated token
+//! streams printed as text, are fed too. Every diagnostic must be placed in the text (its
+//! line, column and excerpt) and printed rustc's way. Nothing is caught: a panic anywhere
+//! fails the test.
 
 use std::str::FromStr;
 
@@ -323,14 +329,140 @@ fn check_error(errors: syn::Error) -> usize {
 }
 
 fn seed_stream(index: usize) -> TokenStream {
-    let src = [UAV, UNICYCLE, FUNCTIONS][index % 3];
-    TokenStream::from_str(src).unwrap_or_default()
+    TokenStream::from_str(seed_text(index)).unwrap_or_default()
+}
+
+fn seed_text(index: usize) -> &'static str {
+    [UAV, UNICYCLE, FUNCTIONS][index % 3]
+}
+
+/// The run-time front end on `text`: success, or diagnostics placed in the text. A panic
+/// anywhere fails the calling test.
+fn text_front_end(text: &str) -> Result<(), usize> {
+    let errors = match crate::parse(text) {
+        Ok(_) => return Ok(()),
+        Err(e) => e,
+    };
+    let lines: Vec<&str> = text.split('\n').collect();
+    let diagnostics = errors.diagnostics();
+    assert!(!diagnostics.is_empty(), "an error without diagnostics");
+    for d in diagnostics {
+        assert!(!d.message.is_empty(), "a diagnostic without a message");
+        assert!(
+            (1..=lines.len()).contains(&d.line),
+            "{d:?} in {} lines",
+            lines.len()
+        );
+        let line = lines[d.line - 1];
+        assert_eq!(d.excerpt, line.strip_suffix('\r').unwrap_or(line), "{d:?}");
+        let width = d.excerpt.chars().count();
+        assert!((1..=width + 1).contains(&d.column), "{d:?}");
+        if let Some(end) = d.end_column {
+            assert!((d.column..=width + 1).contains(&end), "{d:?}");
+        }
+        let shown = d.to_string();
+        assert!(
+            shown.starts_with(&format!("error: {}\n", d.message)),
+            "{shown}"
+        );
+        assert!(
+            shown.contains(&format!("--> {}:{}\n", d.line, d.column)),
+            "{shown}"
+        );
+        assert!(shown.ends_with('^'), "{shown}");
+    }
+    Err(diagnostics.len())
+}
+
+/// Characters that matter to the lexer, for text mutations.
+const LEXER_CHARS: &[char] = &[
+    '(', ')', '[', ']', '{', '}', '"', '\'', '#', '/', '*', '\\', '!', ';', ',', '.', '-', '>',
+    '<', '=', '|', 'r', 'b', 'c', '0', '9', '_', 'x', ' ', '\t', '\n', '\r', '\0', 'é', 'λ', '€',
+    '\u{200b}', '\u{feff}', '😀',
+];
+
+#[derive(Clone, Copy, Debug)]
+enum Edit {
+    Delete,
+    Duplicate,
+    Insert(u64),
+    InsertWord(u64),
+    Swap(u64),
+}
+
+fn edit() -> impl Strategy<Value = (Edit, u64, u8)> {
+    let kind = prop_oneof![
+        Just(Edit::Delete),
+        Just(Edit::Duplicate),
+        any::<u64>().prop_map(Edit::Insert),
+        any::<u64>().prop_map(Edit::InsertWord),
+        any::<u64>().prop_map(Edit::Swap),
+    ];
+    (kind, any::<u64>(), 1u8..12)
+}
+
+/// Applies `e` to the characters of `text` at `position` (modulo its length), over
+/// `len` characters.
+fn edit_text(text: &str, e: Edit, position: u64, len: u8) -> String {
+    let mut chars: Vec<char> = text.chars().collect();
+    let at = (position % (chars.len() as u64 + 1)) as usize;
+    let end = (at + usize::from(len)).min(chars.len());
+    match e {
+        Edit::Delete => {
+            chars.drain(at..end);
+        }
+        Edit::Duplicate => {
+            let copy: Vec<char> = chars[at..end].to_vec();
+            chars.splice(at..at, copy);
+        }
+        Edit::Insert(seed) => {
+            let inserted: Vec<char> = (0..u64::from(len))
+                .map(|k| {
+                    pick(
+                        LEXER_CHARS,
+                        seed.wrapping_mul(31).wrapping_add(k * 7919) / 3,
+                    )
+                })
+                .collect();
+            chars.splice(at..at, inserted);
+        }
+        Edit::InsertWord(seed) => {
+            let word = format!(" {} ", pick(WORDS, seed));
+            chars.splice(at..at, word.chars());
+        }
+        Edit::Swap(other) => {
+            let other = (other % (chars.len() as u64 + 1)) as usize;
+            let other_end = (other + usize::from(len)).min(chars.len());
+            if end <= other {
+                let second: Vec<char> = chars[other..other_end].to_vec();
+                let first: Vec<char> = chars[at..end].to_vec();
+                chars.splice(other..other_end, first);
+                chars.splice(at..end, second);
+            }
+        }
+    }
+    chars.into_iter().collect()
 }
 
 #[test]
 fn the_seed_declarations_are_valid() {
     for i in 0..3 {
         assert_eq!(front_end(seed_stream(i)), Ok(()), "seed {i}");
+    }
+}
+
+#[test]
+fn the_seed_texts_are_valid_and_a_broken_one_is_placed() {
+    for i in 0..3 {
+        assert_eq!(text_front_end(seed_text(i)), Ok(()), "seed {i}");
+    }
+    // An unclosed brace, a stray quote, a lone `'`: lexer errors, placed.
+    for broken in [
+        UAV.replacen('}', "", 1),
+        UAV.replacen("wx", "\"wx", 1),
+        UAV.replacen("px", "'", 1),
+    ] {
+        assert_eq!(text_front_end(&broken), Err(1));
     }
 }
 
@@ -395,5 +527,54 @@ proptest! {
             trees.push(TokenTree::Group(Group::new(Delimiter::Brace, inner)));
         }
         let _ = front_end(trees.into_iter().collect());
+    }
+
+    #[test]
+    fn mutated_texts_never_panic(
+        seed in 0usize..3,
+        edits in prop::collection::vec(edit(), 1..8),
+    ) {
+        let mut text = seed_text(seed).to_string();
+        for (e, position, len) in edits {
+            text = edit_text(&text, e, position, len);
+        }
+        let _ = text_front_end(&text);
+    }
+
+    #[test]
+    fn random_texts_never_panic(text in any::<String>()) {
+        let _ = text_front_end(&text);
+    }
+
+    #[test]
+    fn random_token_texts_never_panic(
+        words in prop::collection::vec(prop_oneof![
+            prop::sample::select(WORDS).prop_map(str::to_string),
+            prop::sample::select(LITERALS).prop_map(str::to_string),
+            prop::sample::select(LEXER_CHARS).prop_map(String::from),
+            prop::sample::select(crate::SECTIONS.to_vec()).prop_map(str::to_string),
+        ], 0..80),
+        framed in any::<bool>(),
+    ) {
+        let body = words.join(" ");
+        let text = if framed { format!("pub struct Fuzz {{ {body} }}") } else { body };
+        let _ = text_front_end(&text);
+    }
+
+    #[test]
+    fn mutated_declarations_as_text_never_panic(
+        seed in 0usize..3,
+        mutations in prop::collection::vec(mutation(), 1..8),
+    ) {
+        let mut stream = seed_stream(seed);
+        for (m, position) in mutations {
+            let n = count(&stream);
+            if n == 0 {
+                break;
+            }
+            let mut at = (position % n as u64) as usize;
+            stream = mutate_at(stream, &mut at, m);
+        }
+        let _ = text_front_end(&stream.to_string());
     }
 }
