@@ -284,8 +284,10 @@ struct Checker<'a> {
 impl Checker<'_> {
     /// The index of the state named `ident`.
     fn state_index(&self, ident: &Ident) -> Option<usize> {
-        let n = name_of(ident);
-        self.states.iter().position(|s| name_of(s) == n)
+        match self.scope.names.get(&name_of(ident)) {
+            Some(Entity::Var(Var::State(i))) => Some(*i),
+            _ => None,
+        }
     }
 
     /// `"; did you mean `px`?"` for a misspelt state, or nothing.
@@ -918,10 +920,10 @@ fn check_constant_names(ck: &mut Checker, name: &Ident) {
         .chain(&ck.inputs)
         .chain(ck.dists.iter().map(|d| &d.name))
         .chain(ck.barriers.iter().map(|b| &b.name));
-    let mut seen: Vec<(String, &Ident)> = Vec::new();
+    let mut seen: HashMap<String, &Ident> = HashMap::new();
     for ident in idents {
         let upper = name_of(ident).to_uppercase();
-        if let Some((_, first)) = seen.iter().find(|(u, _)| *u == upper) {
+        if let Some(first) = seen.get(&upper) {
             ck.cx.error_spanned(
                 ident,
                 format!(
@@ -931,7 +933,7 @@ fn check_constant_names(ck: &mut Checker, name: &Ident) {
             );
             continue;
         }
-        seen.push((upper, ident));
+        seen.insert(upper, ident);
     }
 }
 
