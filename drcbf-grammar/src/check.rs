@@ -126,6 +126,9 @@ pub struct Function {
 }
 
 /// A fully checked declaration, ready for code generation.
+///
+/// It holds syn's identifiers, attributes and spans, which belong to the thread that
+/// parsed them: an `Analysis` is not `Send`. A [`ParseError`](crate::ParseError) is.
 #[derive(Clone, Debug)]
 pub struct Analysis {
     /// Attributes on the struct.

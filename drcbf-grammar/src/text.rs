@@ -638,6 +638,9 @@ mod tests {
         // The error shows every diagnostic, a blank line between two.
         assert_eq!(e.to_string(), format!("{}\n\n{}", d[0], d[1]));
         assert!(std::error::Error::source(&e).is_none());
+        // It can leave the thread, in a `Box<dyn Error + Send + Sync>`.
+        let boxed: Box<dyn std::error::Error + Send + Sync> = Box::new(e.clone());
+        assert_eq!(boxed.to_string(), e.to_string());
     }
 
     #[test]
