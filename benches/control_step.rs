@@ -38,7 +38,7 @@ use polygon::{Polygon1, Polygon4, Polygon16, Polygon64, ROBOT_REF, ROBOT_X, robo
 
 /// Times one step of the point robot with `sys`'s barriers, bounded and unbounded.
 fn bench_robot<Sys: System + Copy + 'static>(c: &mut Criterion<ThreadCpuTime>, sys: Sys) {
-    let n = Sys::MODEL.barriers.len();
+    let n = sys.model().barriers.len();
     let mut group = c.benchmark_group("step_vs_barriers");
     let cases = [
         ("bounded", true, QpBackend::Auto),

@@ -154,7 +154,7 @@ fn bench_one<Sys: System>(
     id: BenchmarkId,
     sys: Sys,
 ) {
-    let model: Model = Sys::MODEL;
+    let model: Model = *sys.model();
     let x: Vec<f64> = (0..model.state_dim())
         .map(|i| 0.3 - 0.1 * i as f64)
         .collect();

@@ -60,7 +60,7 @@ pub mod verify;
 /// checks are documented in the `drcbf_macros` crate.
 ///
 /// ```
-/// use drcbf::System;
+/// use drcbf::{StaticModel, System};
 ///
 /// drcbf::system! {
 ///     /// Fixed-wing UAV in the horizontal plane with a virtual path parameter.
@@ -123,6 +123,6 @@ pub mod prelude {
         DisturbanceSignal, NoDisturbance, Policy, Record, SimSettings, Sinusoids, simulate,
         simulate_filter,
     };
-    pub use drcbf_core::{Model, Scalar, System};
+    pub use drcbf_core::{Model, Scalar, StaticModel, System};
     pub use drcbf_macros::system;
 }

@@ -10,7 +10,7 @@
 
 use core::ops::{Add, Div, Mul, Neg, Sub};
 
-use drcbf::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+use drcbf::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel, System};
 use proptest::prelude::*;
 
 // The UAV is the library's reference declaration (its one home).
@@ -90,7 +90,7 @@ drcbf::system! {
 
 /// Evaluates drift, gain, barriers and Lyapunov function of `sys` at `x` on `f64`.
 fn eval<T: System>(sys: &T, x: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>, Option<f64>) {
-    let model = T::MODEL;
+    let model = *sys.model();
     let mut f = vec![0.0; model.state_dim()];
     let mut g = vec![0.0; model.input_entries.len()];
     sys.drift(x, &mut f);
@@ -550,7 +550,7 @@ impl Scalar for Dual {
 
 /// Every output of `sys` as one vector: drift, gain, barriers, Lyapunov function.
 fn outputs<T: System, S: Scalar>(sys: &T, x: &[S]) -> Vec<S> {
-    let model = T::MODEL;
+    let model = *sys.model();
     let mut f = vec![x[0].constant(0.0); model.state_dim()];
     let mut g = vec![x[0].constant(0.0); model.input_entries.len()];
     sys.drift(x, &mut f);
@@ -585,7 +585,7 @@ fn check_dual<T: System>(sys: &T, x: &[f64], dir: &[f64]) {
         assert!(
             (lifted[i].d - fd).abs() <= tol,
             "{}: derivative of output {i}: {} vs {fd}",
-            T::MODEL.name,
+            sys.model().name,
             lifted[i].d
         );
     }

@@ -11,7 +11,7 @@ use drcbf::robots::flexible_joint::FlexibleJoint;
 use drcbf::robots::quadrotor::PlanarQuadrotor;
 use drcbf::robots::uav::Uav;
 use drcbf::robots::unicycle::{MovingObstacle, Unicycle};
-use drcbf::{Scalar, System};
+use drcbf::{Scalar, StaticModel, System};
 use proptest::prelude::*;
 
 mod chains;
@@ -67,7 +67,7 @@ fn same_split_fresh<Sys: System>(sys: &Sys, x: &[f64], y: &[f64]) {
 }
 
 fn same_split<Sys: System>(sys: &Sys, planned: &mut Derivation<Sys>, x: &[f64], y: &[f64]) {
-    let model = Sys::MODEL;
+    let model = *sys.model();
     let est = estimates(model.disturbances.len(), 8, y);
     let mut generic = Derivation::new(sys).unwrap();
     generic.set_planning(false);
@@ -151,8 +151,14 @@ fn one_plan_serves_every_state() {
 #[derive(Clone, Copy, Debug, Default)]
 struct Branching;
 
-impl System for Branching {
+impl StaticModel for Branching {
     const MODEL: drcbf::Model = Slider::MODEL;
+}
+
+impl System for Branching {
+    fn model(&self) -> &drcbf::Model {
+        &Self::MODEL
+    }
     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
         // |x1| by its sign: piecewise, not a function of the ring.
         f[0] = if x[0].value() >= 0.0 {
@@ -270,8 +276,14 @@ struct HandSlider {
     c: f64,
 }
 
-impl System for HandSlider {
+impl StaticModel for HandSlider {
     const MODEL: drcbf::Model = Slider::MODEL;
+}
+
+impl System for HandSlider {
+    fn model(&self) -> &drcbf::Model {
+        &Self::MODEL
+    }
     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
         Slider { c: self.c }.drift(x, f)
     }

@@ -29,4 +29,4 @@ pub mod estimate;
 pub mod model;
 pub mod simulate;
 
-pub use model::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+pub use model::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel, System};

@@ -347,7 +347,7 @@ pub fn expand(a: &Analysis) -> TokenStream {
 
         #names
 
-        impl ::drcbf::System for #name {
+        impl ::drcbf::StaticModel for #name {
             const MODEL: ::drcbf::Model = ::drcbf::Model {
                 name: #name_str,
                 states: &[#(#states),*],
@@ -359,6 +359,15 @@ pub fn expand(a: &Analysis) -> TokenStream {
                 barriers: &[#(#barriers),*],
                 lyapunov_reads: #lyapunov_reads,
             };
+        }
+
+        impl ::drcbf::System for #name {
+            fn model(&self) -> &::drcbf::Model {
+                // One address for the model of this type (a `static`, not a promoted
+                // constant), so that a derivation recognises it in one comparison.
+                static MODEL: ::drcbf::Model = <#name as ::drcbf::StaticModel>::MODEL;
+                &MODEL
+            }
 
             fn parameter_values(&self, values: &mut [f64]) -> bool {
                 if values.len() != #param_count {

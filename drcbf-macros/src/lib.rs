@@ -50,11 +50,12 @@
 //! - `struct Name { pub va: f64, ... }` with `#[derive(Clone, Debug, PartialEq)]`, the
 //!   attributes written on the declaration and `impl Default` from the declared defaults;
 //!   without parameters a unit struct deriving `Default`;
-//! - `impl ::drcbf::System for Name`: `const MODEL: ::drcbf::Model` (names, the states each
-//!   drift `f_i` reads, the structurally non-zero entries of `g` in row-major order with
-//!   the states they read, the barriers with their reads, the Lyapunov reads), and
-//!   `drift`, `input_gain`, `barrier` (index out of range: NaN) and `lyapunov`, generic
-//!   over `S: ::drcbf::Scalar`.
+//! - `impl ::drcbf::StaticModel for Name`: `const MODEL: ::drcbf::Model` (names, the
+//!   states each drift `f_i` reads, the structurally non-zero entries of `g` in row-major
+//!   order with the states they read, the barriers with their reads, the Lyapunov reads);
+//! - `impl ::drcbf::System for Name`: `model` (the constant, from one `static`),
+//!   `parameter_values`, and `drift`, `input_gain`, `barrier` (index out of range: NaN)
+//!   and `lyapunov`, generic over `S: ::drcbf::Scalar`.
 //!
 //! Each equation is split symbolically into `f_i(x) + sum_j g_ij(x) u_j` (+ its
 //! disturbance, which is removed from `f`: the library adds `d`). A sub-expression of

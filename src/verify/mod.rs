@@ -407,10 +407,11 @@ impl<Sys: System, D: DisturbanceSignal> DisturbanceSignal for Watched<'_, Sys, D
 
     fn update(&mut self, t: f64, x: &[f64]) {
         self.inner.update(t, x);
-        if x.len() != Sys::MODEL.state_dim() {
+        let model = self.sys.model();
+        if x.len() != model.state_dim() {
             return;
         }
-        for k in 0..Sys::MODEL.barriers.len() {
+        for k in 0..model.barriers.len() {
             let b = self.sys.barrier(k, x);
             if b < self.min {
                 (self.min, self.worst) = (b, k);

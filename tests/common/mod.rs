@@ -225,14 +225,14 @@ pub struct Driven<'a, Sys> {
 
 impl<Sys: System> Field for Driven<'_, Sys> {
     fn dim(&self) -> usize {
-        Sys::MODEL.state_dim()
+        self.sys.model().state_dim()
     }
 
     fn rate(&self, t: f64, x: &[f64], out: &mut [f64]) {
-        let mut scratch = vec![0.0; Sys::MODEL.input_entries.len()];
+        let mut scratch = vec![0.0; self.sys.model().input_entries.len()];
         self.sys.nominal_rate(x, self.u, out, &mut scratch);
         if let Some(waves) = self.waves {
-            for (d, wave) in Sys::MODEL.disturbances.iter().zip(waves) {
+            for (d, wave) in self.sys.model().disturbances.iter().zip(waves) {
                 out[d.state] += wave.value(t);
             }
         }
@@ -246,7 +246,7 @@ pub fn barrier_samples<Sys: System>(
     x0: &[f64],
     grid: &Grid,
 ) -> Vec<Vec<f64>> {
-    let p = Sys::MODEL.barriers.len();
+    let p = field.sys.model().barriers.len();
     let len = 2 * grid.half + 1;
     let mut samples = vec![vec![f64::NAN; len]; p];
     let record = |samples: &mut Vec<Vec<f64>>, index: usize, x: &[f64]| {
@@ -363,8 +363,8 @@ pub fn close(a: f64, b: f64, rel: f64) -> bool {
 /// Runs every check on `case` and returns the agreement per barrier and order
 /// (`result[k][i - 1]` for order i).
 pub fn check<Sys: System>(case: &Case<'_, Sys>) -> Vec<Vec<Agreement>> {
-    let model = Sys::MODEL;
     let sys = &case.sys;
+    let model = *sys.model();
     let m = model.input_dim();
     let channels = model.disturbances.len();
     assert_eq!(case.x0.len(), model.state_dim());

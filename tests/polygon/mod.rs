@@ -163,17 +163,17 @@ pub fn robot_filter<Sys: System + Copy + 'static>(
         .observers(ObserverUpdate::Continuous)
         .qp_backend(backend)
         .sample_time(1e-3);
-    for barrier in Barrier::<Sys>::all() {
+    for barrier in Barrier::all_of(&sys) {
         builder = builder.barrier(barrier, &[2.0, 2.0]);
     }
     for name in ["wx", "wy"] {
-        let channel = drcbf::model::Channel::<Sys>::named(name).expect("declared");
+        let channel = drcbf::model::Channel::of(&sys, name).expect("declared");
         let spec = ChannelSpec::bounds(&[0.5, 0.5, 0.5]).poles(&[-20.0, -30.0]);
         builder = builder.disturbance(channel, spec);
     }
     if bounded {
         for name in ["ax", "ay"] {
-            let input = Input::<Sys>::named(name).expect("declared");
+            let input = Input::of(&sys, name).expect("declared");
             builder = builder.input_bounds(input, -ROBOT_A_MAX, ROBOT_A_MAX);
         }
     }

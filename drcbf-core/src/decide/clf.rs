@@ -109,11 +109,11 @@ pub trait Clf<Sys: System> {
 /// use drcbf_core::decide::clf::{Clf, ClfRow, IssClf};
 /// use drcbf_core::estimate::SourceKind;
 /// use drcbf_core::estimate::Estimates;
-/// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+/// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel, System};
 ///
 /// /// x' = u + w with V = x^2.
 /// struct Plant;
-/// impl System for Plant {
+/// impl StaticModel for Plant {
 ///     const MODEL: Model = Model {
 ///         name: "Plant", states: &["x"], inputs: &["u"], parameters: &[],
 ///         disturbances: &[Disturbance { name: "w", state: 0 }],
@@ -121,6 +121,12 @@ pub trait Clf<Sys: System> {
 ///         input_entries: &[InputEntry { state: 0, input: 0, reads: &[] }],
 ///         barriers: &[], lyapunov_reads: Some(&[0]),
 ///     };
+/// }
+///
+/// impl System for Plant {
+///     fn model(&self) -> &Model {
+///         &Self::MODEL
+///     }
 ///     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) { f[0] = x[0].constant(0.0); }
 ///     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) { g[0] = x[0].constant(1.0); }
 ///     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S { x[0] }
@@ -152,8 +158,7 @@ pub struct IssClf {
 impl IssClf {
     /// The ISS-CLF with decay rate `c = rate` and ISS gain `epsilon`.
     pub fn new<Sys: System>(sys: &Sys, rate: f64, epsilon: f64) -> Result<Self, ClfError> {
-        let _ = sys;
-        let model = Sys::MODEL;
+        let model = sys.model();
         if model.lyapunov_reads.is_none() {
             return Err(ClfError::NoLyapunov { model: model.name });
         }
@@ -218,7 +223,7 @@ impl<Sys: System> Clf<Sys> for IssClf {
         estimates: &Estimates,
         row: &mut ClfRow,
     ) -> Result<(), ClfError> {
-        let model = Sys::MODEL;
+        let model = sys.model();
         for (what, expected, found) in [
             ("x", model.state_dim(), x.len()),
             ("row.gain", model.input_dim(), row.gain.len()),

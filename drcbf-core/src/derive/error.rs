@@ -128,6 +128,17 @@ pub enum EvaluationError {
         /// Its value.
         value: f64,
     },
+    /// The system has another structure than the one the derivation was made for (a
+    /// system made at run time replaced by another).
+    #[error(
+        "the derivation was made for model `{expected}`, the system has the structure of `{found}`"
+    )]
+    OtherModel {
+        /// Name of the model the derivation was made for.
+        expected: &'static str,
+        /// Name of the system's model.
+        found: &'static str,
+    },
     /// The barrier index is out of range.
     #[error("model `{model}` has {count} barriers, index {index} is out of range")]
     NoSuchBarrier {

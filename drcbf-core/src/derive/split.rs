@@ -25,11 +25,11 @@
 //! input appears in the expansion. Where `beta_u` vanishes only at some states, each
 //! evaluation reports it in [`Split::input_authority`].
 
-use crate::System;
 use crate::derive::engine::{Engine, Kind};
 use crate::derive::error::{DeriveError, EvaluationError};
 use crate::derive::structure::{AUTHORITY_THRESHOLD, BarrierStructure, max_abs, resolve};
 use crate::estimate::Estimates;
+use crate::{Model, System};
 use core::fmt;
 use core::marker::PhantomData;
 
@@ -219,11 +219,11 @@ impl Split {
 /// ```
 /// use drcbf_core::derive::Derivation;
 /// use drcbf_core::estimate::Estimates;
-/// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+/// use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel, System};
 ///
 /// /// A double integrator `p'' = u` with a disturbance on `p'`, and the barrier `1 - p`.
 /// struct Cart;
-/// impl System for Cart {
+/// impl StaticModel for Cart {
 ///     const MODEL: Model = Model {
 ///         name: "Cart",
 ///         states: &["p", "v"],
@@ -235,6 +235,12 @@ impl Split {
 ///         barriers: &[BarrierDecl { name: "wall", reads: &[0] }],
 ///         lyapunov_reads: None,
 ///     };
+/// }
+///
+/// impl System for Cart {
+///     fn model(&self) -> &Model {
+///         &Self::MODEL
+///     }
 ///     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
 ///         f[0] = x[1];
 ///         f[1] = x[0].constant(0.0);
@@ -258,6 +264,9 @@ impl Split {
 /// assert_eq!(split.alpha[1], -0.5);
 /// ```
 pub struct Derivation<Sys> {
+    /// The structure derived, and the address it was read at (see [`Derivation::check_model`]).
+    model: Model,
+    origin: usize,
     structures: Vec<BarrierStructure>,
     engine: Option<Engine>,
     splits: Vec<Split>,
@@ -284,12 +293,15 @@ impl<Sys: System> Derivation<Sys> {
     /// tape, so later evaluations allocate nothing.
     pub fn new(sys: &Sys) -> Result<Self, DeriveError> {
         let (structures, engine) = resolve(sys)?;
-        let m = Sys::MODEL.input_dim();
+        let model = *sys.model();
+        let m = model.input_dim();
         let splits = structures
             .iter()
             .map(|st| Split::new(st.relative_degree, m))
             .collect();
         Ok(Derivation {
+            model,
+            origin: sys.model() as *const Model as usize,
             structures,
             engine,
             splits,
@@ -333,6 +345,29 @@ impl<Sys: System> Derivation<Sys> {
         &self.structures[k]
     }
 
+    /// The model the derivation was made for.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// `sys` has the structure this derivation was made for: the same model (one
+    /// comparison of addresses for a declaration of `system!` or an interned model, the
+    /// whole model otherwise).
+    ///
+    /// # Errors
+    /// [`EvaluationError::OtherModel`], naming both models.
+    pub fn check_model(&self, sys: &Sys) -> Result<(), EvaluationError> {
+        let model = sys.model();
+        if model as *const Model as usize == self.origin || *model == self.model {
+            Ok(())
+        } else {
+            Err(EvaluationError::OtherModel {
+                expected: self.model.name,
+                found: model.name,
+            })
+        }
+    }
+
     /// The structures of every barrier.
     pub fn structures(&self) -> &[BarrierStructure] {
         &self.structures
@@ -342,7 +377,7 @@ impl<Sys: System> Derivation<Sys> {
     /// needs at its relative degree (what a source of disturbance information must
     /// provide).
     pub fn required_orders(&self) -> Vec<usize> {
-        (0..Sys::MODEL.disturbances.len())
+        (0..self.model.disturbances.len())
             .map(|c| {
                 self.structures
                     .iter()
@@ -370,6 +405,7 @@ impl<Sys: System> Derivation<Sys> {
         x: &[f64],
         est: &Estimates,
     ) -> Result<&[Split], DeriveError> {
+        self.check_model(sys)?;
         if let Some(engine) = self.engine.as_mut() {
             engine.expand(sys, x, est)?;
             for (slot, (split, st)) in self.splits.iter_mut().zip(&self.structures).enumerate() {
@@ -389,7 +425,7 @@ impl<Sys: System> Derivation<Sys> {
     ) -> Result<&Split, DeriveError> {
         if k >= self.structures.len() {
             return Err(EvaluationError::NoSuchBarrier {
-                model: Sys::MODEL.name,
+                model: self.model.name,
                 index: k,
                 count: self.structures.len(),
             }
@@ -409,7 +445,7 @@ impl<Sys: System> Derivation<Sys> {
 mod tests {
     use super::*;
     use crate::derive::StructureError;
-    use crate::{BarrierDecl, Disturbance, InputEntry, Model, Scalar};
+    use crate::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel};
     use approx::assert_relative_eq;
     use proptest::prelude::*;
 
@@ -432,7 +468,7 @@ mod tests {
         ro: 8.0,
     };
 
-    impl System for Uav {
+    impl StaticModel for Uav {
         const MODEL: Model = Model {
             name: "Uav",
             states: &["px", "py", "psi", "theta", "theta_dot"],
@@ -485,6 +521,12 @@ mod tests {
             ],
             lyapunov_reads: None,
         };
+    }
+
+    impl System for Uav {
+        fn model(&self) -> &Model {
+            &Self::MODEL
+        }
         fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
             let va = x[0].constant(self.va);
             f[0] = va * x[2].cos();
@@ -658,7 +700,7 @@ mod tests {
         [&[0, 1], &[1, 2], &[2, 3], &[3, 4], &[4, 5], &[5]]
     }
 
-    impl<const R: usize> System for Chain<R> {
+    impl<const R: usize> StaticModel for Chain<R> {
         const MODEL: Model = Model {
             name: "Chain",
             states: &["x1", "x2", "x3", "x4", "x5", "x6"],
@@ -680,6 +722,12 @@ mod tests {
             }],
             lyapunov_reads: None,
         };
+    }
+
+    impl<const R: usize> System for Chain<R> {
+        fn model(&self) -> &Model {
+            &Self::MODEL
+        }
         fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
             let half = x[0].constant(0.5);
             for k in 0..6 {
@@ -783,7 +831,7 @@ mod tests {
     /// cancels at the structural order 2 and reappears at order 3 multiplied by `d`.
     struct Rotor;
 
-    impl System for Rotor {
+    impl StaticModel for Rotor {
         const MODEL: Model = Model {
             name: "Rotor",
             states: &["x1", "x2", "x3"],
@@ -818,6 +866,12 @@ mod tests {
             }],
             lyapunov_reads: None,
         };
+    }
+
+    impl System for Rotor {
+        fn model(&self) -> &Model {
+            &Self::MODEL
+        }
         fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
             f[0] = x[0].constant(0.0);
             f[1] = x[0].constant(0.0);
@@ -926,7 +980,7 @@ mod tests {
     #[test]
     fn unreachable_barrier_is_refused() {
         struct Stuck;
-        impl System for Stuck {
+        impl StaticModel for Stuck {
             const MODEL: Model = Model {
                 name: "Stuck",
                 states: &["a", "b"],
@@ -945,6 +999,12 @@ mod tests {
                 }],
                 lyapunov_reads: None,
             };
+        }
+
+        impl System for Stuck {
+            fn model(&self) -> &Model {
+                &Self::MODEL
+            }
             fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
                 f[0] = -x[0];
                 f[1] = x[0].constant(0.0);

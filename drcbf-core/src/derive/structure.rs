@@ -133,7 +133,7 @@ impl fmt::Display for BarrierStructure {
 pub(super) fn resolve<Sys: System>(
     sys: &Sys,
 ) -> Result<(Vec<BarrierStructure>, Option<Engine>), DeriveError> {
-    let model = Sys::MODEL;
+    let model = *sys.model();
     validate(&model)?;
     let mut structures = (0..model.barriers.len())
         .map(|k| structural(&model, k))
@@ -216,7 +216,7 @@ struct Probe {
 
 /// Expands at the generic points and reads every barrier's table.
 fn probe<Sys: System>(engine: &mut Engine, sys: &Sys) -> Vec<Probe> {
-    let model = Sys::MODEL;
+    let model = *sys.model();
     let mut est = Estimates::new(model.disturbances.len(), engine.layout.order.max(1));
     for c in 0..est.channels() {
         for j in 0..est.orders() {

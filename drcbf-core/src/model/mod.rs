@@ -9,10 +9,12 @@
 //! generic over [`Scalar`], so one declaration evaluates on `f64` and on the Taylor series
 //! of [`crate::derive::taylor`].
 
+pub mod dynamic;
 pub mod names;
 pub mod scalar;
 pub mod system;
 
+pub use dynamic::DynamicSystem;
 pub use names::{Barrier, Channel, Input, Name, NameError, State};
 pub use scalar::Scalar;
-pub use system::{BarrierDecl, Disturbance, InputEntry, Model, System};
+pub use system::{BarrierDecl, Disturbance, InputEntry, Model, ModelParts, StaticModel, System};

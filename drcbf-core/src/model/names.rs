@@ -6,20 +6,24 @@
 //! [`Channel`] and [`Barrier`]. Each carries its system in its type, so a barrier of one
 //! system cannot be passed where another's is expected, and a state cannot be passed where
 //! a barrier is: user code never writes a bare index. Names read at run time (from a
-//! file, a command line) are looked up with [`Name::named`], whose error names the name
-//! and lists the declared ones.
+//! file, a command line) are looked up with [`Name::named`] (a declaration of
+//! `system!`) or [`Name::of`] (any system, from its model value), whose error names the
+//! name and lists the declared ones.
 //!
 //! ```
 //! use drcbf_core::model::names::{Barrier, Name};
-//! use drcbf_core::{BarrierDecl, InputEntry, Model, Scalar, System};
+//! use drcbf_core::{BarrierDecl, InputEntry, Model, Scalar, StaticModel, System};
 //!
 //! struct Line;
-//! impl System for Line {
+//! impl StaticModel for Line {
 //!     const MODEL: Model = Model {
 //!         name: "Line", states: &["x"], inputs: &["u"], parameters: &[], disturbances: &[],
 //!         drift_reads: &[&[]], input_entries: &[InputEntry { state: 0, input: 0, reads: &[] }],
 //!         barriers: &[BarrierDecl { name: "wall", reads: &[0] }], lyapunov_reads: None,
 //!     };
+//! }
+//! impl System for Line {
+//!     fn model(&self) -> &Model { &Self::MODEL }
 //!     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) { f[0] = x[0].constant(0.0); }
 //!     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) { g[0] = x[0].constant(1.0); }
 //!     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S { x[0].constant(1.0) - x[0] }
@@ -29,6 +33,7 @@
 //! assert_eq!((wall.index(), wall.name()), (0, "wall"));
 //! let err = Barrier::<Line>::named("floor").unwrap_err();
 //! assert_eq!(err.to_string(), "model `Line` declares no barrier `floor` (declared: wall)");
+//! assert_eq!(Barrier::of(&Line, "wall")?, wall);
 //! # Ok::<(), drcbf_core::model::names::NameError>(())
 //! ```
 
@@ -36,14 +41,14 @@ use core::fmt;
 use core::hash::{Hash, Hasher};
 use core::marker::PhantomData;
 
-use crate::System;
+use crate::{Model, StaticModel, System};
 
 /// What kind of declared thing a [`Name`] refers to.
 pub trait Kind {
     /// The kind in words, for messages (`"state"`, `"barrier"`, ...).
     const WHAT: &'static str;
-    /// The declared names of this kind, in declaration order.
-    fn names<Sys: System>() -> NameList;
+    /// The declared names of this kind in `model`, in declaration order.
+    fn names(model: &Model) -> NameList;
 }
 
 /// The declared names of one kind.
@@ -97,26 +102,26 @@ pub enum BarrierKind {}
 
 impl Kind for StateKind {
     const WHAT: &'static str = "state";
-    fn names<Sys: System>() -> NameList {
-        NameList::Plain(Sys::MODEL.states)
+    fn names(model: &Model) -> NameList {
+        NameList::Plain(model.states)
     }
 }
 impl Kind for InputKind {
     const WHAT: &'static str = "input";
-    fn names<Sys: System>() -> NameList {
-        NameList::Plain(Sys::MODEL.inputs)
+    fn names(model: &Model) -> NameList {
+        NameList::Plain(model.inputs)
     }
 }
 impl Kind for ChannelKind {
     const WHAT: &'static str = "disturbance";
-    fn names<Sys: System>() -> NameList {
-        NameList::Channels(Sys::MODEL.disturbances)
+    fn names(model: &Model) -> NameList {
+        NameList::Channels(model.disturbances)
     }
 }
 impl Kind for BarrierKind {
     const WHAT: &'static str = "barrier";
-    fn names<Sys: System>() -> NameList {
-        NameList::Barriers(Sys::MODEL.barriers)
+    fn names(model: &Model) -> NameList {
+        NameList::Barriers(model.barriers)
     }
 }
 
@@ -177,9 +182,19 @@ impl<Sys, K> Name<Sys, K> {
 }
 
 impl<Sys: System, K: Kind> Name<Sys, K> {
-    /// The declared name `name`, or an error that names it and lists the declared ones.
-    pub fn named(name: &str) -> Result<Self, NameError> {
-        let list = K::names::<Sys>();
+    /// The name `name` of `sys`'s model, or an error that names it and lists the declared
+    /// ones. Serves a system whose structure is known only at run time.
+    pub fn of(sys: &Sys, name: &str) -> Result<Self, NameError> {
+        Self::in_model(sys.model(), name)
+    }
+
+    /// Every name of this kind of `sys`'s model, in declaration order.
+    pub fn all_of(sys: &Sys) -> impl Iterator<Item = Self> + use<Sys, K> {
+        Self::every(sys.model())
+    }
+
+    fn in_model(model: &Model, name: &str) -> Result<Self, NameError> {
+        let list = K::names(model);
         (0..list.len())
             .find_map(|i| {
                 list.get(i)
@@ -187,17 +202,28 @@ impl<Sys: System, K: Kind> Name<Sys, K> {
                     .map(|n| Self::declared(i, n))
             })
             .ok_or_else(|| NameError {
-                model: Sys::MODEL.name,
+                model: model.name,
                 what: K::WHAT,
                 name: name.to_string(),
                 declared: list.join(),
             })
     }
 
+    fn every(model: &Model) -> impl Iterator<Item = Self> + use<Sys, K> {
+        let list = K::names(model);
+        (0..list.len()).filter_map(move |i| list.get(i).map(|n| Self::declared(i, n)))
+    }
+}
+
+impl<Sys: StaticModel, K: Kind> Name<Sys, K> {
+    /// The declared name `name`, or an error that names it and lists the declared ones.
+    pub fn named(name: &str) -> Result<Self, NameError> {
+        Self::in_model(&Sys::MODEL, name)
+    }
+
     /// Every declared name of this kind, in declaration order.
     pub fn all() -> impl Iterator<Item = Self> {
-        let list = K::names::<Sys>();
-        (0..list.len()).filter_map(move |i| list.get(i).map(|n| Self::declared(i, n)))
+        Self::every(&Sys::MODEL)
     }
 }
 

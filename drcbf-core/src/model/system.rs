@@ -7,10 +7,19 @@
 //! ```
 //!
 //! `drcbf::system!` writes the implementation; a hand-written one must keep the same
-//! conventions. The [`Model`] carries the structural facts known at declaration time
-//! (names, which states each expression reads, where inputs and disturbances enter);
+//! conventions. The [`Model`] carries the structural facts of the declaration (names,
+//! which states each expression reads, where inputs and disturbances enter);
 //! [`crate::derive`] computes relative degrees and prunes the disturbance
 //! derivatives from them.
+//!
+//! The model is a value: every stage reads it through [`System::model`], so a system
+//! whose structure is known only at run time (declared from text, built from another
+//! system) is served exactly as one from `system!`. A declaration made at compile time
+//! also implements [`StaticModel`], whose constant gives its typed names
+//! ([`crate::model::names`]). A model built at run time is made with [`Model::intern`].
+
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
 
 use crate::Scalar;
 
@@ -89,13 +98,134 @@ impl Model {
     }
 }
 
+/// The owned parts of a model made at run time; [`Model::intern`] makes them a [`Model`].
+///
+/// The fields mean what the fields of [`Model`] of the same name mean.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
+pub struct ModelParts {
+    /// Name of the system.
+    pub name: String,
+    /// State names.
+    pub states: Vec<String>,
+    /// Input names.
+    pub inputs: Vec<String>,
+    /// Parameter names.
+    pub parameters: Vec<String>,
+    /// Disturbances: `(name, state)`.
+    pub disturbances: Vec<(String, usize)>,
+    /// For each state, the states its drift reads.
+    pub drift_reads: Vec<Vec<usize>>,
+    /// The structurally non-zero entries of `g`: `(state, input, reads)`.
+    pub input_entries: Vec<(usize, usize, Vec<usize>)>,
+    /// The safety functions: `(name, reads)`.
+    pub barriers: Vec<(String, Vec<usize>)>,
+    /// States the Lyapunov function reads, if one is declared.
+    pub lyapunov_reads: Option<Vec<usize>>,
+}
+
+impl Model {
+    /// The model of `parts`, stored for the rest of the process.
+    ///
+    /// Models are interned by content: the same parts give the same `&'static Model`, so
+    /// making a system from the same text again stores nothing new. Each distinct
+    /// structure is stored once, a few hundred bytes; parameter values are not part of
+    /// it.
+    ///
+    /// ```
+    /// use drcbf_core::model::{Model, ModelParts};
+    ///
+    /// let parts = ModelParts {
+    ///     name: "Line".into(),
+    ///     states: vec!["x".into()],
+    ///     inputs: vec!["u".into()],
+    ///     drift_reads: vec![vec![]],
+    ///     input_entries: vec![(0, 0, vec![])],
+    ///     barriers: vec![("wall".into(), vec![0])],
+    ///     ..ModelParts::default()
+    /// };
+    /// let model = Model::intern(&parts);
+    /// assert_eq!(model.states, ["x"]);
+    /// assert_eq!(model.barrier_index("wall"), Some(0));
+    /// assert!(std::ptr::eq(model, Model::intern(&parts)));
+    /// ```
+    pub fn intern(parts: &ModelParts) -> &'static Model {
+        static TABLE: OnceLock<Mutex<HashMap<ModelParts, &'static Model>>> = OnceLock::new();
+        let table = TABLE.get_or_init(Default::default);
+        // A poisoned lock only means another thread panicked while holding it; the table
+        // itself is only ever extended by complete entries.
+        let mut table = table.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(model) = table.get(parts) {
+            return model;
+        }
+        let model: &'static Model = Box::leak(Box::new(leak(parts)));
+        table.insert(parts.clone(), model);
+        model
+    }
+}
+
+fn leak_str(s: &str) -> &'static str {
+    Box::leak(s.to_owned().into_boxed_str())
+}
+
+fn leak_slice<T>(v: Vec<T>) -> &'static [T] {
+    Box::leak(v.into_boxed_slice())
+}
+
+fn leak_names(names: &[String]) -> &'static [&'static str] {
+    leak_slice(names.iter().map(|n| leak_str(n)).collect())
+}
+
+fn leak_reads(reads: &[usize]) -> &'static [usize] {
+    leak_slice(reads.to_vec())
+}
+
+fn leak(p: &ModelParts) -> Model {
+    Model {
+        name: leak_str(&p.name),
+        states: leak_names(&p.states),
+        inputs: leak_names(&p.inputs),
+        parameters: leak_names(&p.parameters),
+        disturbances: leak_slice(
+            p.disturbances
+                .iter()
+                .map(|(name, state)| Disturbance {
+                    name: leak_str(name),
+                    state: *state,
+                })
+                .collect(),
+        ),
+        drift_reads: leak_slice(p.drift_reads.iter().map(|r| leak_reads(r)).collect()),
+        input_entries: leak_slice(
+            p.input_entries
+                .iter()
+                .map(|(state, input, reads)| InputEntry {
+                    state: *state,
+                    input: *input,
+                    reads: leak_reads(reads),
+                })
+                .collect(),
+        ),
+        barriers: leak_slice(
+            p.barriers
+                .iter()
+                .map(|(name, reads)| BarrierDecl {
+                    name: leak_str(name),
+                    reads: leak_reads(reads),
+                })
+                .collect(),
+        ),
+        lyapunov_reads: p.lyapunov_reads.as_deref().map(leak_reads),
+    }
+}
+
 /// A control-affine system with additive disturbances and safety functions.
 ///
 /// All evaluation functions are generic over [`Scalar`] and write into caller-provided
 /// slices, so they allocate nothing.
 pub trait System {
-    /// The structural facts of the declaration.
-    const MODEL: Model;
+    /// The structural facts of the declaration. The same model on every call: a system's
+    /// structure does not change once it is made (its parameters may).
+    fn model(&self) -> &Model;
 
     /// The drift `f(x)`: writes `f.len() == n` entries.
     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]);
@@ -131,11 +261,21 @@ pub trait System {
     /// `rate.len() == n`; `scratch.len() >= Model::input_entries.len()`.
     fn nominal_rate(&self, x: &[f64], u: &[f64], rate: &mut [f64], scratch: &mut [f64]) {
         self.drift(x, rate);
-        let entries = Self::MODEL.input_entries;
+        let entries = self.model().input_entries;
         let g = &mut scratch[..entries.len()];
         self.input_gain(x, g);
         for (e, gv) in entries.iter().zip(g.iter()) {
             rate[e.state] += gv * u[e.input];
         }
     }
+}
+
+/// A system whose structure is fixed by its type: what `drcbf::system!` declares.
+///
+/// Its constant gives the typed names of [`crate::model::names`] (`Uav::PX`,
+/// `Barrier::<Uav>::named("y_high")`) without a value at hand; [`System::model`] returns
+/// the same constant.
+pub trait StaticModel: System {
+    /// The structural facts of the declaration.
+    const MODEL: Model;
 }

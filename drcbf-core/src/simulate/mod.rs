@@ -140,17 +140,23 @@ fn setting(field: SimField, reason: String) -> SimError {
 /// ```
 /// use drcbf_core::decide::controller::Controller;
 /// use drcbf_core::simulate::{NoDisturbance, SimSettings, simulate_filter};
-/// use drcbf_core::{BarrierDecl, InputEntry, Model, Scalar, System};
+/// use drcbf_core::{BarrierDecl, InputEntry, Model, Scalar, StaticModel, System};
 ///
 /// /// `p' = v`, `v' = a`, a wall at 1 (what `drcbf::system!` writes, by hand).
 /// struct Cart;
-/// impl System for Cart {
+/// impl StaticModel for Cart {
 ///     const MODEL: Model = Model {
 ///         name: "Cart", states: &["p", "v"], inputs: &["a"], parameters: &[], disturbances: &[],
 ///         drift_reads: &[&[1], &[]],
 ///         input_entries: &[InputEntry { state: 1, input: 0, reads: &[] }],
 ///         barriers: &[BarrierDecl { name: "wall", reads: &[0] }], lyapunov_reads: None,
 ///     };
+/// }
+///
+/// impl System for Cart {
+///     fn model(&self) -> &Model {
+///         &Self::MODEL
+///     }
 ///     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) { f[0] = x[1]; f[1] = x[0].constant(0.0); }
 ///     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) { g[0] = x[0].constant(1.0); }
 ///     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S { x[0].constant(1.0) - x[0] }
@@ -215,7 +221,7 @@ fn run<Sys: System>(
     signal: &mut dyn DisturbanceSignal,
     settings: SimSettings,
 ) -> Result<Record, SimError> {
-    let model = Sys::MODEL;
+    let model = *controller.system().model();
     let n = model.state_dim();
     let m = model.input_dim();
     let channels = model.disturbances.len();
@@ -415,7 +421,7 @@ impl Plant {
         out: &mut [f64],
     ) -> Result<(), SimError> {
         let n = self.n;
-        let model = Sys::MODEL;
+        let model = *controller.system().model();
         controller
             .system()
             .nominal_rate(&y[..n], u, &mut self.rate, &mut self.gain);

@@ -7,14 +7,14 @@ use drcbf_core::estimate::sampled::{Intersample, SampledBoundError};
 use drcbf_core::estimate::{BoundMethod, ChannelSpec, ObserverUpdate};
 use drcbf_core::model::Channel;
 use drcbf_core::simulate::DisturbanceSignal;
-use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel, System};
 
 /// `p' = v + w` (unmatched), `v' = u`; wall `b = 1 - p` (r = 2, r_D = 1);
 /// `V = (p - 2)^2 + (v + p - 2)^2` pulls the cart through the wall.
 #[derive(Clone, Debug, Default)]
 pub struct Cart;
 
-impl System for Cart {
+impl StaticModel for Cart {
     const MODEL: Model = Model {
         name: "Cart",
         states: &["p", "v"],
@@ -36,6 +36,12 @@ impl System for Cart {
         }],
         lyapunov_reads: Some(&[0, 1]),
     };
+}
+
+impl System for Cart {
+    fn model(&self) -> &Model {
+        &Self::MODEL
+    }
     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) {
         f[0] = x[1];
         f[1] = x[0].constant(0.0);

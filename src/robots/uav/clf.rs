@@ -55,10 +55,11 @@
 
 use core::fmt;
 
-use drcbf::System;
+use drcbf::StaticModel;
 use drcbf::decide::clf::{Clf, ClfError, ClfRow};
 use drcbf::estimate::Estimates;
 use drcbf::estimate::SourceKind;
+use drcbf::model::DynamicSystem;
 use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 
 use super::Uav;
@@ -224,7 +225,7 @@ impl PathFollowingClf {
         let p = riccati::solve_path_following_care(&a, &b, &q)?;
         let p = Matrix4::from_fn(|i, j| p[(i, j)]);
 
-        let model = <Uav as System>::MODEL;
+        let model = <Uav as StaticModel>::MODEL;
         let state = |name: &'static str| {
             model.state_index(name).ok_or(PathClfError::Model {
                 kind: "state",
@@ -364,16 +365,17 @@ impl PathFollowingClf {
     }
 }
 
-impl Clf<Uav> for PathFollowingClf {
-    fn row(
-        &mut self,
-        sys: &Uav,
+impl PathFollowingClf {
+    /// The row of (21) at airspeed `va`.
+    fn row_at(
+        &self,
+        va: f64,
         x: &[f64],
         source: SourceKind,
         estimates: &Estimates,
         row: &mut ClfRow,
     ) -> Result<(), ClfError> {
-        let t = self.terms(sys.va, x, source, estimates)?;
+        let t = self.terms(va, x, source, estimates)?;
         row.gain.iter_mut().for_each(|g| *g = 0.0);
         for (&i, &phi) in self.inputs.iter().zip(&t.phi1) {
             if let Some(g) = row.gain.get_mut(i) {
@@ -383,6 +385,37 @@ impl Clf<Uav> for PathFollowingClf {
         row.bound = -(t.phi0 + t.disturbance + self.rate * t.value);
         row.value = t.value;
         Ok(())
+    }
+}
+
+impl Clf<Uav> for PathFollowingClf {
+    fn row(
+        &mut self,
+        sys: &Uav,
+        x: &[f64],
+        source: SourceKind,
+        estimates: &Estimates,
+        row: &mut ClfRow,
+    ) -> Result<(), ClfError> {
+        self.row_at(sys.va, x, source, estimates, row)
+    }
+}
+
+/// The same CLF for the UAV declared at run time: the airspeed is its parameter `va`.
+impl Clf<DynamicSystem> for PathFollowingClf {
+    fn row(
+        &mut self,
+        sys: &DynamicSystem,
+        x: &[f64],
+        source: SourceKind,
+        estimates: &Estimates,
+        row: &mut ClfRow,
+    ) -> Result<(), ClfError> {
+        let va = sys.parameter("va").ok_or(ClfError::BadSetting {
+            field: "va",
+            value: f64::NAN,
+        })?;
+        self.row_at(va, x, source, estimates, row)
     }
 }
 

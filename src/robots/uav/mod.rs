@@ -21,9 +21,11 @@ pub mod riccati;
 
 use core::fmt;
 
+use crate::System;
+use crate::decide::clf::Clf;
 use crate::decide::controller::{BuildError, Controller, ControllerBuilder, Fallback};
 use crate::estimate::{BoundMethod, ChannelSpec, ObserverUpdate, SourceKind};
-use crate::model::Barrier;
+use crate::model::{Barrier, Channel, NameError};
 use crate::simulate::{DisturbanceSignal, Record, Sample, SimError, SimSettings, simulate};
 
 use clf::{PathClfError, PathFollowingClf, PatrolPath};
@@ -270,6 +272,9 @@ pub enum ScenarioError {
     /// The controller could not be built.
     #[error("controller: {0}")]
     Build(#[from] BuildError),
+    /// The system does not declare a name the scenario uses.
+    #[error(transparent)]
+    Name(#[from] NameError),
     /// The simulation failed.
     #[error("simulation: {0}")]
     Sim(#[from] SimError),
@@ -316,13 +321,35 @@ pub fn controller_builder(
     timing: &Timing,
     nu_bar: Option<f64>,
 ) -> Result<ControllerBuilder<Uav>, ScenarioError> {
+    controller_builder_for(params.uav.clone(), run, params, timing, nu_bar)
+}
+
+/// As [`controller_builder`], for any system with the UAV's structure and names: the UAV
+/// declared at run time ([`drcbf::model::DynamicSystem`]) as well as [`Uav`]. The
+/// airspeed is the system's own (`params.uav` is not read).
+///
+/// # Errors
+/// As [`controller_builder`]; [`ScenarioError::Name`] if `sys` does not declare the
+/// UAV's barriers and disturbances.
+pub fn controller_builder_for<Sys: System>(
+    sys: Sys,
+    run: Run,
+    params: &Parameters,
+    timing: &Timing,
+    nu_bar: Option<f64>,
+) -> Result<ControllerBuilder<Sys>, ScenarioError>
+where
+    PathFollowingClf: Clf<Sys>,
+{
     let clf = PathFollowingClf::new(params.path, params.q, params.clf_rate, params.epsilon)?;
-    let mut builder = Controller::builder(params.uav)
+    let barriers: Vec<_> = Barrier::all_of(&sys).collect();
+    let channels = [Channel::of(&sys, "wx")?, Channel::of(&sys, "wy")?];
+    let mut builder = Controller::builder(sys)
         .default_pole(params.cascade_poles[0])
         .drcbf(clf, params.slack_weight)
         .sample_time(timing.sample_time)
         .fallback(Fallback::Safest);
-    for barrier in Barrier::<Uav>::all() {
+    for barrier in barriers {
         builder = builder.barrier(barrier, &params.cascade_poles);
     }
     builder = match run.source_kind() {
@@ -330,7 +357,7 @@ pub fn controller_builder(
         SourceKind::WorstCase => builder.worst_case(),
         SourceKind::Observer => builder.observers(ObserverUpdate::Continuous),
     };
-    for (channel, delta) in [Uav::WX, Uav::WY].into_iter().zip(&params.delta) {
+    for (channel, delta) in channels.into_iter().zip(&params.delta) {
         let mut spec = ChannelSpec::bounds(delta)
             .gains(&params.observer_gains)
             .method(params.bound_method);
@@ -399,7 +426,24 @@ pub fn simulate_run(
     params: &Parameters,
     timing: &Timing,
 ) -> Result<Outcome, ScenarioError> {
-    let mut ctl = controller(run, params, timing)?;
+    simulate_run_for(params.uav.clone(), run, params, timing)
+}
+
+/// As [`simulate_run`], for any system with the UAV's structure and names (see
+/// [`controller_builder_for`]).
+///
+/// # Errors
+/// As [`simulate_run`] and [`controller_builder_for`].
+pub fn simulate_run_for<Sys: System>(
+    sys: Sys,
+    run: Run,
+    params: &Parameters,
+    timing: &Timing,
+) -> Result<Outcome, ScenarioError>
+where
+    PathFollowingClf: Clf<Sys>,
+{
+    let mut ctl = controller_builder_for(sys, run, params, timing, None)?.build()?;
     let mut wind = Wind::new(params, run.windy());
     let record = simulate(
         &mut ctl,
@@ -526,10 +570,10 @@ fn sample_margin(record: &Record, s: &Sample) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use drcbf::System;
     use drcbf::derive::Derivation;
     use drcbf::estimate::Estimates;
     use drcbf::simulate::{Sample, Values};
+    use drcbf::{StaticModel, System};
 
     #[test]
     fn declared_uav_matches_the_hand_written_dynamics() {
@@ -545,7 +589,7 @@ mod tests {
         }
         let b: Vec<f64> = (0..4).map(|k| uav.barrier(k, &x)).collect();
         assert_eq!(b, vec![130.0, 330.0, 52.0, 28.0]);
-        let model = <Uav as System>::MODEL;
+        let model = <Uav as StaticModel>::MODEL;
         assert_eq!(model.disturbances[0].state, 0);
         assert_eq!(model.disturbances[1].state, 1);
     }

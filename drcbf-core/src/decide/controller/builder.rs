@@ -66,7 +66,7 @@ pub struct ControllerBuilder<Sys: System> {
 
 impl<Sys: System> ControllerBuilder<Sys> {
     pub(super) fn new(sys: Sys) -> Self {
-        let model = Sys::MODEL;
+        let model = *sys.model();
         ControllerBuilder {
             sys,
             poles: vec![None; model.barriers.len()],
@@ -205,7 +205,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
     /// list of the wrong length or a bad observer ([`BuildError::Estimate`]),
     /// [`BuildError::InputInterval`], a derivation error ([`BuildError::Derive`]).
     pub fn build(self) -> Result<Controller<Sys>, BuildError> {
-        let model = Sys::MODEL;
+        let model = *self.sys.model();
         let m = model.input_dim();
         positive(Field::SampleTime, self.sample_time)?;
         positive(Field::DefaultPole, self.default_pole)?;

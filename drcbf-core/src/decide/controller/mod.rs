@@ -27,12 +27,12 @@
 //! use drcbf_core::decide::controller::Controller;
 //! use drcbf_core::estimate::{ChannelSpec, ObserverUpdate};
 //! use drcbf_core::model::{Barrier, Channel, Input};
-//! use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, System};
+//! use drcbf_core::{BarrierDecl, Disturbance, InputEntry, Model, Scalar, StaticModel, System};
 //!
 //! /// `p' = v`, `v' = a + w`: a cart pushed by wind, kept below a wall at 1 (what
 //! /// `drcbf::system!` writes for such a declaration, by hand).
 //! struct Cart;
-//! impl System for Cart {
+//! impl StaticModel for Cart {
 //!     const MODEL: Model = Model {
 //!         name: "Cart", states: &["p", "v"], inputs: &["a"], parameters: &[],
 //!         disturbances: &[Disturbance { name: "w", state: 1 }],
@@ -40,6 +40,12 @@
 //!         input_entries: &[InputEntry { state: 1, input: 0, reads: &[] }],
 //!         barriers: &[BarrierDecl { name: "wall", reads: &[0] }], lyapunov_reads: None,
 //!     };
+//! }
+//!
+//! impl System for Cart {
+//!     fn model(&self) -> &Model {
+//!         &Self::MODEL
+//!     }
 //!     fn drift<S: Scalar>(&self, x: &[S], f: &mut [S]) { f[0] = x[1]; f[1] = x[0].constant(0.0); }
 //!     fn input_gain<S: Scalar>(&self, x: &[S], g: &mut [S]) { g[0] = x[0].constant(1.0); }
 //!     fn barrier<S: Scalar>(&self, _: usize, x: &[S]) -> S { x[0].constant(1.0) - x[0] }
@@ -74,12 +80,12 @@ pub use error::{BuildError, ControlError, Field, Row, Rows};
 pub use problem::{SAFEST_WEIGHT, SolverFactory};
 pub use report::{BarrierReport, StepCounts, StepResult, StepStatus};
 
-use crate::System;
 use crate::decide::cascade::Cascade;
 use crate::decide::clf::Clf;
 use crate::decide::qp::RowSet;
 use crate::derive::Derivation;
 use crate::estimate::Estimator;
+use crate::{Model, System};
 use problem::Problem;
 
 /// What the controller applies when the QP fails (infeasible rows, or a numerical
@@ -119,7 +125,7 @@ pub struct Controller<Sys: System> {
 impl<Sys: System> core::fmt::Debug for Controller<Sys> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Controller")
-            .field("model", &Sys::MODEL.name)
+            .field("model", &self.sys.model().name)
             .field("source", &self.estimator.kind())
             .field("sample_time", &self.sample_time)
             .field("fallback", &self.fallback)
@@ -203,7 +209,7 @@ impl<Sys: System> Controller<Sys> {
     /// at fault. On error the controller is left unstarted.
     pub fn start(&mut self, t0: f64, x0: &[f64]) -> Result<(), ControlError> {
         self.started = false;
-        check_state::<Sys>(x0)?;
+        check_state(self.sys.model(), x0)?;
         self.estimator.start(t0, x0)?;
         self.last_u.iter_mut().for_each(|v| *v = 0.0);
         self.counts = StepCounts::default();
@@ -239,7 +245,7 @@ impl<Sys: System> Controller<Sys> {
         x: &[f64],
         u_ref: &[f64],
     ) -> Result<&StepResult, ControlError> {
-        let model = Sys::MODEL;
+        let model = *self.sys.model();
         if u_ref.len() != model.input_dim() {
             return Err(ControlError::ReferenceDimension {
                 got: u_ref.len(),
@@ -295,7 +301,7 @@ impl<Sys: System> Controller<Sys> {
         if !self.started {
             return Err(ControlError::NotStarted);
         }
-        check_state::<Sys>(x)?;
+        check_state(self.sys.model(), x)?;
         if self.estimator.is_sampled() {
             // The input held over the sample that just ended is `last_u`.
             self.sys
@@ -362,8 +368,7 @@ impl<Sys: System> Controller<Sys> {
 }
 
 /// The state has the model's dimension and is finite (else the error names the state).
-fn check_state<Sys: System>(x: &[f64]) -> Result<(), ControlError> {
-    let model = Sys::MODEL;
+fn check_state(model: &Model, x: &[f64]) -> Result<(), ControlError> {
     if x.len() != model.state_dim() {
         return Err(ControlError::StateDimension {
             model: model.name,
