@@ -26,11 +26,28 @@ use drcbf::estimate::Estimates;
 use drcbf::estimate::SourceKind;
 use drcbf::estimate::bound::{BoundMethod, ChannelEstimator};
 use drcbf::estimate::observer::{DisturbanceObserver, ObserverGains};
+use drcbf::model::DynamicSystem;
 use drcbf::robots::uav::{Parameters, Run, Timing};
 use std::hint::black_box;
 
 mod common;
 use common::ThreadCpuTime;
+
+/// The UAV of `drcbf::robots::uav`, as a program would read it from a file.
+const UAV_TEXT: &str = "pub struct Uav {
+    params { va: f64 = 15.0, xb: f64 = 230.0, yb: f64 = 40.0 }
+    states { px, py, psi, theta, theta_dot }
+    inputs { u_psi, u_theta }
+    disturbances { wx -> px, wy -> py }
+    dynamics {
+        dot(px) = va * psi.cos() + wx;
+        dot(py) = va * psi.sin() + wy;
+        dot(psi) = u_psi;
+        dot(theta) = theta_dot;
+        dot(theta_dot) = u_theta;
+    }
+    barriers { x_low = xb + px; x_high = xb - px; y_low = yb + py; y_high = yb - py; }
+}";
 
 #[path = "../tests/polygon/mod.rs"]
 mod polygon;
@@ -96,6 +113,14 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
         ctl.start(0.0, &params.x0).unwrap();
         ctl
     });
+    // The same step for the UAV declared at run time (its declaration parsed from text).
+    let uav = DynamicSystem::parse(UAV_TEXT).expect("the UAV declaration parses");
+    let mut dynamic =
+        drcbf::robots::uav::controller_builder_for(uav, Run::Drcbf, &params, &timing, None)
+            .unwrap()
+            .build()
+            .unwrap();
+    dynamic.start(0.0, &params.x0).unwrap();
     let mut t = 1.0;
     for (name, ctl) in [
         ("step/uav_drcbf_full", &mut ctl),
@@ -108,6 +133,13 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
             })
         });
     }
+
+    c.bench_function("step/uav_drcbf_dynamic", |b| {
+        b.iter(|| {
+            t += 1e-3;
+            black_box(dynamic.step(t, black_box(&x)).unwrap().u[0])
+        })
+    });
 
     // The whole estimation stage of the controller (both channels' observers, bounds,
     // saturation and the alarm check), at the same state.

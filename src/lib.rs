@@ -56,8 +56,9 @@ pub mod verify;
 
 /// Declares a control-affine system `x' = f(x) + g(x) u + d` (4) with its safety
 /// functions `b_k(x) >= 0` (2) and an optional Lyapunov function; writes the parameter
-/// struct and its `impl System`. The grammar, the generated code and the compile-time
-/// checks are documented in the `drcbf_macros` crate.
+/// struct and its `impl System`. The grammar and the checks are documented in the
+/// `drcbf_grammar` crate (which also reads a declaration at run time:
+/// [`model::DynamicSystem`]), the generated code in the `drcbf_macros` crate.
 ///
 /// ```
 /// use drcbf::{StaticModel, System};

@@ -347,3 +347,34 @@ fn uav_scenario_from_text_gives_the_same_records() {
         );
     }
 }
+
+/// The README's example of a system declared at run time.
+#[test]
+fn readme_example() -> Result<(), Box<dyn std::error::Error>> {
+    use drcbf::prelude::*;
+    let mut sys = DynamicSystem::parse(
+        "pub struct Cart {
+             params { k: f64 = 2.0 }
+             states { x, v }
+             inputs { u }
+             dynamics { dot(x) = v; dot(v) = -k * x + u; }
+             barriers { wall = 1.0 - x; }
+         }",
+    )?;
+    sys.set_parameter("k", 1.0)?;
+    let wall = Barrier::of(&sys, "wall")?;
+    let force = Input::of(&sys, "u")?;
+    let mut ctl = Controller::builder(sys)
+        .barrier(wall, &[2.0, 2.0])
+        .input_bounds(force, -5.0, 5.0)
+        .sample_time(0.01)
+        .build()?;
+    ctl.start(0.0, &[0.0, 0.5])?;
+    let step = ctl.step_with_reference(0.01, &[0.0, 0.5], &[1.0])?;
+    assert!(step.status.is_solved());
+    let err =
+        DynamicSystem::parse("struct C { states { x } inputs { u } dynamics { dot(x) = u * u; } }")
+            .unwrap_err();
+    assert!(err.to_string().contains(" --> 1:"), "{err}");
+    Ok(())
+}

@@ -321,7 +321,7 @@ pub fn controller_builder(
     timing: &Timing,
     nu_bar: Option<f64>,
 ) -> Result<ControllerBuilder<Uav>, ScenarioError> {
-    controller_builder_for(params.uav.clone(), run, params, timing, nu_bar)
+    controller_builder_for(params.uav, run, params, timing, nu_bar)
 }
 
 /// As [`controller_builder`], for any system with the UAV's structure and names: the UAV
@@ -426,7 +426,7 @@ pub fn simulate_run(
     params: &Parameters,
     timing: &Timing,
 ) -> Result<Outcome, ScenarioError> {
-    simulate_run_for(params.uav.clone(), run, params, timing)
+    simulate_run_for(params.uav, run, params, timing)
 }
 
 /// As [`simulate_run`], for any system with the UAV's structure and names (see
