@@ -375,7 +375,7 @@ fn unicycle() {
         ],
         expected: &[
             // obstacle' = 2 dx_ (v cos th + dx) + 2 dy_ (v sin th + dy); obstacle''
-            // contains 2 dx^2 + 2 dy^2 (DESIGN §2.2).
+            // contains 2 dx^2 + 2 dy^2 (by (7)).
             Expected {
                 name: "obstacle",
                 relative_degree: 2,

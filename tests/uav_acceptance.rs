@@ -113,7 +113,7 @@ fn saturated_bounds_hold_while_the_wind_obeys_assumption_1() {
     let margin = s.theorem1_margin.expect("the drcbf run has observers");
     assert!(margin <= 0.0, "Theorem 1 violated by {margin}");
     // The wind stops once p_x >= 0, about half-way; that jump breaks Assumption 1 and the
-    // bound fails for a moment after it, as DESIGN §3 says.
+    // bound fails for a moment after it (the switch-off breaks Assumption 1).
     let off = s.wind_off_time.expect("the wind stops at p_x = 0");
     assert!((15.0..22.0).contains(&off), "wind off at {off}");
     let full = s.theorem1_margin_full.expect("the drcbf run has observers");

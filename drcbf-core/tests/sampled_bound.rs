@@ -1,4 +1,4 @@
-//! Theorem 1 for the digital observer (DESIGN §2.10): for random admissible disturbances
+//! Theorem 1 for the digital observer (`drcbf_core::estimate::sampled`): for random admissible disturbances
 //! and nominal rates that obey their declared intersample bounds, the sampled observer
 //! with a zero-order or a first-order hold, run exactly as the controller runs it,
 //! satisfies `|d^(j)(t_k) - w_hat_j(k)| <= eps_j(t_k) + eps_sampled_j(k)` at every sample;

@@ -12,7 +12,7 @@
 //! `barriers`, `estimation` (Figs. 3-6) as SVG and PNG, and `summary.json`, and prints the
 //! summary table.
 //!
-//! ## Scenario (DESIGN §3, paper Section IV-C)
+//! ## Scenario (the paper's Section IV-C)
 //!
 //! `V_a = 15`, path `p_x^c = 10 theta - 220`, `p_y^c = -50 sin(0.25 theta)`, safe box
 //! `|p_x| <= 230`, `|p_y| <= 40` (four barriers of relative degree 2, cascade poles

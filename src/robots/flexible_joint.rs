@@ -19,7 +19,7 @@
 //! barrier rows need `d, d', d'', d'''`, so each observer (9) has order 4 (five
 //! Assumption-1 bounds, `delta_0..delta_4`) and the cascade (15)-(20) four poles. The
 //! observer's poles are two complex pairs (`ObserverDesign::ComplexPoles`); its bounds
-//! are the exact worst case of DESIGN §2.4 (the default), since the diagonalisation
+//! are the exact worst case of [`crate::estimate::worst_case`] (the default), since the diagonalisation
 //! bound (11) of an order-4 observer stays saturated for `d''` and `d'''`.
 //!
 //! ## Parameters

@@ -2,7 +2,7 @@
 //! figures of a run, the errors of setting one up.
 //!
 //! Every scenario compares one controller with two sources of disturbance information
-//! (DESIGN §2.9) on the same disturbance signal:
+//! ([`crate::estimate::SourceKind`]) on the same disturbance signal:
 //!
 //! | run        | source     | barrier rows (20)                                        |
 //! |------------|------------|----------------------------------------------------------|

@@ -1,7 +1,7 @@
 //! The UAV of Section IV ([`crate::robots::uav`]) under random admissible winds.
 //!
 //! Each case draws, per wind channel (`d_x` on `p_x`, `d_y` on `p_y`), a sum of
-//! `UavScenario::wind.waves` sinusoids scaled to the Assumption-1 bounds of DESIGN §3,
+//! `UavScenario::wind.waves` sinusoids scaled to the Assumption-1 bounds of the paper's Section IV-C,
 //! `delta_x = (4, 3, 2)` and `delta_y = (7, 4.5, 3)` for `d, d', d''` (the observer has
 //! order 2, so the bounds reach `j = 2`; see [`super::signal`] for the scaling and its
 //! proof), and an initial state uniform in a box around the paper's

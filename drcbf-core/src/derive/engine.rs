@@ -9,7 +9,7 @@
 //! ```
 //!
 //! once per state and keeps, per barrier, the table of the coefficients of `b^(i)` as a
-//! polynomial in `(e, u)`, `i = 0..=order` (DESIGN §2.2). Reading the split off a table is
+//! polynomial in `(e, u)`, `i = 0..=order` (see (7)). Reading the split off a table is
 //! [`crate::derive::Split`]'s business, finding the orders [`crate::derive::structure`]'s.
 
 use crate::derive::error::{DeriveError, EvaluationError, StructureError};

@@ -3,7 +3,7 @@
 //! Taylor-series autodiff.
 //!
 //! - [`taylor`]: truncated Taylor series in time whose coefficients are polynomials in the
-//!   estimation errors and the inputs (DESIGN §2.2);
+//!   estimation errors and the inputs (see (7));
 //! - [`plan`]: the expansion of a declaration traced once into straight-line code and
 //!   replayed at every state (the generic expansion stays the reference it is checked
 //!   against);

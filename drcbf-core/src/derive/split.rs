@@ -17,7 +17,7 @@
 //!
 //! is a rigorous bound (Assumption 2 with the tightest functions the polynomial admits),
 //! attained when `beta_i` is linear in `y`. Everything comes from one forward pass of the
-//! Taylor-series autodiff of [`crate::derive::taylor`] (DESIGN §2.2, §2.6): the constant term of
+//! Taylor-series autodiff of [`crate::derive::taylor`] ((7), (19)): the constant term of
 //! `b^(i)` is `alpha_i + beta_i(y_hat)`, its `u`-linear terms give `beta_u`, its pure `e`
 //! terms give the `c_a`; `alpha_i` itself is the polynomial evaluated at `e = -y_hat`.
 //!
@@ -449,7 +449,7 @@ mod tests {
     use approx::assert_relative_eq;
     use proptest::prelude::*;
 
-    /// The UAV of DESIGN §3 with the four box barriers and the circular obstacle of (6).
+    /// The UAV of the paper's Section IV with the four box barriers and the circular obstacle of (6).
     struct Uav {
         va: f64,
         xb: f64,

@@ -39,7 +39,7 @@
 //! A `beta_u` that vanishes only at some states (a singular configuration) is not a
 //! structural fact; [`crate::derive::Split::input_authority`] reports it per evaluation.
 //!
-//! The degrees of `beta_i` in `y` (at most `i`, DESIGN §2.2) are read off the same generic
+//! The degrees of `beta_i` in `y` (at most `i`, by (7)) are read off the same generic
 //! expansions; they size the Gamma bounds of (19).
 
 use crate::derive::engine::{Engine, Kind};

@@ -13,7 +13,7 @@
 //! where every coefficient `x_k` is itself a polynomial in the estimation errors `e` and
 //! the inputs `u`. Then `b^(i) = i! [b(x(t))]_i` is a polynomial in `(e, u)` whose constant
 //! term is `alpha_i + beta_i(y_hat)`, whose `u`-linear terms give `beta_u` and whose pure
-//! `e` terms are the coefficients `c_a` of the Gamma bound (19) (DESIGN §2.2, §2.6).
+//! `e` terms are the coefficients `c_a` of the Gamma bound (19).
 //!
 //! ## The ring
 //!

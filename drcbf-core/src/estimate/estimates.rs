@@ -1,4 +1,4 @@
-//! What a source of disturbance information hands to the decision stage (DESIGN §2.9):
+//! What a source of disturbance information hands to the decision stage:
 //! estimates `y_hat_{c,j}` of the disturbance derivatives `d_c^(j)` and bounds `eps_{c,j}`
 //! on their errors, per disturbance channel `c` and derivative order `j`.
 //!
@@ -8,7 +8,7 @@
 //! observer    y_hat = w_hat_sat,  eps = eps_sat          (12)-(13), Theorem 1
 //! ```
 
-/// The three sources of disturbance information of DESIGN §2.9: the paper's three
+/// The three sources of disturbance information: the paper's three
 /// compared controllers are one controller with a different source.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SourceKind {

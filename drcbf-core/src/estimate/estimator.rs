@@ -1,4 +1,4 @@
-//! The estimation stage: one source of disturbance information (DESIGN §2.9) that owns
+//! The estimation stage: one source of disturbance information ([`SourceKind`]) that owns
 //! its observers, their discretisation and their bounds, and hands [`Estimates`] to the
 //! decision stage.
 //!

@@ -5,10 +5,10 @@
 //! - [`bound`]: the estimation-error bounds (11), saturation (12)-(13) and Theorem 1;
 //! - [`worst_case`]: the exact worst-case bound over the Assumption-1 box, tabulated as a
 //!   guaranteed upper bound;
-//! - [`sampled`]: the sampled-data bound of the digital observer (DESIGN §2.10), which
+//! - [`sampled`]: the sampled-data bound of the digital observer, which
 //!   with a declared intersample motion makes Theorem 1 hold at every sample;
 //! - [`estimates`]: the estimates and bounds handed to the decision stage, and the three
-//!   sources of disturbance information of DESIGN §2.9;
+//!   sources of disturbance information;
 //! - [`estimator`]: the stage itself, which owns the observers, their discretisation and
 //!   their bounds, and the [`ContinuousState`] trait through which a simulator integrates
 //!   continuous observers with the plant.

@@ -1,4 +1,4 @@
-//! A rigorous sampled-data bound for the digital disturbance observer (DESIGN §2.10).
+//! A rigorous sampled-data bound for the digital disturbance observer.
 //!
 //! # What it bounds
 //!
@@ -1039,7 +1039,7 @@ mod tests {
     #[test]
     fn convolution_lies_between_brute_force_and_the_series() {
         // eps_sampled(k) >= int_0^(k T) |e^(A tau) B| c omega (brute force, per sample) and
-        // <= sum_(j<k) |Phi^j| r_bar, the series form of DESIGN §2.10 (equal where no entry
+        // <= sum_(j<k) |Phi^j| r_bar, the series form of the module docs (equal where no entry
         // of the kernel changes sign; both are quadratures, about 1e-6 above the exact value).
         let g =
             ObserverGains::from_poles(&[c(-30.0, 0.0), c(-20.0, 25.0), c(-20.0, -25.0)]).unwrap();

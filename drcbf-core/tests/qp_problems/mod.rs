@@ -108,7 +108,7 @@ impl Dense {
     }
 }
 
-/// The UAV reference QP of DESIGN.md §3 at a random state: `z = (u_psi, u_theta, delta)`,
+/// The UAV reference QP of the paper's Section IV at a random state: `z = (u_psi, u_theta, delta)`,
 /// `H = diag(1, 1, 0.01)`, four barrier rows `-(phi_1 u) <= phi_0 - mu` with
 /// `phi_1 = (+-15 sin psi, 0)` or `(+-15 cos psi, 0)`, and the CLF row
 /// `[phi_1^V, -1] z <= rhs` with gains up to 1e4 and right-hand sides from -1e7 to 1e5.

@@ -37,7 +37,7 @@
 //! phi_0 = Z_hat^T (A^T P + P A) Z_hat + 2 Z_hat^T P F_hat,   phi_1 = 2 Z_hat^T P B G   (28)
 //! ```
 //!
-//! where the disturbance term `D` and the error vector depend on the source (DESIGN §3):
+//! where the disturbance term `D` and the error vector depend on the source:
 //!
 //! | source     | errors                      | `F_hat`          | `D`                              |
 //! |------------|-----------------------------|------------------|----------------------------------|

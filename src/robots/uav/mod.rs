@@ -1,13 +1,13 @@
 //! The UAV path-following scenario of Section IV, run through the library.
 //!
 //! The one home of the reference system: the declaration of the UAV with
-//! `drcbf::system!`, the wind, the parameters of DESIGN §3, the path-following CLF
+//! `drcbf::system!`, the wind, the parameters of the paper's Section IV-C, the path-following CLF
 //! (25)-(28), the four compared runs and the figures of their summary. The example
 //! `uav_path_following` (figures, command line), the acceptance test and the benchmarks
 //! all use it from here.
 //!
 //! The four runs are one [`Controller`] with a different source of disturbance
-//! information (DESIGN §2.9):
+//! information ([`crate::estimate::SourceKind`]):
 //!
 //! | run        | source     | barrier rows (20), (30)                   | CLF row                     |
 //! |------------|------------|-------------------------------------------|-----------------------------|
@@ -104,7 +104,7 @@ impl fmt::Display for Run {
     }
 }
 
-/// The parameters of Section IV-C (DESIGN §3).
+/// The parameters of the paper's Section IV-C.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Parameters {
     /// The aircraft: `V_a = 15`, safe box `|p_x| <= 230`, `|p_y| <= 40`.
