@@ -13,6 +13,11 @@
 //! up to the 68 rows of 64 bounded barriers). The robot is in `tests/polygon`, shared with
 //! `tests/many_barriers.rs`.
 //!
+//! And one step against the number of obstacles: the same robot among 1, 4, 16, 64 or
+//! 256 circular obstacles (`tests/obstacles`, declared at run time from generated text),
+//! inputs bounded, `step_vs_obstacles/auto/N` with the back-end `Auto` picks (printed
+//! with the rule that picked it) and `step_vs_obstacles/clarabel/N` with Clarabel.
+//!
 //! Timed by the benchmarking thread's CPU clock (`benches/common`), not the wall clock.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -52,6 +57,46 @@ const UAV_TEXT: &str = "pub struct Uav {
 #[path = "../tests/polygon/mod.rs"]
 mod polygon;
 use polygon::{Polygon1, Polygon4, Polygon16, Polygon64, ROBOT_REF, ROBOT_X, robot_filter};
+
+#[path = "../tests/obstacles/mod.rs"]
+mod obstacles;
+
+/// Times one step of the point robot among `n` circular obstacles (declared at run time,
+/// inputs bounded), with the back-end `Auto` picks and with Clarabel forced.
+fn bench_obstacles(c: &mut Criterion<ThreadCpuTime>, n: usize) {
+    let mut group = c.benchmark_group("step_vs_obstacles");
+    for (name, backend) in [("auto", QpBackend::Auto), ("clarabel", QpBackend::Clarabel)] {
+        let mut ctl = obstacles::filter(obstacles::field(n), backend)
+            .build()
+            .unwrap_or_else(|e| panic!("step_vs_obstacles/{name}/{n}: {e}"));
+        let x = obstacles::NEAR;
+        ctl.start(0.0, &x).expect("feasible at the start");
+        let mut t = 0.0;
+        let first = ctl
+            .step_with_reference(t, &x, &obstacles::REFERENCE)
+            .expect("solved");
+        assert!(first.status.is_solved(), "{name}/{n}: {:?}", first.status);
+        let chosen = backend.resolve(3, n + 4);
+        let active = first.active.len();
+        eprintln!(
+            "step_vs_obstacles/{name}/{n}: {} rows, {chosen:?} (Auto: dense up to {} variables and {} rows), {active} active",
+            n + 4,
+            QpBackend::DENSE_MAX_VARS,
+            QpBackend::DENSE_MAX_ROWS
+        );
+        group.bench_function(BenchmarkId::new(name, n), |b| {
+            b.iter(|| {
+                t += 1e-3;
+                black_box(
+                    ctl.step_with_reference(t, black_box(&x), &obstacles::REFERENCE)
+                        .expect("solved")
+                        .u[0],
+                )
+            })
+        });
+    }
+    group.finish();
+}
 
 /// Times one step of the point robot with `sys`'s barriers, bounded and unbounded.
 fn bench_robot<Sys: System + Copy + 'static>(c: &mut Criterion<ThreadCpuTime>, sys: Sys) {
@@ -245,6 +290,9 @@ fn bench(c: &mut Criterion<ThreadCpuTime>) {
     bench_robot(c, Polygon4);
     bench_robot(c, Polygon16);
     bench_robot(c, Polygon64);
+    for n in obstacles::SIZES {
+        bench_obstacles(c, n);
+    }
 }
 
 criterion_group! {

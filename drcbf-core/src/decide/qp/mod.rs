@@ -65,15 +65,15 @@ use core::fmt;
 /// The most rows a problem may have: a [`RowSet`] holds the rows `0..MAX_ROWS`.
 ///
 /// Every back-end reports the active rows of a solution and the rows of an infeasible
-/// subsystem as a [`RowSet`] (a fixed-size `Copy` bitset of 32 bytes, so that a solve
+/// subsystem as a [`RowSet`] (a fixed-size `Copy` bitset of 64 bytes, so that a solve
 /// allocates nothing), so this is the most rows [`QpData`] and every back-end accept; a
 /// larger problem is refused with [`QpError::UnsupportedSize`].
-pub const MAX_ROWS: usize = 256;
+pub const MAX_ROWS: usize = 512;
 
 /// The 64-bit words of a [`RowSet`].
 const WORDS: usize = MAX_ROWS / 64;
 
-/// A set of constraint rows: a bitset over the rows `0..MAX_ROWS` ([`MAX_ROWS`] is 256),
+/// A set of constraint rows: a bitset over the rows `0..MAX_ROWS` ([`MAX_ROWS`] is 512),
 /// `Copy`, no allocation.
 ///
 /// Used for the rows that are active at a solution and for the rows of an infeasible
@@ -89,7 +89,7 @@ const WORDS: usize = MAX_ROWS / 64;
 /// assert_eq!(rows.to_string(), "{0, 3}");
 /// assert_eq!(rows, RowSet::from_rows(&[3, 0]));
 /// assert_eq!(RowSet::single(200).union(rows).to_string(), "{0, 3, 200}");
-/// assert!(!rows.insert(256));
+/// assert!(!rows.insert(512));
 /// ```
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct RowSet([u64; WORDS]);
@@ -1392,14 +1392,14 @@ mod tests {
         );
         assert_eq!(s.to_string(), "{0, 63, 64, 127, 128, 191, 192, 255}");
         // beyond the range: refused, never held
-        for row in [256, 257, 1000, usize::MAX] {
+        for row in [512, 513, 1000, usize::MAX] {
             assert!(!s.insert(row));
             assert!(!s.contains(row));
             assert!(!s.remove(row));
             assert!(RowSet::single(row).is_empty());
         }
         assert_eq!(s.len(), edges.len());
-        assert_eq!(RowSet::from_rows(&[256, 300]), RowSet::empty());
+        assert_eq!(RowSet::from_rows(&[512, 600]), RowSet::empty());
         // removing the only row of a word leaves the others in order
         assert!(s.remove(64) && s.remove(127));
         assert_eq!(
