@@ -24,7 +24,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT::NonnegativeConeT,
 };
 use drcbf_core::decide::qp::clarabel::ClarabelQp;
-use drcbf_core::decide::qp::{DataField, QpData, QpError, QpSettings, QpSolver, RowSet};
+use drcbf_core::decide::qp::{DataField, MAX_ROWS, QpData, QpError, QpSettings, QpSolver, RowSet};
 
 // ---------------------------------------------------------------------------------------
 // allocation counting (per thread, so parallel tests do not interfere)
@@ -409,7 +409,7 @@ fn data_errors_are_reported_with_their_location() {
         })
     );
     assert!(ClarabelQp::new(0, 1, QpSettings::default()).is_err());
-    assert!(ClarabelQp::new(1, 257, QpSettings::default()).is_err());
+    assert!(ClarabelQp::new(1, MAX_ROWS + 1, QpSettings::default()).is_err());
     let bad = QpSettings {
         check_tolerance: 0.0,
         ..QpSettings::default()

@@ -19,7 +19,7 @@
 use drcbf_core::decide::qp::clarabel::ClarabelQp;
 use drcbf_core::decide::qp::dense::DenseQp;
 use drcbf_core::decide::qp::{
-    DataField, QpBackend, QpData, QpError, QpSettings, QpSolver, RowSet, make_solver,
+    DataField, MAX_ROWS, QpBackend, QpData, QpError, QpSettings, QpSolver, RowSet, make_solver,
 };
 use proptest::prelude::*;
 
@@ -794,7 +794,7 @@ fn data_errors_are_reported_with_their_location() {
         })
     );
     assert!(DenseQp::new(0, 1, QpSettings::default()).is_err());
-    assert!(DenseQp::new(1, 257, QpSettings::default()).is_err());
+    assert!(DenseQp::new(1, MAX_ROWS + 1, QpSettings::default()).is_err());
     let bad = QpSettings {
         feasibility_tolerance: 2.0,
         ..QpSettings::default()
@@ -880,31 +880,32 @@ fn make_solver_builds_the_chosen_back_end() {
         }
     }
     assert_eq!(QpBackend::Auto.resolve(8, 64), QpBackend::Dense);
-    assert_eq!(QpBackend::Auto.resolve(8, 256), QpBackend::Dense);
+    assert_eq!(QpBackend::Auto.resolve(8, MAX_ROWS), QpBackend::Dense);
+    assert_eq!(MAX_ROWS, 512);
     assert_eq!(QpBackend::Auto.resolve(9, 1), QpBackend::Clarabel);
     assert_eq!(QpBackend::Dense.resolve(20, 1), QpBackend::Dense);
     for backend in [QpBackend::Auto, QpBackend::Dense, QpBackend::Clarabel] {
         assert_eq!(
-            make_solver(backend, 2, 256, QpSettings::default())
+            make_solver(backend, 2, MAX_ROWS, QpSettings::default())
                 .unwrap()
                 .dimensions(),
-            (2, 256)
+            (2, MAX_ROWS)
         );
         for n_vars in [2, 9] {
-            let error = make_solver(backend, n_vars, 257, QpSettings::default())
+            let error = make_solver(backend, n_vars, MAX_ROWS + 1, QpSettings::default())
                 .err()
-                .expect("257 rows are refused");
+                .expect("MAX_ROWS + 1 rows are refused");
             assert_eq!(
                 error,
                 QpError::UnsupportedSize {
                     n_vars,
-                    n_rows: 257
+                    n_rows: MAX_ROWS + 1
                 }
             );
             assert!(
                 error
                     .to_string()
-                    .contains("257 rows (need >= 1 variable, <= 256 rows)")
+                    .contains("513 rows (need >= 1 variable, <= 512 rows)")
             );
         }
     }
