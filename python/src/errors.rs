@@ -122,12 +122,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let builtins = py.import("builtins")?;
     let type_ = builtins.getattr("type")?;
-    let module_name = m.name()?;
     let make = |name: &str, doc: &str, bases: Bound<'_, PyTuple>| -> PyResult<Py<PyType>> {
         let dict = PyDict::new(py);
         dict.set_item("__doc__", doc)?;
         dict.set_item("__module__", "drcbf")?;
-        let _ = &module_name;
         let cls = type_.call1((name, bases, dict))?;
         Ok(cls.cast_into::<PyType>()?.unbind())
     };
