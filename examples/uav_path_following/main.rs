@@ -136,10 +136,10 @@ fn run_all(
     params: &Parameters,
     timing: &Timing,
     jobs: usize,
-) -> Result<Vec<Outcome>, (Run, ScenarioError)> {
+) -> Result<Vec<Outcome>, (Run, Box<ScenarioError>)> {
     let all = || {
         RUNS.par_iter()
-            .map(|&run| simulate_run(run, params, timing).map_err(|e| (run, e)))
+            .map(|&run| simulate_run(run, params, timing).map_err(|e| (run, Box::new(e))))
             .collect()
     };
     match rayon::ThreadPoolBuilder::new()

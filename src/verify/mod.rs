@@ -298,7 +298,10 @@ pub trait Scenario: Sync {
         rng: &mut Rng,
         timing: &CaseTiming,
     ) -> Result<SimulatedCase<Self::Disturbance>, CaseError> {
-        let fail = |redraws, error| CaseError { redraws, error };
+        let fail = |redraws, error| CaseError {
+            redraws,
+            error: Box::new(error),
+        };
         let mut ctl = self
             .controller(timing.sample_time)
             .map_err(|e| fail(0, RunError::Setup(e)))?;
@@ -367,9 +370,10 @@ pub trait Scenario: Sync {
 pub struct CaseError {
     /// Initial states refused before the failure.
     pub redraws: usize,
-    /// What failed.
+    /// What failed (boxed: a run's error carries the controller's, and a case's result
+    /// stays small).
     #[source]
-    pub error: RunError,
+    pub error: Box<RunError>,
 }
 
 /// A simulated case: the case, its record, and the smallest barrier value over the
