@@ -1357,7 +1357,7 @@ mod tests {
         assert_eq!(s, RowSet::single(5));
         assert_eq!(RowSet::first(3), RowSet::from_rows(&[0, 1, 2]));
         assert_eq!(
-            [1usize, 2, 99, 300]
+            [1usize, 2, 99, 600]
                 .into_iter()
                 .collect::<RowSet>()
                 .to_string(),
@@ -1407,7 +1407,7 @@ mod tests {
             vec![0, 63, 128, 191, 192, 255]
         );
         // first(k) at and around the word boundaries
-        for k in [0, 1, 63, 64, 65, 127, 128, 200, 255, 256, 257, usize::MAX] {
+        for k in [0, 1, 63, 64, 65, 127, 128, 200, 255, 256, 257, 511, 512, 513, usize::MAX] {
             let f = RowSet::first(k);
             assert_eq!(f.len(), k.min(MAX_ROWS), "first({k})");
             assert_eq!(
@@ -1430,7 +1430,7 @@ mod tests {
         assert!(RowSet::first(MAX_ROWS).is_subset(RowSet::first(usize::MAX)));
         // const construction
         const SET: RowSet = RowSet::from_rows(&[2, 70]);
-        const { assert!(SET.contains(70) && SET.len() == 2 && !SET.contains(256)) };
+        const { assert!(SET.contains(70) && SET.len() == 2 && !SET.contains(512)) };
     }
 
     #[test]
@@ -1572,12 +1572,12 @@ mod tests {
             too_many,
             QpError::UnsupportedSize {
                 n_vars: 1,
-                n_rows: 257
+                n_rows: 513
             }
         );
         assert_eq!(
             too_many.to_string(),
-            "unsupported problem size: 1 variables, 257 rows (need >= 1 variable, <= 256 rows)"
+            "unsupported problem size: 1 variables, 513 rows (need >= 1 variable, <= 512 rows)"
         );
         assert_eq!(
             qp.set_row(3, &[1.0, 1.0], 0.0),
