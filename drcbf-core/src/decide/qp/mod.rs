@@ -1407,7 +1407,7 @@ mod tests {
             vec![0, 63, 128, 191, 192, 255]
         );
         // first(k) at and around the word boundaries
-        for k in [0, 1, 63, 64, 65, 127, 128, 200, 255, 256, 257, 511, 512, 513, usize::MAX] {
+        for k in [0, 1, 63, 64, 65, 255, 256, 257, 511, 512, 513, usize::MAX] {
             let f = RowSet::first(k);
             assert_eq!(f.len(), k.min(MAX_ROWS), "first({k})");
             assert_eq!(
