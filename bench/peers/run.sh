@@ -7,7 +7,7 @@
 #    from PyPI numpy, scipy, osqp, clarabel, cvxpy, casadi, qpax and cbfpy (with jax and
 #    its solver elastiqp), and drcbf's own Python package from python/ (built by maturin
 #    with cargo, in CARGO_TARGET_DIR); a package that cannot be installed is skipped with
-#    a message;
+#    a message; PEERS_INSTALL=0 skips this step (a venv set up by an earlier run);
 # 2. builds and runs `examples/peer_states.rs`, which writes the states and drcbf's QPs
 #    and solutions (bench/peers/out/states.json) and times drcbf's steps;
 # 3. runs every peer on the same states (peers.py: drcbf from Python, cbfpy_peer.py and
@@ -25,19 +25,21 @@ uniform=${2:-4000}
 out=$here/out
 mkdir -p "$out"
 
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install -q --upgrade pip
-for pkg in numpy scipy osqp clarabel cvxpy casadi qpax jax cbfpy elastiqp; do
-    if ! "$venv/bin/python" -m pip install -q "$pkg" >"$out/pip-$pkg.log" 2>&1; then
-        echo "skip: $pkg could not be installed (see $out/pip-$pkg.log)"
-    fi
-done
 target=${CARGO_TARGET_DIR:-$root/target}
-if ! CARGO_TARGET_DIR=$target "$venv/bin/python" -m pip install -q "$root/python" \
-    >"$out/pip-drcbf.log" 2>&1; then
-    echo "skip: drcbf's Python package could not be built (see $out/pip-drcbf.log)"
+if [ "${PEERS_INSTALL:-1}" != 0 ]; then
+    if [ ! -x "$venv/bin/python" ]; then
+        python3 -m venv "$venv"
+    fi
+    "$venv/bin/python" -m pip install -q --upgrade pip
+    for pkg in numpy scipy osqp clarabel cvxpy casadi qpax jax cbfpy elastiqp; do
+        if ! "$venv/bin/python" -m pip install -q "$pkg" >"$out/pip-$pkg.log" 2>&1; then
+            echo "skip: $pkg could not be installed (see $out/pip-$pkg.log)"
+        fi
+    done
+    if ! CARGO_TARGET_DIR=$target "$venv/bin/python" -m pip install -q "$root/python" \
+        >"$out/pip-drcbf.log" 2>&1; then
+        echo "skip: drcbf's Python package could not be built (see $out/pip-drcbf.log)"
+    fi
 fi
 
 pin=()
