@@ -27,7 +27,9 @@
 
 use crate::derive::engine::{Engine, Kind};
 use crate::derive::error::{DeriveError, EvaluationError};
-use crate::derive::structure::{AUTHORITY_THRESHOLD, BarrierStructure, max_abs, resolve};
+use crate::derive::structure::{
+    AUTHORITY_THRESHOLD, BarrierStructure, input_orders, max_abs, resolve,
+};
 use crate::estimate::Estimates;
 use crate::{Model, System};
 use core::fmt;
@@ -290,9 +292,12 @@ impl<Sys: System> Derivation<Sys> {
     /// model data is inconsistent, with a [`crate::derive::StructureError`] if a barrier
     /// is unreachable by the inputs, its input terms cancel up to the ring's limit, or its
     /// input first appears multiplied by a disturbance. The generic expansions size the
-    /// tape, so later evaluations allocate nothing.
+    /// tape, so later evaluations allocate nothing. Each input's own relative degree
+    /// ([`BarrierStructure::input_orders`]) is found on the system with the other inputs
+    /// held ([`crate::model::Frozen`]), for the inputs absent at order `r`.
     pub fn new(sys: &Sys) -> Result<Self, DeriveError> {
-        let (structures, engine) = resolve(sys)?;
+        let (mut structures, engine) = resolve(sys)?;
+        input_orders(sys, &mut structures)?;
         let model = *sys.model();
         let m = model.input_dim();
         let splits = structures
@@ -584,6 +589,8 @@ mod tests {
             assert_eq!(st.relative_degree, 2);
             assert_eq!(st.disturbance_relative_degree, Some(1));
             assert_eq!(st.inputs, vec![0]);
+            // u_theta drives the path parameter, which no box barrier reads.
+            assert_eq!(st.input_orders, vec![Some(2), None]);
             assert_eq!(st.beta_degrees, vec![Some(1), Some(1)]);
             let split = d.evaluate(&UAV, k, &x, &est).unwrap();
             assert_relative_eq!(split.b, bound + sign * p);
@@ -600,7 +607,7 @@ mod tests {
         let text = d.structure(0).to_string();
         assert_eq!(
             text,
-            "barrier `x_low`: r = 2, r_D = 1; inputs at order r: u_psi; needs wx, wx'; deg beta_i in y: beta_1:1 beta_2:1"
+            "barrier `x_low`: r = 2, r_D = 1; inputs at order r: u_psi; ignored: u_theta (never); needs wx, wx'; deg beta_i in y: beta_1:1 beta_2:1"
         );
     }
 

@@ -41,11 +41,31 @@
 //!
 //! The degrees of `beta_i` in `y` (at most `i`, by (7)) are read off the same generic
 //! expansions; they size the Gamma bounds of (19).
+//!
+//! ## Each input's own relative degree
+//!
+//! The split (7) is taken at `r = min_j rho_j`, with `rho_j` the own relative degree of
+//! input `u_j`: the first order `k` at which `d b^(k) / d u_j` is not identically zero.
+//! An input with `rho_j > r` never enters the barrier's row `beta_u u`: the barrier
+//! ignores it (a unicycle with speed and turn rate as inputs, `b` a distance: `v` at
+//! order 1, `omega` at order 2, since `b''` holds `v omega (...)`). Inputs present at
+//! order `r` have `rho_j = r`. For every other input, `rho_j` is the relative degree of
+//! the frozen system [`crate::model::Frozen`], which holds the other inputs as states
+//! with zero dynamics (at generic values, so their products with `u_j` survive), found as
+//! `r` is: from the structural order of `u_j` in the frozen graph (and at least `r + 1`)
+//! upwards, order `k` carries `u_j` when a `u_j` coefficient of `b^(k)` (alone or times
+//! estimation errors) exceeds [`AUTHORITY_THRESHOLD`] times the largest coefficient at
+//! some generic point. An input that does not reach the barrier by the graph, or whose
+//! terms cancel up to [`MAX_ORDER`], has `rho_j = None`
+//! ([`BarrierStructure::input_orders`]). Where no generic point lies in the domain the
+//! structural order is taken, as for `r`. These orders are reports: the split, the rows
+//! and the QP do not depend on them.
 
 use crate::derive::engine::{Engine, Kind};
 use crate::derive::error::{DeriveError, ModelError, StructureError};
 use crate::derive::taylor::MAX_ORDER;
 use crate::estimate::Estimates;
+use crate::model::Frozen;
 use crate::{Model, System};
 use core::fmt;
 
@@ -80,6 +100,11 @@ pub struct BarrierStructure {
     pub disturbance_orders: Vec<usize>,
     /// The inputs that appear at order `r` (at a generic point).
     pub inputs: Vec<usize>,
+    /// Each input's own relative degree `rho_j` (index = input): `Some(r)` for the inputs
+    /// of [`Self::inputs`], a higher order for an input the row of order `r` ignores,
+    /// `None` for an input that does not reach the barrier up to [`MAX_ORDER`] (see the
+    /// [module docs](self)).
+    pub input_orders: Vec<Option<usize>>,
     /// Degree of `beta_i` as a polynomial in `y`, for `i = 1..=r` (index `i - 1`), at the
     /// generic points; `None` where no generic point was inside the domain.
     pub beta_degrees: Vec<Option<usize>>,
@@ -88,6 +113,18 @@ pub struct BarrierStructure {
     pub generic_input_gain: f64,
     channel_names: Vec<&'static str>,
     input_names: Vec<&'static str>,
+}
+
+impl BarrierStructure {
+    /// The inputs the barrier's row ignores, with their own relative degrees: every
+    /// `(j, rho_j)` with `rho_j != Some(r)` (`None`: the input does not reach the barrier).
+    pub fn ignored_inputs(&self) -> impl Iterator<Item = (usize, Option<usize>)> + '_ {
+        self.input_orders
+            .iter()
+            .enumerate()
+            .filter(|&(_, &rho)| rho != Some(self.relative_degree))
+            .map(|(j, &rho)| (j, rho))
+    }
 }
 
 impl fmt::Display for BarrierStructure {
@@ -106,6 +143,16 @@ impl fmt::Display for BarrierStructure {
         }
         let inputs: Vec<_> = self.inputs.iter().map(|&j| self.input_names[j]).collect();
         write!(f, "; inputs at order r: {}", inputs.join(", "))?;
+        let ignored: Vec<_> = self
+            .ignored_inputs()
+            .map(|(j, rho)| match rho {
+                Some(k) => format!("{} (order {k})", self.input_names[j]),
+                None => format!("{} (never)", self.input_names[j]),
+            })
+            .collect();
+        if !ignored.is_empty() {
+            write!(f, "; ignored: {}", ignored.join(", "))?;
+        }
         let mut used = Vec::new();
         for (c, &n) in self.disturbance_orders.iter().enumerate() {
             for j in 0..n {
@@ -198,6 +245,64 @@ pub(super) fn resolve<Sys: System>(
             return Ok((structures, Some(engine)));
         }
     }
+}
+
+/// Fills every barrier's [`BarrierStructure::input_orders`] (see the module docs): `r`
+/// for the inputs at order `r`; for every other input `u_j`, the relative degree of the
+/// frozen system whose one input is `u_j`, found from the expansion at the generic points
+/// as `r` is. The barriers that ignore `u_j` share one expansion per order.
+pub(super) fn input_orders<Sys: System>(
+    sys: &Sys,
+    structures: &mut [BarrierStructure],
+) -> Result<(), DeriveError> {
+    let m = sys.model().input_dim();
+    for st in structures.iter_mut() {
+        st.input_orders = vec![None; m];
+        for &j in &st.inputs {
+            st.input_orders[j] = Some(st.relative_degree);
+        }
+    }
+    for j in 0..m {
+        if structures.iter().all(|st| st.inputs.contains(&j)) {
+            continue;
+        }
+        let frozen = Frozen::at(sys, j);
+        let model = *frozen.model();
+        // `(barrier, order probed)`: from the structural order of `u_j` in the frozen
+        // graph and above `r`; a barrier `u_j` cannot reach stays at `None`.
+        let mut open: Vec<(usize, usize)> = structures
+            .iter()
+            .filter(|st| !st.inputs.contains(&j))
+            .filter_map(|st| {
+                let dist = distances(&model, st.index);
+                let structural = model
+                    .input_entries
+                    .iter()
+                    .filter_map(|e| dist[e.state])
+                    .min()?
+                    + 1;
+                let start = structural.max(st.relative_degree + 1);
+                (start <= MAX_ORDER).then_some((st.index, start))
+            })
+            .collect();
+        while !open.is_empty() {
+            let mut engine = Engine::new(model, open.clone())?;
+            // Probed at four points once: a straight-line plan would not pay.
+            engine.set_planning(false);
+            let probes = probe(&mut engine, &frozen);
+            let mut raised = Vec::new();
+            for ((k, order), p) in open.into_iter().zip(probes) {
+                // Without a generic point in the domain the structural order stands.
+                if p.points == 0 || p.inputs[0] || p.mixed.is_some() {
+                    structures[k].input_orders[j] = Some(order);
+                } else if order < MAX_ORDER {
+                    raised.push((k, order + 1));
+                }
+            }
+            open = raised;
+        }
+    }
+    Ok(())
 }
 
 /// What the generic points say about one barrier at the order it is expanded to.
@@ -429,6 +534,7 @@ fn structural(model: &Model, index: usize) -> Result<BarrierStructure, Structure
         disturbance_relative_degree: rd,
         disturbance_orders: vec![0; model.disturbances.len()],
         inputs,
+        input_orders: vec![None; model.input_dim()],
         beta_degrees: vec![None; r],
         generic_input_gain: 0.0,
         channel_names: model.disturbances.iter().map(|d| d.name).collect(),
