@@ -4,6 +4,7 @@
 use super::error::{BuildError, Field};
 use super::problem::{Problem, SolverFactory};
 use super::report::{BarrierReport, StepCounts, StepResult, StepStatus};
+use super::warning::{self, DEFAULT_START_AUTHORITY};
 use super::{Controller, Fallback};
 use crate::System;
 use crate::decide::cascade::{Cascade, DrcbfRow};
@@ -47,6 +48,7 @@ pub enum Objective<Sys: System> {
 /// | input bounds | none |
 /// | sample time | [`DEFAULT_SAMPLE_TIME`] |
 /// | fallback | [`Fallback::Safest`] |
+/// | start check of the input gain | [`DEFAULT_START_AUTHORITY`] |
 /// | QP back-end | [`QpBackend::Auto`] (exact dense active set for small problems, Clarabel above) with [`QpSettings::default`] |
 pub struct ControllerBuilder<Sys: System> {
     sys: Sys,
@@ -59,6 +61,7 @@ pub struct ControllerBuilder<Sys: System> {
     input_bounds: Vec<Option<(f64, f64)>>,
     sample_time: f64,
     fallback: Fallback,
+    start_authority: f64,
     qp: QpSettings,
     backend: QpBackend,
     solver: Option<SolverFactory>,
@@ -78,6 +81,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
             input_bounds: vec![None; model.input_dim()],
             sample_time: DEFAULT_SAMPLE_TIME,
             fallback: Fallback::Safest,
+            start_authority: DEFAULT_START_AUTHORITY,
             qp: QpSettings::default(),
             backend: QpBackend::default(),
             solver: None,
@@ -169,6 +173,17 @@ impl<Sys: System> ControllerBuilder<Sys> {
         self
     }
 
+    /// The threshold of the start check: [`Controller::start`] adds a
+    /// [`super::Warning::WeakGainAtStart`] for every barrier whose input authority
+    /// ([`crate::derive::Split::input_authority`], the gain relative to the row) at the
+    /// start state is below it (the [warning module](super::warning)). `0` turns the
+    /// check off; a value outside `[0, 1]` makes [`Self::build`] fail with
+    /// [`BuildError::NotAFraction`].
+    pub fn start_authority(mut self, threshold: f64) -> Self {
+        self.start_authority = threshold;
+        self
+    }
+
     /// Settings of the QP back-end.
     pub fn qp_settings(mut self, settings: QpSettings) -> Self {
         self.qp = settings;
@@ -200,7 +215,8 @@ impl<Sys: System> ControllerBuilder<Sys> {
     ///
     /// # Errors
     /// The first setting at fault, named: [`BuildError::NotPositive`] (sample time, slack
-    /// weight, default pole), [`BuildError::PoleCount`] (a barrier's poles against its
+    /// weight, default pole), [`BuildError::NotAFraction`] (start authority),
+    /// [`BuildError::PoleCount`] (a barrier's poles against its
     /// relative degree), a bad pole ([`BuildError::Cascade`]), a missing channel, a bound
     /// list of the wrong length or a bad observer ([`BuildError::Estimate`]),
     /// [`BuildError::InputInterval`], a derivation error ([`BuildError::Derive`]).
@@ -209,6 +225,12 @@ impl<Sys: System> ControllerBuilder<Sys> {
         let m = model.input_dim();
         positive(Field::SampleTime, self.sample_time)?;
         positive(Field::DefaultPole, self.default_pole)?;
+        if !(0.0..=1.0).contains(&self.start_authority) {
+            return Err(BuildError::NotAFraction {
+                field: Field::StartAuthority,
+                value: self.start_authority,
+            });
+        }
         let (clf, slack_weight) = match self.objective {
             Objective::SafetyFilter => (None, None),
             Objective::Drcbf { clf, slack_weight } => {
@@ -270,8 +292,8 @@ impl<Sys: System> ControllerBuilder<Sys> {
             u: vec![0.0; m],
             slack: 0.0,
             status: StepStatus::Solved,
-            barriers: model
-                .barriers
+            barriers: derivation
+                .structures()
                 .iter()
                 .map(|b| BarrierReport {
                     name: b.name,
@@ -281,13 +303,18 @@ impl<Sys: System> ControllerBuilder<Sys> {
                     active: false,
                     input_authority: 0.0,
                     authority_lost: false,
+                    input_orders: b.input_orders.clone(),
                 })
                 .collect(),
             clf: clf.as_ref().map(|_| ClfRow::new(m)),
             active: RowSet::default(),
             qp: None,
         };
+        let warnings = warning::of_structures(derivation.structures(), model.inputs);
         Ok(Controller {
+            build_warnings: warnings.len(),
+            warnings,
+            start_authority: self.start_authority,
             derivation,
             cascades,
             estimator,

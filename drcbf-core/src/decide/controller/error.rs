@@ -17,6 +17,8 @@ pub enum Field {
     SlackWeight,
     /// The default cascade pole.
     DefaultPole,
+    /// The threshold of the start check on the input gain.
+    StartAuthority,
     /// The input bounds of one input.
     InputBound {
         /// The input.
@@ -30,6 +32,7 @@ impl fmt::Display for Field {
             Field::SampleTime => f.write_str("sample_time"),
             Field::SlackWeight => f.write_str("slack_weight"),
             Field::DefaultPole => f.write_str("default_pole"),
+            Field::StartAuthority => f.write_str("start_authority"),
             Field::InputBound { input } => write!(f, "input_bounds[{input}]"),
         }
     }
@@ -84,6 +87,14 @@ pub enum BuildError {
     /// A setting must be finite and positive.
     #[error("controller setting `{field}` = {value} must be finite and > 0")]
     NotPositive {
+        /// The setting.
+        field: Field,
+        /// Its value.
+        value: f64,
+    },
+    /// A setting must be a fraction: finite and in `[0, 1]`.
+    #[error("controller setting `{field}` = {value} must be in [0, 1]")]
+    NotAFraction {
         /// The setting.
         field: Field,
         /// Its value.

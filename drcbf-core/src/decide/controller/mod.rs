@@ -69,16 +69,25 @@
 //! never NaN, and the step says so in [`StepResult::status`] and counts it in
 //! [`Controller::counts`]. After construction a step allocates nothing in the
 //! controller's own code.
+//!
+//! What is suspect but not wrong is a [`Warning`] in [`Controller::warnings`]: from the
+//! build, every input a barrier's row ignores (its own relative degree is above the
+//! barrier's, or it never reaches the barrier); from each start, every barrier whose
+//! input gain nearly vanishes at the start state ([`warning`] has the measure and the
+//! threshold). `Display` of the controller lists each barrier's structure and the
+//! warnings.
 
 mod builder;
 mod error;
 mod problem;
 mod report;
+pub mod warning;
 
 pub use builder::{ControllerBuilder, DEFAULT_CASCADE_POLE, DEFAULT_SAMPLE_TIME, Objective};
 pub use error::{BuildError, ControlError, Field, Row, Rows};
 pub use problem::{SAFEST_WEIGHT, SolverFactory};
 pub use report::{BarrierReport, StepCounts, StepResult, StepStatus};
+pub use warning::{DEFAULT_START_AUTHORITY, Warning};
 
 use crate::decide::cascade::Cascade;
 use crate::decide::clf::Clf;
@@ -115,6 +124,12 @@ pub struct Controller<Sys: System> {
     sample_time: f64,
     started: bool,
     counts: StepCounts,
+    /// The build's warnings, then those of the last start.
+    warnings: Vec<Warning>,
+    /// How many of `warnings` come from the build.
+    build_warnings: usize,
+    /// The threshold of the start check on the input authority.
+    start_authority: f64,
     last_u: Vec<f64>,
     /// Nominal rate `f(x) + g(x) u` and the entries of `g` (sampled observers).
     rate: Vec<f64>,
@@ -130,7 +145,39 @@ impl<Sys: System> core::fmt::Debug for Controller<Sys> {
             .field("sample_time", &self.sample_time)
             .field("fallback", &self.fallback)
             .field("counts", &self.counts)
+            .field(
+                "input_orders",
+                &self
+                    .derivation
+                    .structures()
+                    .iter()
+                    .map(|st| (st.name, &st.input_orders))
+                    .collect::<Vec<_>>(),
+            )
+            .field("warnings", &self.warnings)
             .finish()
+    }
+}
+
+/// The model, the source, the sample time; then each barrier's structure (relative
+/// degree, each input's own order) and each warning, one a line.
+impl<Sys: System> core::fmt::Display for Controller<Sys> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "controller of `{}`: source {:?}, T = {} s, fallback {:?}",
+            self.sys.model().name,
+            self.estimator.kind(),
+            self.sample_time,
+            self.fallback
+        )?;
+        for st in self.derivation.structures() {
+            write!(f, "\n  {st}")?;
+        }
+        for w in &self.warnings {
+            write!(f, "\n  warning: {w}")?;
+        }
+        Ok(())
     }
 }
 
@@ -194,6 +241,14 @@ impl<Sys: System> Controller<Sys> {
         self.counts
     }
 
+    /// What is suspect but not wrong ([`warning`]): the build's warnings (every input a
+    /// barrier's row ignores, by name, in barrier order), then those of the last call of
+    /// [`Self::start`] (every barrier whose input gain nearly vanishes at its state),
+    /// whether that start succeeded or not.
+    pub fn warnings(&self) -> &[Warning] {
+        &self.warnings
+    }
+
     /// Whether [`Self::start`] succeeded (and no start failed since).
     pub fn is_started(&self) -> bool {
         self.started
@@ -201,7 +256,10 @@ impl<Sys: System> Controller<Sys> {
 
     /// Starts the controller at time `t0` in state `x0`: resets the observers to
     /// `w_hat(0) = 0`, checks Theorem 2's start condition for every barrier, and checks
-    /// that the QP can be solved at `x0` under the input bounds.
+    /// that the QP can be solved at `x0` under the input bounds. A barrier whose input
+    /// authority at `x0` is below the builder's
+    /// [`start_authority`](ControllerBuilder::start_authority) is not an error but a
+    /// [`Warning::WeakGainAtStart`] in [`Self::warnings`] (why: [`warning`]).
     ///
     /// # Errors
     /// A bad state, [`ControlError::Cascade`] naming the barrier and the level of the
@@ -209,12 +267,29 @@ impl<Sys: System> Controller<Sys> {
     /// at fault. On error the controller is left unstarted.
     pub fn start(&mut self, t0: f64, x0: &[f64]) -> Result<(), ControlError> {
         self.started = false;
+        self.warnings.truncate(self.build_warnings);
         check_state(self.sys.model(), x0)?;
         self.estimator.start(t0, x0)?;
         self.last_u.iter_mut().for_each(|v| *v = 0.0);
         self.counts = StepCounts::default();
         self.estimator.fill(t0, x0)?;
         self.assemble(x0, None)?;
+        for (st, report) in self
+            .derivation
+            .structures()
+            .iter()
+            .zip(&self.result.barriers)
+        {
+            if report.input_authority < self.start_authority {
+                self.warnings.push(Warning::WeakGainAtStart {
+                    barrier: st.name,
+                    t: t0,
+                    authority: report.input_authority,
+                    threshold: self.start_authority,
+                    relative_degree: st.relative_degree,
+                });
+            }
+        }
         for (k, cascade) in self.cascades.iter().enumerate() {
             if let Some(split) = self.derivation.split(k) {
                 cascade.check_start(split)?;

@@ -48,6 +48,10 @@ pub struct BarrierReport {
     /// (`input_authority` at or below [`crate::derive::AUTHORITY_THRESHOLD`]): the row
     /// then holds or fails whatever the input, and the step reports it.
     pub authority_lost: bool,
+    /// Each input's own relative degree for this barrier (index = input;
+    /// [`crate::derive::BarrierStructure::input_orders`]): the row holds the inputs of
+    /// order `r` only. Fixed at build; the step does not write it.
+    pub input_orders: Vec<Option<usize>>,
 }
 
 /// Counts of the steps taken since the start.
