@@ -231,3 +231,106 @@ fn many_inputs_and_barriers_work_and_too_many_rows_are_refused() {
         }
     );
 }
+
+/// Wrong slice lengths in `nominal_rate`: never a panic, never a missing input read as
+/// zero: every entry of `rate` is NaN, and `try_nominal_rate` names the slice.
+#[test]
+fn nominal_rate_refuses_slices_of_the_wrong_length() {
+    use drcbf::model::system::RateDimensionError;
+    let sys = Unicycle::default();
+    let (x, u) = ([0.1, 0.2, 0.3], [0.5]);
+    let mut rate = [0.0; 3];
+    sys.nominal_rate(&x, &u, &mut rate, &mut [0.0; 3]);
+    assert!(rate.iter().all(|r| r.is_finite()), "{rate:?}");
+    // The probe: an empty input.
+    sys.nominal_rate(&x, &[], &mut rate, &mut [0.0; 3]);
+    assert!(rate.iter().all(|r| r.is_nan()), "{rate:?}");
+    for nx in 0..6 {
+        for nu in 0..4 {
+            for nr in 0..6 {
+                for ns in 0..6 {
+                    let (x, u) = (vec![0.3; nx], vec![0.5; nu]);
+                    let (mut rate, mut scratch) = (vec![7.0; nr], vec![0.0; ns]);
+                    sys.nominal_rate(&x, &u, &mut rate, &mut scratch);
+                    // One entry of `g`: omega drives th.
+                    let fits = nx == 3 && nu == 1 && nr == 3 && ns >= 1;
+                    assert_eq!(rate.iter().all(|r| r.is_finite()), fits || nr == 0);
+                    assert!(fits || rate.iter().all(|r| r.is_nan()));
+                    let mut rate = vec![7.0; nr];
+                    match sys.try_nominal_rate(&x, &u, &mut rate, &mut scratch) {
+                        Ok(()) => assert!(fits),
+                        Err(err) => {
+                            assert!(!fits);
+                            assert!(rate.iter().all(|r| *r == 7.0), "evaluated anyway");
+                            let want = if nx != 3 {
+                                ("x", 3, nx)
+                            } else if nu != 1 {
+                                ("u", 1, nu)
+                            } else if nr != 3 {
+                                ("rate", 3, nr)
+                            } else {
+                                ("scratch", 1, ns)
+                            };
+                            assert_eq!((err.slice, err.expected, err.found), want);
+                            assert_eq!(err.model, "Unicycle");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let err = sys
+        .try_nominal_rate(&x, &[], &mut [0.0; 3], &mut [0.0; 3])
+        .unwrap_err();
+    assert_eq!(
+        err,
+        RateDimensionError {
+            model: "Unicycle",
+            slice: "u",
+            expected: 1,
+            found: 0,
+            exact: true
+        }
+    );
+    assert_eq!(
+        err.to_string(),
+        "nominal rate of `Unicycle`: `u` has 0 entries, 1 needed"
+    );
+    let err = sys
+        .try_nominal_rate(&x, &u, &mut [0.0; 3], &mut [])
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "nominal rate of `Unicycle`: `scratch` has 0 entries, at least 1 needed"
+    );
+}
+
+/// `channels * orders` that overflows (it wrapped to 0 in release, and a later `set`
+/// indexed out of bounds) is a typed error of `try_new`; `new` panics with its message,
+/// as documented.
+#[test]
+fn estimates_of_an_impossible_size_are_a_typed_error() {
+    use drcbf::estimate::EstimatesSizeError;
+    assert_eq!(
+        Estimates::try_new(1 << 62, 4).unwrap_err(),
+        EstimatesSizeError {
+            channels: 1 << 62,
+            orders: 4,
+            reason: "channels * orders overflows usize"
+        }
+    );
+    let err = Estimates::try_new(usize::MAX / 4, 2).unwrap_err();
+    assert_eq!(err.reason, "more entries than a Vec<f64> holds");
+    assert!(err.to_string().starts_with(&format!(
+        "estimates for {} channels and 2 derivative orders cannot be held",
+        usize::MAX / 4
+    )));
+    let mut est = Estimates::try_new(3, 2).unwrap();
+    assert!(est.set(2, 1, 0.5, 0.1).is_ok() && est.set(3, 0, 0.5, 0.1).is_err());
+    let mut same = Estimates::new(3, 2);
+    same.set(2, 1, 0.5, 0.1).unwrap();
+    assert_eq!(est, same);
+    let panic = std::panic::catch_unwind(|| Estimates::new(1 << 62, 4)).unwrap_err();
+    let msg = panic.downcast_ref::<String>().cloned().unwrap_or_default();
+    assert!(msg.contains("overflows usize"), "{msg}");
+}

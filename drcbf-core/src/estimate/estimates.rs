@@ -36,6 +36,22 @@ pub struct EstimatesError {
     pub orders: usize,
 }
 
+/// Estimates too large to hold: `channels * orders` entries overflow `usize`, exceed
+/// what a `Vec<f64>` can hold, or cannot be allocated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "estimates for {channels} channels and {orders} derivative orders cannot be held: {reason}"
+)]
+pub struct EstimatesSizeError {
+    /// The channels asked for.
+    pub channels: usize,
+    /// The derivative orders asked for.
+    pub orders: usize,
+    /// Why: `"channels * orders overflows usize"`, `"more entries than a Vec<f64> holds"`
+    /// or `"the allocation failed"`.
+    pub reason: &'static str,
+}
+
 /// Disturbance estimates `y_hat_{c,j}` and error bounds `eps_{c,j}` per channel `c` and
 /// derivative order `j`: what a source of disturbance information (§2.9) provides.
 ///
@@ -59,13 +75,55 @@ pub struct Estimates {
 impl Estimates {
     /// Zero estimates and zero bounds for `channels` disturbances and derivative orders
     /// `0..orders`.
+    ///
+    /// # Panics
+    /// If [`Self::try_new`] fails: `channels * orders` overflows `usize` or the two
+    /// vectors of that length cannot be allocated. Sizes that come from outside the
+    /// program should go through [`Self::try_new`].
     pub fn new(channels: usize, orders: usize) -> Self {
-        Estimates {
+        match Self::try_new(channels, orders) {
+            Ok(est) => est,
+            Err(err) => panic!("{err}"),
+        }
+    }
+
+    /// Zero estimates and zero bounds for `channels` disturbances and derivative orders
+    /// `0..orders`, or the typed error when they cannot be held.
+    ///
+    /// ```
+    /// use drcbf_core::estimate::Estimates;
+    /// assert_eq!(Estimates::try_new(2, 3).unwrap().orders(), 3);
+    /// let err = Estimates::try_new(1 << 62, 4).unwrap_err(); // 2^64 entries
+    /// assert_eq!(err.reason, "channels * orders overflows usize");
+    /// ```
+    ///
+    /// # Errors
+    /// [`EstimatesSizeError`] naming both sizes and the reason.
+    pub fn try_new(channels: usize, orders: usize) -> Result<Self, EstimatesSizeError> {
+        let fail = |reason| EstimatesSizeError {
             channels,
             orders,
-            estimate: vec![0.0; channels * orders],
-            bound: vec![0.0; channels * orders],
+            reason,
+        };
+        let len = channels
+            .checked_mul(orders)
+            .ok_or(fail("channels * orders overflows usize"))?;
+        if len > isize::MAX as usize / core::mem::size_of::<f64>() {
+            return Err(fail("more entries than a Vec<f64> holds"));
         }
+        let zeros = || -> Result<Vec<f64>, EstimatesSizeError> {
+            let mut v = Vec::new();
+            v.try_reserve_exact(len)
+                .map_err(|_| fail("the allocation failed"))?;
+            v.resize(len, 0.0);
+            Ok(v)
+        };
+        Ok(Estimates {
+            channels,
+            orders,
+            estimate: zeros()?,
+            bound: zeros()?,
+        })
     }
     /// Number of disturbance channels.
     pub fn channels(&self) -> usize {

@@ -22,7 +22,7 @@ pub mod sampled;
 pub mod worst_case;
 
 pub use bound::BoundMethod;
-pub use estimates::{Estimates, EstimatesError, SourceKind};
+pub use estimates::{Estimates, EstimatesError, EstimatesSizeError, SourceKind};
 pub use estimator::{
     ChannelInput, ChannelSpec, ContinuousState, DEFAULT_BANDWIDTH, EstimateError, Estimator,
     ObserverDesign, ObserverUpdate,

@@ -256,18 +256,83 @@ pub trait System {
         false
     }
 
-    /// The nominal rate `f(x) + g(x) u` (without disturbance) on `f64`.
+    /// The nominal rate `f(x) + g(x) u` (without disturbance) on `f64` into `rate`, with
+    /// `scratch` for the entries of `g`.
     ///
-    /// `rate.len() == n`; `scratch.len() >= Model::input_entries.len()`.
+    /// The slices must have the model's sizes: `x.len() == rate.len() == n`, `u.len() ==
+    /// m`, `scratch.len() >= Model::input_entries.len()`. If one does not, nothing is
+    /// evaluated and every entry of `rate` is set to NaN (a rate that cannot be mistaken
+    /// for one, and that a simulation reports as divergence): it never panics and never
+    /// reads a missing input as zero. [`Self::try_nominal_rate`] names the slice instead.
     fn nominal_rate(&self, x: &[f64], u: &[f64], rate: &mut [f64], scratch: &mut [f64]) {
+        if self.try_nominal_rate(x, u, rate, scratch).is_err() {
+            rate.fill(f64::NAN);
+        }
+    }
+
+    /// [`Self::nominal_rate`], checked: the rate `f(x) + g(x) u` into `rate`, or the
+    /// slice of the wrong length, named, with nothing evaluated and `rate` untouched.
+    ///
+    /// # Errors
+    /// [`RateDimensionError`] for the first of `x`, `u`, `rate`, `scratch` (in that
+    /// order) whose length does not fit the model.
+    fn try_nominal_rate(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        rate: &mut [f64],
+        scratch: &mut [f64],
+    ) -> Result<(), RateDimensionError> {
+        let model = self.model();
+        let entries = model.input_entries;
+        let (n, m) = (model.state_dim(), model.input_dim());
+        let checks = [
+            ("x", n, x.len(), true),
+            ("u", m, u.len(), true),
+            ("rate", n, rate.len(), true),
+            ("scratch", entries.len(), scratch.len(), false),
+        ];
+        for (slice, expected, found, exact) in checks {
+            if found < expected || (exact && found != expected) {
+                return Err(RateDimensionError {
+                    model: model.name,
+                    slice,
+                    expected,
+                    found,
+                    exact,
+                });
+            }
+        }
         self.drift(x, rate);
-        let entries = self.model().input_entries;
         let g = &mut scratch[..entries.len()];
         self.input_gain(x, g);
         for (e, gv) in entries.iter().zip(g.iter()) {
-            rate[e.state] += gv * u[e.input];
+            // The model's entries index states and inputs below `n` and `m`.
+            if let (Some(r), Some(&uj)) = (rate.get_mut(e.state), u.get(e.input)) {
+                *r += gv * uj;
+            }
         }
+        Ok(())
     }
+}
+
+/// A slice of the wrong length for [`System::try_nominal_rate`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "nominal rate of `{model}`: `{slice}` has {found} entries, {}{expected} needed",
+    if *exact { "" } else { "at least " }
+)]
+pub struct RateDimensionError {
+    /// The model.
+    pub model: &'static str,
+    /// The slice: `"x"`, `"u"`, `"rate"` or `"scratch"`.
+    pub slice: &'static str,
+    /// The length the model needs.
+    pub expected: usize,
+    /// The length given.
+    pub found: usize,
+    /// Whether exactly `expected` entries are needed (`false` for `scratch`: at least).
+    pub exact: bool,
 }
 
 /// A system whose structure is fixed by its type: what `drcbf::system!` declares.
