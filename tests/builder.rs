@@ -30,10 +30,15 @@ fn wind() -> ChannelSpec {
 }
 
 fn filter() -> ControllerBuilder<Unicycle> {
+    filter_with_wx(wind())
+}
+
+/// [`filter`] with other settings of `wx` (a channel is given once).
+fn filter_with_wx(wx: ChannelSpec) -> ControllerBuilder<Unicycle> {
     Controller::builder(Unicycle::default())
         .barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
         .observers(ObserverUpdate::Continuous)
-        .disturbance(Unicycle::WX, wind())
+        .disturbance(Unicycle::WX, wx)
         .disturbance(Unicycle::WY, wind())
         .input_bounds(Unicycle::OMEGA, -3.0, 3.0)
         .sample_time(0.01)
@@ -124,7 +129,7 @@ fn every_misconfiguration_is_a_typed_error() {
         .unwrap_err();
     assert_eq!(
         err.to_string(),
-        "input_bounds[omega]: [3, -3] is not an interval"
+        "input_bounds[omega]: [3, -3] is not an interval of inputs: lower > upper"
     );
     // A disturbance the barrier needs but no bounds for it.
     let err = Controller::builder(Unicycle::default())
@@ -144,8 +149,7 @@ fn every_misconfiguration_is_a_typed_error() {
         "disturbance `wy`: the barriers need its derivatives up to order 1, give its bounds"
     );
     // A bound list of the wrong length says how many are needed (q + 1 = 3).
-    let err = filter()
-        .disturbance(Unicycle::WX, ChannelSpec::bounds(&[0.2, 0.2]))
+    let err = filter_with_wx(ChannelSpec::bounds(&[0.2, 0.2]))
         .build()
         .unwrap_err();
     assert_eq!(
@@ -153,18 +157,14 @@ fn every_misconfiguration_is_a_typed_error() {
         "disturbance `wx`: 3 Assumption-1 bounds delta_0..delta_2 are needed, 2 given"
     );
     // A bad bound, an observer of too low an order, a bad bandwidth.
-    let err = filter()
-        .disturbance(Unicycle::WX, ChannelSpec::bounds(&[0.2, 0.0, 0.2]))
+    let err = filter_with_wx(ChannelSpec::bounds(&[0.2, 0.0, 0.2]))
         .build()
         .unwrap_err();
     assert_eq!(
         err.to_string(),
         "disturbance `wx`: delta_1 = 0 must be finite and > 0"
     );
-    let err = filter()
-        .disturbance(Unicycle::WX, wind().poles(&[-20.0]))
-        .build()
-        .unwrap_err();
+    let err = filter_with_wx(wind().poles(&[-20.0])).build().unwrap_err();
     assert_eq!(
         err,
         BuildError::Estimate(EstimateError::ObserverOrder {
@@ -173,19 +173,14 @@ fn every_misconfiguration_is_a_typed_error() {
             needed: 2
         })
     );
-    let err = filter()
-        .disturbance(
-            Unicycle::WX,
-            wind().observer(ObserverDesign::Bandwidth(0.0)),
-        )
+    let err = filter_with_wx(wind().observer(ObserverDesign::Bandwidth(0.0)))
         .build()
         .unwrap_err();
     assert_eq!(
         err.to_string(),
         "disturbance `wx`: observer bandwidth 0 must be finite and > 0"
     );
-    let err = filter()
-        .disturbance(Unicycle::WX, wind().gains(&[1.0, f64::INFINITY]))
+    let err = filter_with_wx(wind().gains(&[1.0, f64::INFINITY]))
         .build()
         .unwrap_err();
     assert!(err.to_string().starts_with("disturbance `wx`: "), "{err}");

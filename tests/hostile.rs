@@ -334,3 +334,151 @@ fn estimates_of_an_impossible_size_are_a_typed_error() {
     let msg = panic.downcast_ref::<String>().cloned().unwrap_or_default();
     assert!(msg.contains("overflows usize"), "{msg}");
 }
+
+fn observed_unicycle() -> Controller<Unicycle> {
+    Controller::builder(Unicycle::default())
+        .barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
+        .observers(ObserverUpdate::Continuous)
+        .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+        .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+        .sample_time(0.01)
+        .build()
+        .unwrap()
+}
+
+/// A signal with another number of channels than the model's disturbances (a one-wave
+/// `Sinusoids` for the two-channel wind ran with `wy = 0`), or fewer derivative orders
+/// than the barrier rows use, is refused before the run with `SimField::Signal`.
+#[test]
+fn a_signal_that_does_not_fit_the_model_is_refused_by_the_simulation() {
+    use drcbf::robots::uav::{Parameters, Run, Timing, controller};
+    use drcbf::simulate::{SimError, SimField};
+    let settings = SimSettings::new(0.1);
+    let x0 = [-1.0, 0.4, 0.0];
+    let mut ctl = observed_unicycle();
+    for (waves, orders, what) in [
+        (
+            vec![(0.1, 0.5, 0.0)],
+            2,
+            "the signal provides 1 channel(s), model `Unicycle` declares 2 disturbances (wx, wy)",
+        ),
+        (
+            vec![(0.1, 0.5, 0.0); 3],
+            2,
+            "the signal provides 3 channel(s), model `Unicycle` declares 2 disturbances (wx, wy)",
+        ),
+        (
+            vec![(0.1, 0.5, 0.0); 2],
+            1,
+            "the signal provides 1 derivative order(s) per channel, the controller's barrier rows use 2 (d^(0..=1))",
+        ),
+    ] {
+        let err =
+            simulate(&mut ctl, &x0, &mut Sinusoids::new(&waves, orders), settings).unwrap_err();
+        match &err {
+            SimError::Setting {
+                field: SimField::Signal,
+                reason,
+            } => assert_eq!(reason, what),
+            other => panic!("{other:?}"),
+        }
+        assert!(
+            err.to_string().starts_with("simulation setting `signal`: "),
+            "{err}"
+        );
+        assert!(!ctl.is_started(), "refused before the start");
+    }
+    let wind = [(0.1, 0.5, 0.0), (0.1, 0.7, 1.0)];
+    assert!(simulate(&mut ctl, &x0, &mut Sinusoids::new(&wind, 2), settings).is_ok());
+    // Zeros fit any number of channels, but still need the orders.
+    assert!(simulate(&mut ctl, &x0, &mut NoDisturbance { orders: 2 }, settings).is_ok());
+    assert!(simulate(&mut ctl, &x0, &mut NoDisturbance::default(), settings).is_err());
+    // The probe: the UAV with a one-channel wind.
+    let mut uav = controller(Run::Drcbf, &Parameters::default(), &Timing::fast()).unwrap();
+    let err = simulate(
+        &mut uav,
+        &Parameters::default().x0,
+        &mut Sinusoids::new(&[(3.5, 0.5, 0.0)], 2),
+        settings,
+    )
+    .unwrap_err();
+    assert!(
+        err.to_string()
+            .ends_with("model `Uav` declares 2 disturbances (wx, wy)"),
+        "{err}"
+    );
+}
+
+/// A second `.disturbance(WX, ..)` silently replaced the first: now the build names the
+/// channel.
+#[test]
+fn a_channel_given_twice_is_a_build_error_naming_it() {
+    let err = Controller::builder(Unicycle::default())
+        .observers(ObserverUpdate::Continuous)
+        .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+        .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+        .disturbance(Unicycle::WX, spec(&[0.5, 0.5, 0.5], -30.0))
+        .build()
+        .unwrap_err();
+    assert_eq!(err, BuildError::DuplicateDisturbance { channel: "wx" });
+    assert!(
+        err.to_string()
+            .starts_with("disturbance `wx`: its settings were given twice")
+    );
+    // Only the first repeated channel is reported.
+    let err = Controller::builder(Unicycle::default())
+        .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+        .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+        .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+        .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+        .build()
+        .unwrap_err();
+    assert_eq!(err, BuildError::DuplicateDisturbance { channel: "wy" });
+}
+
+/// Input bounds no finite input satisfies are refused at build, naming the input and the
+/// reason (`[+inf, +inf]` used to fail only at `start`, as `InfeasibleAtStart` with no
+/// rows); an unbounded side or a fixed input is an interval.
+#[test]
+fn input_bounds_that_no_input_satisfies_are_refused_at_build() {
+    let (inf, nan) = (f64::INFINITY, f64::NAN);
+    for (lower, upper, reason) in [
+        (inf, inf, "lower = +inf: no finite input is above it"),
+        (-inf, -inf, "upper = -inf: no finite input is below it"),
+        (inf, 5.0, "lower > upper"),
+        (-5.0, -inf, "lower > upper"),
+        (2.0, 1.0, "lower > upper"),
+        (nan, 1.0, "a bound is NaN"),
+        (-1.0, nan, "a bound is NaN"),
+        (nan, nan, "a bound is NaN"),
+    ] {
+        let err = Controller::builder(Unicycle::default())
+            .input_bounds(Unicycle::OMEGA, lower, upper)
+            .build()
+            .unwrap_err();
+        match &err {
+            BuildError::InputInterval {
+                input, reason: r, ..
+            } => {
+                assert_eq!((*input, *r), ("omega", reason), "[{lower}, {upper}]");
+            }
+            other => panic!("[{lower}, {upper}]: {other:?}"),
+        }
+        assert!(
+            err.to_string().starts_with(&format!(
+                "input_bounds[omega]: [{lower}, {upper}] is not an interval"
+            )),
+            "{err}"
+        );
+    }
+    for (lower, upper) in [(-inf, inf), (1.0, 1.0), (-inf, 3.0), (-3.0, inf)] {
+        let mut ctl = Controller::builder(Unicycle::default())
+            .input_bounds(Unicycle::OMEGA, lower, upper)
+            .build()
+            .unwrap();
+        // Far from the obstacle every such input is admissible.
+        ctl.start(0.0, &[-20.0, 10.0, 0.0]).unwrap();
+        let step = ctl.step(0.0, &[-20.0, 10.0, 0.0]).unwrap();
+        assert!(step.status.is_solved() && step.u[0] >= lower && step.u[0] <= upper);
+    }
+}

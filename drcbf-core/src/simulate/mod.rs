@@ -70,7 +70,10 @@ pub enum SimField {
     IntegratorStep,
     /// The initial state.
     InitialState,
-    /// The disturbance signal's channel count.
+    /// The disturbance signal: its channel count
+    /// ([`DisturbanceSignal::channels`]) against the model's disturbances, or its
+    /// derivative orders ([`DisturbanceSignal::orders`]) against those the controller's
+    /// barrier rows use.
     Signal,
 }
 
@@ -136,6 +139,12 @@ fn setting(field: SimField, reason: String) -> SimError {
 /// Runs the closed loop of the controller's own objective (`u_ref = 0`) from `x0` over
 /// the horizon and records every sample. The controller is started at `settings.t0`
 /// (observers reset, Theorem 2 and the QP checked).
+///
+/// Before the start the signal is checked against the model ([`SimField::Signal`]): a
+/// signal with a fixed channel count ([`DisturbanceSignal::channels`]) must provide one
+/// channel per declared disturbance, and every signal at least the derivative orders the
+/// controller's barrier rows use, so that no channel runs silently at zero and the record
+/// holds the true value of every estimate it holds.
 ///
 /// ```
 /// use drcbf_core::decide::controller::Controller;
@@ -258,6 +267,33 @@ fn run<Sys: System>(
             SimField::InitialState,
             format!("{} entries for {n} states", x0.len()),
         ));
+    }
+    if channels > 0 {
+        if let Some(given) = signal.channels().filter(|&c| c != channels) {
+            let names: Vec<&str> = model.disturbances.iter().map(|d| d.name).collect();
+            return Err(setting(
+                SimField::Signal,
+                format!(
+                    "the signal provides {given} channel(s), model `{}` declares {channels} \
+                     disturbances ({})",
+                    model.name,
+                    names.join(", ")
+                ),
+            ));
+        }
+        // The record holds `signal.orders().max(1)` orders per channel.
+        let needed = controller.estimator().estimates().orders();
+        if signal.orders().max(1) < needed {
+            return Err(setting(
+                SimField::Signal,
+                format!(
+                    "the signal provides {} derivative order(s) per channel, the \
+                     controller's barrier rows use {needed} (d^(0..={}))",
+                    signal.orders().max(1),
+                    needed - 1
+                ),
+            ));
+        }
     }
     let samples = (settings.horizon / sample_time).round() as usize;
     let orders = signal.orders().max(1);

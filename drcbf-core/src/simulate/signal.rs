@@ -3,7 +3,16 @@
 /// A disturbance signal `d_c(t)` with its time derivatives, one per declared channel.
 pub trait DisturbanceSignal {
     /// Number of derivative orders `d_c^(0..orders)` provided per channel.
+    /// [`crate::simulate::simulate`] refuses a signal that provides fewer than the
+    /// controller's barrier rows use ([`crate::simulate::SimField::Signal`]).
     fn orders(&self) -> usize;
+    /// Number of channels `c` the signal provides, if it has a fixed number (the
+    /// default, `None`, is not checked: a signal that writes every channel, or one that
+    /// does not say). [`crate::simulate::simulate`] refuses a signal whose count differs
+    /// from the model's disturbances ([`crate::simulate::SimField::Signal`]).
+    fn channels(&self) -> Option<usize> {
+        None
+    }
     /// Writes `d_c^(j)(t)` into `out[c * orders + j]`.
     fn evaluate(&self, t: f64, out: &mut [f64]);
     /// Called after every integrator step with the new time and state (for signals that
@@ -13,7 +22,8 @@ pub trait DisturbanceSignal {
     }
 }
 
-/// No disturbance at all.
+/// No disturbance at all: zeros on every channel ([`DisturbanceSignal::channels`] is
+/// `None`) and every order up to [`NoDisturbance::orders`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct NoDisturbance {
     /// Derivative orders reported (all zero).
@@ -45,7 +55,10 @@ impl<F: FnMut(f64, &[f64], &mut [f64])> Policy for F {
 
 /// A sinusoidal disturbance per channel, `d_c(t) = a_c cos(omega_c t + phase_c)`, with its
 /// derivatives `d_c^(j) = a_c omega_c^j cos(omega_c t + phase_c + j pi/2)` in closed
-/// form: it obeys Assumption 1 with `delta_{c,j} = |a_c| omega_c^j`.
+/// form: it obeys Assumption 1 with `delta_{c,j} = |a_c| omega_c^j`. It provides exactly
+/// one channel per wave ([`DisturbanceSignal::channels`]), so a simulation of a model
+/// with another number of disturbances is refused rather than run with the missing
+/// channels at zero.
 ///
 /// ```
 /// use drcbf_core::simulate::{DisturbanceSignal, Sinusoids};
@@ -53,6 +66,7 @@ impl<F: FnMut(f64, &[f64], &mut [f64])> Policy for F {
 /// let mut d = [0.0; 2];
 /// wind.evaluate(0.0, &mut d);
 /// assert_eq!(d, [3.5, 0.0]);
+/// assert_eq!(wind.channels(), Some(1));
 /// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sinusoids {
@@ -73,6 +87,9 @@ impl Sinusoids {
 impl DisturbanceSignal for Sinusoids {
     fn orders(&self) -> usize {
         self.orders
+    }
+    fn channels(&self) -> Option<usize> {
+        Some(self.waves.len())
     }
     fn evaluate(&self, t: f64, out: &mut [f64]) {
         for (c, &(a, w, phase)) in self.waves.iter().enumerate() {

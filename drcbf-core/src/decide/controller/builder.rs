@@ -57,6 +57,8 @@ pub struct ControllerBuilder<Sys: System> {
     kind: SourceKind,
     update: ObserverUpdate,
     channels: Vec<Option<ChannelSpec>>,
+    /// The first channel whose settings were given twice.
+    repeated_channel: Option<usize>,
     objective: Objective<Sys>,
     input_bounds: Vec<Option<(f64, f64)>>,
     sample_time: f64,
@@ -77,6 +79,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
             kind: SourceKind::Nominal,
             update: ObserverUpdate::default(),
             channels: vec![None; model.disturbances.len()],
+            repeated_channel: None,
             objective: Objective::SafetyFilter,
             input_bounds: vec![None; model.input_dim()],
             sample_time: DEFAULT_SAMPLE_TIME,
@@ -124,9 +127,13 @@ impl<Sys: System> ControllerBuilder<Sys> {
     }
 
     /// The settings of one disturbance channel: its Assumption-1 bounds, its observer, its
-    /// bound method.
+    /// bound method. Once per channel: a second call for the same channel makes
+    /// [`Self::build`] fail with [`BuildError::DuplicateDisturbance`].
     pub fn disturbance(mut self, channel: Channel<Sys>, spec: ChannelSpec) -> Self {
         if let Some(slot) = self.channels.get_mut(channel.index()) {
+            if slot.is_some() && self.repeated_channel.is_none() {
+                self.repeated_channel = Some(channel.index());
+            }
             *slot = Some(spec);
         }
         self
@@ -154,6 +161,8 @@ impl<Sys: System> ControllerBuilder<Sys> {
     }
 
     /// Bounds `lower <= u <= upper` on one input (`-inf`/`+inf` for a one-sided bound).
+    /// Bounds no finite input satisfies (NaN, `lower > upper`, `lower = +inf`, `upper =
+    /// -inf`) make [`Self::build`] fail with [`BuildError::InputInterval`].
     pub fn input_bounds(mut self, input: Input<Sys>, lower: f64, upper: f64) -> Self {
         if let Some(slot) = self.input_bounds.get_mut(input.index()) {
             *slot = Some((lower, upper));
@@ -219,10 +228,16 @@ impl<Sys: System> ControllerBuilder<Sys> {
     /// [`BuildError::PoleCount`] (a barrier's poles against its
     /// relative degree), a bad pole ([`BuildError::Cascade`]), a missing channel, a bound
     /// list of the wrong length or a bad observer ([`BuildError::Estimate`]),
-    /// [`BuildError::InputInterval`], a derivation error ([`BuildError::Derive`]).
+    /// [`BuildError::InputInterval`], [`BuildError::DuplicateDisturbance`], a derivation
+    /// error ([`BuildError::Derive`]).
     pub fn build(self) -> Result<Controller<Sys>, BuildError> {
         let model = *self.sys.model();
         let m = model.input_dim();
+        if let Some(c) = self.repeated_channel {
+            return Err(BuildError::DuplicateDisturbance {
+                channel: model.disturbances[c].name,
+            });
+        }
         positive(Field::SampleTime, self.sample_time)?;
         positive(Field::DefaultPole, self.default_pole)?;
         if !(0.0..=1.0).contains(&self.start_authority) {
@@ -258,11 +273,23 @@ impl<Sys: System> ControllerBuilder<Sys> {
         let mut bounded = Vec::new();
         for (j, b) in self.input_bounds.iter().enumerate() {
             if let &Some((lower, upper)) = b {
-                if lower.is_nan() || upper.is_nan() || lower > upper {
+                let reason = if lower.is_nan() || upper.is_nan() {
+                    Some("a bound is NaN")
+                } else if lower > upper {
+                    Some("lower > upper")
+                } else if lower == f64::INFINITY {
+                    Some("lower = +inf: no finite input is above it")
+                } else if upper == f64::NEG_INFINITY {
+                    Some("upper = -inf: no finite input is below it")
+                } else {
+                    None
+                };
+                if let Some(reason) = reason {
                     return Err(BuildError::InputInterval {
                         input: model.inputs[j],
                         lower,
                         upper,
+                        reason,
                     });
                 }
                 bounded.push((j, lower, upper));

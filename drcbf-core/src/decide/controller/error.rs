@@ -112,8 +112,10 @@ pub enum BuildError {
         /// Poles given.
         given: usize,
     },
-    /// Input bounds that are not an interval.
-    #[error("input_bounds[{input}]: [{lower}, {upper}] is not an interval")]
+    /// Input bounds that no finite input satisfies: a NaN bound, `lower > upper`, `lower
+    /// = +inf` or `upper = -inf` (so also `[+inf, +inf]` and `[-inf, -inf]`). `[-inf,
+    /// +inf]` (no bound) and `lower == upper` finite (a fixed input) are intervals.
+    #[error("input_bounds[{input}]: [{lower}, {upper}] is not an interval of inputs: {reason}")]
     InputInterval {
         /// The input.
         input: &'static str,
@@ -121,6 +123,20 @@ pub enum BuildError {
         lower: f64,
         /// Upper bound.
         upper: f64,
+        /// Why: `"a bound is NaN"`, `"lower > upper"`, `"lower = +inf: no finite input is
+        /// above it"` or `"upper = -inf: no finite input is below it"`.
+        reason: &'static str,
+    },
+    /// The settings of one disturbance channel were given twice
+    /// ([`super::ControllerBuilder::disturbance`]); the second would silently replace the
+    /// first.
+    #[error(
+        "disturbance `{channel}`: its settings were given twice (`.disturbance({channel}, ..)` \
+         called again); give them once"
+    )]
+    DuplicateDisturbance {
+        /// The channel.
+        channel: &'static str,
     },
     /// The QP back-end was built for another size.
     #[error(
