@@ -117,7 +117,7 @@ pub mod prelude {
     };
     pub use drcbf_core::derive::{Derivation, Split};
     pub use drcbf_core::estimate::{
-        BoundMethod, ChannelSpec, Estimates, ObserverDesign, ObserverUpdate, SourceKind,
+        BoundMethod, ChannelSpec, Enclosure, Estimates, ObserverDesign, ObserverUpdate, SourceKind,
     };
     pub use drcbf_core::model::{Barrier, Channel, Input, State};
     pub use drcbf_core::simulate::{

@@ -148,9 +148,14 @@ fn cancelling_input_terms_with_a_disturbance() {
     let split = d.evaluate(&CancelDisturbed, 0, &x, &est).unwrap();
     let close = |a: f64, b: f64| (a - b).abs() < 1e-14;
     assert!(close(split.beta[1], 0.5 * 0.4), "{}", split.beta[1]);
-    assert!(close(split.gamma[1], 0.5 * 0.05), "{}", split.gamma[1]);
+    // Gamma is rounded outward by the relative margin 1e-12 (`ROUNDING_MARGIN`).
+    let outward = |a: f64, b: f64| a >= b && a - b <= 2e-12 * b;
+    assert!(outward(split.gamma[1], 0.5 * 0.05), "{}", split.gamma[1]);
     assert!(close(split.beta[2], (x[0] - 0.5) * 0.4 + 0.5 * -0.3));
-    assert!(close(split.gamma[2], (x[0] - 0.5).abs() * 0.05 + 0.5 * 0.2));
+    assert!(outward(
+        split.gamma[2],
+        (x[0] - 0.5).abs() * 0.05 + 0.5 * 0.2
+    ));
     // beta_u = -2 (x1^2 + x2^2) + cos(x1) x1 / 4 + x1 x3.
     let beta_u = -2.0 * (x[0] * x[0] + x[1] * x[1]) + 0.25 * x[0].cos() * x[0] + x[0] * x[2];
     assert!(close(split.beta_u[0], beta_u), "{}", split.beta_u[0]);

@@ -16,7 +16,8 @@
 //! ```
 //!
 //! is a rigorous bound (Assumption 2 with the tightest functions the polynomial admits),
-//! attained when `beta_i` is linear in `y`. Everything comes from one forward pass of the
+//! attained when `beta_i` is linear in `y`; the computed sum is rounded outward by the
+//! relative margin [`crate::estimate::bound::ROUNDING_MARGIN`]. Everything comes from one forward pass of the
 //! Taylor-series autodiff of [`crate::derive::taylor`] ((7), (19)): the constant term of
 //! `b^(i)` is `alpha_i + beta_i(y_hat)`, its `u`-linear terms give `beta_u`, its pure `e`
 //! terms give the `c_a`; `alpha_i` itself is the polynomial evaluated at `e = -y_hat`.
@@ -31,6 +32,7 @@ use crate::derive::structure::{
     AUTHORITY_THRESHOLD, BarrierStructure, input_orders, max_abs, resolve,
 };
 use crate::estimate::Estimates;
+use crate::estimate::bound::ROUNDING_MARGIN;
 use crate::{Model, System};
 use core::fmt;
 use core::marker::PhantomData;
@@ -180,7 +182,8 @@ impl Split {
             let beta = constant - alpha;
             self.alpha[i] = alpha;
             self.beta[i] = beta;
-            self.gamma[i] = gamma;
+            // A sum of non-negative products: rounded outward by a relative margin.
+            self.gamma[i] = gamma * (1.0 + ROUNDING_MARGIN);
             if !(alpha.is_finite() && gamma.is_finite() && beta.is_finite()) {
                 let term = if !alpha.is_finite() {
                     "alpha"
@@ -260,9 +263,11 @@ impl Split {
 /// let mut est = Estimates::new(1, 1);
 /// est.set(0, 0, 0.3, 0.1).unwrap(); // w_hat = 0.3, |w - w_hat| <= 0.1
 /// let split = derivation.evaluate(&Cart, 0, &[0.2, 0.5], &est).unwrap();
-/// // b'' = -(u + w): alpha_2 = 0, beta_2 = -0.3, beta_u = [-1], Gamma_2 = 0.1
+/// // b'' = -(u + w): alpha_2 = 0, beta_2 = -0.3, beta_u = [-1], Gamma_2 = 0.1 (rounded
+/// // outward by the relative margin 1e-12)
 /// assert_eq!(split.beta_u, vec![-1.0]);
-/// assert!((split.beta[2] + 0.3).abs() < 1e-15 && (split.gamma[2] - 0.1).abs() < 1e-15);
+/// assert!((split.beta[2] + 0.3).abs() < 1e-15);
+/// assert!(split.gamma[2] >= 0.1 && split.gamma[2] - 0.1 < 1e-12 * 0.2);
 /// assert_eq!(split.alpha[1], -0.5);
 /// ```
 pub struct Derivation<Sys> {
@@ -600,9 +605,14 @@ mod tests {
             assert_relative_eq!(split.beta[2], sign * y[2 * ch + 1], epsilon = 1e-12);
             assert_relative_eq!(split.beta_u[0], sign * va * dtrig, epsilon = 1e-12);
             assert_eq!(split.beta_u[1], 0.0);
-            // (30): mu = k1 eps_0 + eps_1 comes from Gamma_1 = eps_0, Gamma_2 = eps_1.
-            assert_relative_eq!(split.gamma[1], eps[2 * ch], epsilon = 1e-12);
-            assert_relative_eq!(split.gamma[2], eps[2 * ch + 1], epsilon = 1e-12);
+            // (30): mu = k1 eps_0 + eps_1 comes from Gamma_1 = eps_0, Gamma_2 = eps_1,
+            // rounded outward by ROUNDING_MARGIN.
+            for (gamma, e) in [
+                (split.gamma[1], eps[2 * ch]),
+                (split.gamma[2], eps[2 * ch + 1]),
+            ] {
+                assert!(gamma >= e && gamma - e <= 2e-12 * e, "{gamma} vs {e}");
+            }
         }
         let text = d.structure(0).to_string();
         assert_eq!(

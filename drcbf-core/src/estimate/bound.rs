@@ -48,6 +48,33 @@
 //! increases the distance to `d^(j)` (so `<= |e_j| <= eps_j`), and both points lie in that
 //! interval (so `<= 2 delta_j`). Derivative orders a barrier needs but the observer does
 //! not estimate (`j >= q`) get estimate 0 and bound `delta_j` ([`ChannelEstimator`]).
+//!
+//! # Outward rounding
+//!
+//! Theorem 1 is tight where the disturbance sits on its bound at the start: `w_hat(0) = 0`,
+//! `e(0) = d(0) = delta_0`, and (11) gives `eps_0(0) = delta_0` in exact arithmetic, since
+//! `P P^-1 = I`. In floating point the product lands an ulp or two either side, and a bound
+//! an ulp below the error is a broken certificate. Every certified bound is therefore
+//! rounded outward by a relative margin of [`ROUNDING_MARGIN`] (`1e-12`, about 4,500 ulp),
+//! taken relative to the magnitude of what was summed, so that cancellation is covered:
+//!
+//! - (11): `eps_i + 1e-12 (sum_(j,k) |P_ik| |e^(lambda_k t)| |P^-1_kj| delta_j +
+//!   forced_i)` ([`DiagonalizationBound::bound_at`]); its steady state by `1 + 1e-12`;
+//! - the exact worst case, the sampled-data term and the integrals of the noise term are
+//!   tabulated with a relative margin of `1e-9`, which covers the quadrature's
+//!   exponentials as well ([`crate::estimate::worst_case`], [`crate::estimate::sampled`]);
+//!   the noise term `2 nu_bar (|L| + int ..)` is raised by `1 + 1e-12`
+//!   ([`crate::estimate::noise::NoiseBound`]);
+//! - the sum of the continuous, sampled-data and noise terms of a channel is raised by
+//!   `1 + 1e-12` before the saturation (13) ([`ChannelEstimator::fill_with`]);
+//! - `Gamma_i` of (19), a sum of non-negative products, is raised by `1 + 1e-12`
+//!   ([`crate::derive::split`]).
+//!
+//! A sum of `n` terms in `f64` is off by at most `n u` times the sum of their moduli
+//! (`u = 2^-53`), so the margin covers sums of up to 4,500 terms; the gains `P`, `P^-1`
+//! and the Taylor coefficients are taken as computed. `tests/rounding.rs` puts the
+//! disturbance exactly on its bounds, from `t = 0` and at its extremes, in every certified
+//! mode, and checks Theorem 1 at every sample with no tolerance.
 
 use std::borrow::Cow;
 
@@ -56,6 +83,17 @@ use thiserror::Error;
 
 use crate::estimate::observer::{DisturbanceObserver, Observer, ObserverError, ObserverGains};
 pub use crate::estimate::worst_case::{WorstCaseBound, WorstCaseSettings};
+
+/// Relative margin of the outward rounding of every certified bound (see the module docs,
+/// "Outward rounding"): `1e-12`, about 4,500 units in the last place of `f64`.
+pub const ROUNDING_MARGIN: f64 = 1e-12;
+
+/// `value` raised by [`ROUNDING_MARGIN`] times `magnitude`, the sum of the moduli of the
+/// terms `value` was computed from (`magnitude >= |value|`): a sum of `n` such terms has
+/// a rounding error of at most `n u magnitude` (`u = 2^-53`), far below the margin.
+pub(crate) fn outward(value: f64, magnitude: f64) -> f64 {
+    value + ROUNDING_MARGIN * magnitude
+}
 
 /// Relative eigenvalue separation `|lambda_i - lambda_j| / max_k |lambda_k|` at or below
 /// which the diagonalisation bound refuses the eigenvalues as repeated.
@@ -285,6 +323,67 @@ pub enum BoundMethod {
     WorstCase,
 }
 
+/// How the raw estimate `w_hat_j` and its bound `eps_j` become the certified estimate and
+/// bound the rows read.
+///
+/// Both are valid under Assumption 1 and Theorem 1 (`|d^(j)| <= delta_j` and `|d^(j) -
+/// w_hat_j| <= eps_j`): `d^(j)` lies in both intervals `[-delta_j, delta_j]` and `[w_hat_j -
+/// eps_j, w_hat_j + eps_j]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum Enclosure {
+    /// The paper's saturation (12)-(13): `sat_(delta_j)(w_hat_j)` within
+    /// `sat_(2 delta_j)(eps_j)`. Its radius reaches `2 delta_j` while the observer
+    /// converges, twice the worst case. The default, as in Section IV.
+    #[default]
+    Saturation,
+    /// The intersection `[w_hat_j - eps_j, w_hat_j + eps_j] ∩ [-delta_j, delta_j]`, as its
+    /// centre and radius (rounded outward by [`ROUNDING_MARGIN`]), never wider than the
+    /// worst case `(0, delta_j)`, which it becomes where the outward radius would reach
+    /// `delta_j`. Where the two intervals do not meet, the disturbance has left its bounds
+    /// (the estimator's alarm fires) and the values of (12)-(13) are used.
+    Intersection,
+}
+
+impl Enclosure {
+    /// The certified estimate and bound of one derivative order from the raw estimate
+    /// `w`, its bound `eps` and the Assumption-1 bound `delta`.
+    ///
+    /// ```
+    /// use drcbf_core::estimate::bound::Enclosure;
+    /// // Converging: w_hat = 3.5 +- 1 within |d| <= 4.
+    /// assert_eq!(Enclosure::Saturation.apply(3.5, 1.0, 4.0), (3.5, 1.0));
+    /// let (c, r) = Enclosure::Intersection.apply(3.5, 1.0, 4.0); // [2.5, 4]
+    /// assert!((c - 3.25).abs() < 1e-11 && (r - 0.75).abs() < 1e-11 && r > 0.75);
+    /// // At the start, eps = delta: (13) keeps it, the intersection too.
+    /// assert_eq!(Enclosure::Saturation.apply(0.0, 4.0, 4.0), (0.0, 4.0));
+    /// assert_eq!(Enclosure::Intersection.apply(0.0, 4.0, 4.0), (0.0, 4.0));
+    /// // A wide bound: (13) caps it at 2 delta, the intersection at delta.
+    /// assert_eq!(Enclosure::Saturation.apply(0.5, 20.0, 4.0), (0.5, 8.0));
+    /// assert_eq!(Enclosure::Intersection.apply(0.5, 20.0, 4.0), (0.0, 4.0));
+    /// ```
+    pub fn apply(self, w: f64, eps: f64, delta: f64) -> (f64, f64) {
+        let saturated = (sat(w, delta), sat(eps, 2.0 * delta));
+        match self {
+            Enclosure::Saturation => saturated,
+            Enclosure::Intersection => {
+                let (lo, hi) = ((w - eps).max(-delta), (w + eps).min(delta));
+                // The rounding of lo, hi, centre and radius is a few ulp of the
+                // magnitudes involved; intervals that touch may come out crossed by it.
+                let slack = ROUNDING_MARGIN * (w.abs() + eps.abs() + delta);
+                if lo > hi + 2.0 * slack || lo.is_nan() || hi.is_nan() {
+                    return saturated;
+                }
+                let radius = 0.5 * (hi - lo).abs() + slack;
+                if radius >= delta {
+                    (0.0, delta)
+                } else {
+                    (0.5 * (lo + hi), radius)
+                }
+            }
+        }
+    }
+}
+
 /// The diagonalisation-based bound (11).
 ///
 /// The companion matrix `A_bar` of (10) has, for an eigenvalue `lambda` (a root of
@@ -436,16 +535,19 @@ impl DiagonalizationBound {
             let (decay, charge) = (&decay[..q], &charge[..q]);
             let rows = self.p_re.chunks_exact(q).zip(self.forced.chunks_exact(q));
             for (out, (p_row, forced_row)) in eps.iter_mut().zip(rows) {
-                let mut free = 0.0;
+                let (mut free, mut magnitude) = (0.0, 0.0);
                 for (p_inv_col, &dj) in self.p_inv_re_t.chunks_exact(q).zip(&self.delta_bar) {
-                    let mut entry = 0.0;
+                    let (mut entry, mut moduli) = (0.0, 0.0);
                     for ((p_ik, d_k), p_inv_kj) in p_row.iter().zip(decay).zip(p_inv_col) {
-                        entry += p_ik * d_k * p_inv_kj;
+                        let term = p_ik * d_k * p_inv_kj;
+                        entry += term;
+                        moduli += term.abs();
                     }
                     free += entry.abs() * dj;
+                    magnitude += moduli * dj;
                 }
                 let forced: f64 = forced_row.iter().zip(charge).map(|(f, c)| f * c).sum();
-                *out = free + forced;
+                *out = outward(free + forced, magnitude + forced);
             }
             return Ok(());
         }
@@ -464,16 +566,19 @@ impl DiagonalizationBound {
         }
         let mode = |k: usize| if k < CACHED { cache[k] } else { modes(k) };
         for (i, out) in eps.iter_mut().enumerate() {
-            let mut free = 0.0;
+            let (mut free, mut magnitude) = (0.0, 0.0);
             for (j, &dj) in self.delta_bar.iter().enumerate() {
-                let mut entry = Complex::new(0.0, 0.0);
+                let (mut entry, mut moduli) = (Complex::new(0.0, 0.0), 0.0);
                 for k in 0..q {
-                    entry += self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
+                    let term = self.p[i * q + k] * mode(k).0 * self.p_inv[k * q + j];
+                    entry += term;
+                    moduli += term.norm();
                 }
                 free += entry.norm() * dj;
+                magnitude += moduli * dj;
             }
             let forced: f64 = (0..q).map(|k| self.forced[i * q + k] * mode(k).1).sum();
-            *out = free + forced;
+            *out = outward(free + forced, magnitude + forced);
         }
         Ok(())
     }
@@ -488,7 +593,8 @@ impl DiagonalizationBound {
                 .iter()
                 .enumerate()
                 .map(|(k, lam)| self.forced[i * q + k] / (-lam.re))
-                .sum();
+                .sum::<f64>()
+                * (1.0 + ROUNDING_MARGIN);
         }
         Ok(())
     }
@@ -519,8 +625,10 @@ enum BoundKind {
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let bound = ErrorBound::new(&gains, &[4.0, 3.0, 2.0], BoundMethod::Diagonalization)?;
 /// let mut eps = [0.0; 2];
-/// bound.bound_at(0.0, &mut eps)?; // e(0) lies in the box: eps(0) = delta_bar(0)
-/// assert!((eps[0] - 4.0).abs() < 1e-12 && (eps[1] - 3.0).abs() < 1e-12);
+/// bound.bound_at(0.0, &mut eps)?; // e(0) lies in the box: eps(0) = delta_bar(0),
+/// // rounded outward (relative to |P| |P^-1| delta_bar, 240 delta_0 for eps_1)
+/// assert!(eps[0] >= 4.0 && eps[0] - 4.0 < 1e-10);
+/// assert!(eps[1] >= 3.0 && eps[1] - 3.0 < 1e-9);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Clone, Debug, PartialEq)]
@@ -612,6 +720,7 @@ pub struct ChannelEstimator<O: Observer = DisturbanceObserver> {
     observer: O,
     bound: ErrorBound,
     delta: Vec<f64>,
+    enclosure: Enclosure,
     w_hat: Vec<f64>,
     eps: Vec<f64>,
 }
@@ -639,9 +748,21 @@ impl<O: Observer> ChannelEstimator<O> {
             observer,
             bound,
             delta: delta.to_vec(),
+            enclosure: Enclosure::default(),
             w_hat: vec![0.0; q],
             eps: vec![0.0; q],
         })
+    }
+
+    /// With the enclosure of the certified estimates ([`Enclosure::Saturation`], the
+    /// paper's (12)-(13), by default).
+    pub fn with_enclosure(self, enclosure: Enclosure) -> Self {
+        Self { enclosure, ..self }
+    }
+
+    /// The enclosure of the certified estimates.
+    pub fn enclosure(&self) -> Enclosure {
+        self.enclosure
     }
 
     /// The channel name.
@@ -716,6 +837,10 @@ impl<O: Observer> ChannelEstimator<O> {
             .estimate(x_i, &mut self.w_hat)
             .map_err(BoundError::from)?;
         bound(&self.bound, &mut self.eps)?;
+        // The terms summed into `eps` are non-negative: their rounding is relative.
+        for e in &mut self.eps {
+            *e *= 1.0 + ROUNDING_MARGIN;
+        }
         let q = self.w_hat.len();
         for (j, ((w, e), &d)) in w_sat
             .iter_mut()
@@ -724,8 +849,7 @@ impl<O: Observer> ChannelEstimator<O> {
             .enumerate()
         {
             if j < q {
-                *w = sat(self.w_hat[j], d);
-                *e = sat(self.eps[j], 2.0 * d);
+                (*w, *e) = self.enclosure.apply(self.w_hat[j], self.eps[j], d);
             } else {
                 *w = 0.0;
                 *e = d;
@@ -849,7 +973,7 @@ mod tests {
             2.0 * 0.05 * (1.5 + 40.0 / 60.0),
         ];
         for i in 0..2 {
-            assert!((d[i] - diag[i]).abs() < 1e-12 * diag[i]);
+            assert!(d[i] >= diag[i] && d[i] - diag[i] < 2e-12 * diag[i]);
             assert!(
                 e[i] >= exact[i] && e[i] <= exact[i] * (1.0 + 1e-4),
                 "{e:?} vs {exact:?}"
@@ -883,7 +1007,12 @@ mod tests {
             let t = k as f64 * 0.0073;
             let want = 3.0 * (-25.0 * t).exp() + 7.0 * (1.0 - (-25.0 * t).exp()) / 25.0;
             diag.bound_at(t, &mut e).unwrap();
-            assert!((e[0] - want).abs() < 1e-12 * want);
+            // Outward by ROUNDING_MARGIN relative to the (here equal) magnitude.
+            assert!(
+                e[0] >= want && e[0] - want < 2e-12 * want,
+                "{} vs {want}",
+                e[0]
+            );
             wc.bound_at(t, &mut e).unwrap();
             assert!(
                 e[0] >= want && e[0] <= want * (1.0 + 1e-4),
@@ -1180,7 +1309,10 @@ mod tests {
         est.fill(0.0, 0.0, &mut w, &mut e).unwrap();
         assert_eq!(est.raw_estimate(), &[100.0, -100.0]);
         assert_eq!(w, [7.0, -4.5, 0.0, 0.0]);
-        assert!((e[0] - 7.0).abs() < 1e-12 && (e[1] - 4.5).abs() < 1e-12);
+        // eps(0) = delta_bar(0), rounded outward relative to |P| |P^-1| delta_bar (about
+        // 6 delta_bar here: P P^-1 = I cancels).
+        assert!(e[0] >= 7.0 && e[0] - 7.0 < 1e-10 * 7.0, "{}", e[0]);
+        assert!(e[1] >= 4.5 && e[1] - 4.5 < 1e-9 * 4.5, "{}", e[1]);
         assert_eq!(&e[2..], &[3.0, 1.5]);
         // Early on eps_1 of (11) exceeds 2 delta_1 and is clipped.
         est.fill(0.0, 0.01, &mut w, &mut e).unwrap();
@@ -1253,6 +1385,30 @@ mod tests {
             let d = d_frac * delta;
             let eps = (d - w_hat).abs() + slack;
             prop_assert!((d - sat(w_hat, delta)).abs() <= sat(eps, 2.0 * delta) + 1e-12);
+        }
+
+        /// Both enclosures contain the disturbance with no tolerance, the disturbance on
+        /// its bound and on the edge of the raw interval included; the intersection is
+        /// never wider than the worst case `delta` nor (beyond its rounding margin) than
+        /// the raw bound or (13).
+        #[test]
+        fn enclosures_contain_the_disturbance(
+            delta in 1e-6..1e6f64,
+            d_frac in prop_oneof![Just(-1.0), Just(1.0), -1.0..1.0f64],
+            w_frac in -20.0..20.0f64,
+            slack in prop_oneof![Just(0.0), 0.0..5.0f64],
+        ) {
+            let d = d_frac * delta;
+            let w_hat = w_frac * delta;
+            let eps = (d - w_hat).abs() + slack * delta;
+            for enclosure in [Enclosure::Saturation, Enclosure::Intersection] {
+                let (c, r) = enclosure.apply(w_hat, eps, delta);
+                prop_assert!((d - c).abs() <= r, "{enclosure:?}: |{d} - {c}| > {r}");
+            }
+            let (_, r) = Enclosure::Intersection.apply(w_hat, eps, delta);
+            prop_assert!(r <= delta);
+            let saturated = sat(eps, 2.0 * delta);
+            prop_assert!(r <= saturated.min(eps) + 1e-11 * (w_hat.abs() + eps + delta));
         }
     }
 }

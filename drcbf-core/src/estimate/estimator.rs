@@ -28,7 +28,7 @@
 
 use nalgebra::Complex;
 
-use super::bound::{BoundError, BoundMethod, ChannelEstimator};
+use super::bound::{BoundError, BoundMethod, ChannelEstimator, Enclosure};
 use super::estimates::{Estimates, SourceKind};
 use super::noise::{NoiseBound, NoiseBoundError};
 use super::observer::{
@@ -144,6 +144,9 @@ pub struct ChannelSpec {
     /// The amplitude `nu_bar` of the measurement noise on the channel's state (`|n| <=
     /// nu_bar`): the term of [`crate::estimate::noise`] is added to the observer's bound.
     pub measurement_noise: Option<f64>,
+    /// How the raw estimate and bound become the certified ones (observer source only):
+    /// the paper's (12)-(13) by default.
+    pub enclosure: Enclosure,
 }
 
 impl ChannelSpec {
@@ -156,7 +159,13 @@ impl ChannelSpec {
             method: BoundMethod::default(),
             intersample: None,
             measurement_noise: None,
+            enclosure: Enclosure::default(),
         }
+    }
+    /// With an enclosure of the certified estimates ([`Enclosure::Intersection`]: never
+    /// wider than the worst case, where (13) reaches twice it).
+    pub fn enclosure(self, enclosure: Enclosure) -> Self {
+        ChannelSpec { enclosure, ..self }
     }
     /// With observer gains `l_1..l_q`.
     pub fn gains(self, gains: &[f64]) -> Self {
@@ -524,7 +533,8 @@ impl Estimator {
                         DisturbanceObserver::new(gains),
                         &spec.delta,
                         spec.method,
-                    )?;
+                    )?
+                    .with_enclosure(spec.enclosure);
                     let needed = orders.min(spec.delta.len());
                     let observer = ChannelObserver {
                         estimator,

@@ -21,7 +21,7 @@ pub mod observer;
 pub mod sampled;
 pub mod worst_case;
 
-pub use bound::BoundMethod;
+pub use bound::{BoundMethod, Enclosure};
 pub use estimates::{Estimates, EstimatesError, EstimatesSizeError, SourceKind};
 pub use estimator::{
     ChannelInput, ChannelSpec, ContinuousState, DEFAULT_BANDWIDTH, EstimateError, Estimator,

@@ -57,7 +57,8 @@
 //!
 //! The integral is the upper quadrature of [`crate::estimate::sampled`] with a unit
 //! weight, over periods of one time constant of the fastest pole, with the geometric tail
-//! bound of that module; construction is `O(N K q^2)`, evaluation adds `q` numbers.
+//! bound of that module; construction is `O(N K q^2)`, evaluation adds `q` numbers. The
+//! term is rounded outward by [`crate::estimate::bound::ROUNDING_MARGIN`].
 //!
 //! ```
 //! use drcbf_core::estimate::noise::NoiseBound;
@@ -73,6 +74,7 @@
 use nalgebra::DVector;
 use thiserror::Error;
 
+use crate::estimate::bound::ROUNDING_MARGIN;
 use crate::estimate::observer::ObserverGains;
 use crate::estimate::sampled::{SampledBoundError, abs_integral_to_infinity};
 
@@ -131,7 +133,7 @@ impl NoiseBound {
         let term = l
             .iter()
             .zip(integral.iter())
-            .map(|(li, s)| 2.0 * nu_bar * (li.abs() + s))
+            .map(|(li, s)| 2.0 * nu_bar * (li.abs() + s) * (1.0 + ROUNDING_MARGIN))
             .collect();
         Ok(Self {
             amplitude: nu_bar,

@@ -630,7 +630,13 @@ mod tests {
             );
             assert!((row.phi1[0] - sign[k] * g[0]).abs() < 1e-12);
             assert!(row.phi1[1].abs() < 1e-12);
-            assert!((row.mu - (k1 * e0 + e1)).abs() < 1e-12);
+            // mu sums the Gammas, which are rounded outward by ROUNDING_MARGIN (1e-12).
+            let mu = k1 * e0 + e1;
+            assert!(
+                row.mu >= mu && row.mu - mu <= 4e-12 * mu,
+                "{} vs {mu}",
+                row.mu
+            );
         }
     }
 
