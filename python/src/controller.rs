@@ -1082,6 +1082,13 @@ pub struct PyBarrierRow {
     /// Whether the input has lost its authority over the barrier here.
     #[pyo3(get)]
     authority_lost: bool,
+    /// The smallest input norm at which this row alone holds, ``(mu - phi0)^+ / |phi1|``
+    /// (0 where ``u = 0`` satisfies it, ``inf`` where ``phi1 = 0`` and it does not).
+    #[pyo3(get)]
+    required_input: f64,
+    /// Whether ``required_input`` exceeds the controller's input range.
+    #[pyo3(get)]
+    weak_authority: bool,
     phi1_values: Vec<f64>,
 }
 
@@ -1159,6 +1166,8 @@ impl From<&StepResult> for PyStepResult {
                     active: b.active,
                     input_authority: b.input_authority,
                     authority_lost: b.authority_lost,
+                    required_input: b.required_input,
+                    weak_authority: b.weak_authority,
                     phi1_values: b.row.phi1.clone(),
                 })
                 .collect(),

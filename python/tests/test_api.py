@@ -82,6 +82,11 @@ def test_lost_authority_is_reported(unicycle):
     ctl.start(0.0, [-3.0, 0.0, 0.0])
     r = ctl.step(0.0, [-3.0, 0.0, 0.0])
     assert r.lost_authority == ["obstacle"] and r.rows["obstacle"].authority_lost
+    # With phi1 = 0 the row asks nothing if u = 0 satisfies it, else an infinite input.
+    row = r.rows["obstacle"]
+    assert list(row.phi1) == [0.0]
+    assert row.required_input == (0.0 if row.phi0 >= row.mu else float("inf"))
+    assert row.weak_authority == (row.required_input > 1e4)
 
 
 def test_controller_introspection(guide_controller):

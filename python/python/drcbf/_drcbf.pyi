@@ -150,6 +150,8 @@ class BarrierRow:
     active: bool
     input_authority: float
     authority_lost: bool
+    required_input: float
+    weak_authority: bool
     @property
     def phi1(self) -> Vector: ...
 

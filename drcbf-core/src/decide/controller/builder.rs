@@ -37,6 +37,12 @@ pub enum Objective<Sys: System> {
     },
 }
 
+/// The input range without input bounds on every input
+/// ([`ControllerBuilder::input_range`]): `1e4` in the inputs' units, a guard against the
+/// inputs of a nearly vanishing gain (`1e5` to `1e6` at `1e-6` from a singular set), not a
+/// statement about any actuator; set the range of yours.
+pub const DEFAULT_INPUT_RANGE: f64 = 1e4;
+
 /// Builds a [`Controller`]; start with [`Controller::builder`].
 ///
 /// | setting | default |
@@ -49,6 +55,7 @@ pub enum Objective<Sys: System> {
 /// | sample time | [`DEFAULT_SAMPLE_TIME`] |
 /// | fallback | [`Fallback::Safest`] |
 /// | start check of the input gain | [`DEFAULT_START_AUTHORITY`] |
+/// | input range (what the rows may ask of the input) | the corner of the input bounds, else [`DEFAULT_INPUT_RANGE`] |
 /// | QP back-end | [`QpBackend::Auto`] (exact dense active set for small problems, Clarabel above) with [`QpSettings::default`] |
 pub struct ControllerBuilder<Sys: System> {
     sys: Sys,
@@ -64,6 +71,7 @@ pub struct ControllerBuilder<Sys: System> {
     sample_time: f64,
     fallback: Fallback,
     start_authority: f64,
+    input_range: Option<f64>,
     qp: QpSettings,
     backend: QpBackend,
     solver: Option<SolverFactory>,
@@ -85,6 +93,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
             sample_time: DEFAULT_SAMPLE_TIME,
             fallback: Fallback::Safest,
             start_authority: DEFAULT_START_AUTHORITY,
+            input_range: None,
             qp: QpSettings::default(),
             backend: QpBackend::default(),
             solver: None,
@@ -193,6 +202,23 @@ impl<Sys: System> ControllerBuilder<Sys> {
         self
     }
 
+    /// The input range: the largest input norm `|u|` (Euclidean, in the inputs' units)
+    /// a row may ask for before the step reports the barrier's authority as weak
+    /// ([`super::BarrierReport::required_input`], [`super::BarrierReport::weak_authority`]),
+    /// and the applied input as beyond range ([`super::StepResult::input_beyond_range`]).
+    ///
+    /// The measure is dimensional on purpose: a gain is small or not only against what
+    /// the row needs and what the actuators can give. [`super::BarrierReport::input_authority`]
+    /// compares the gain with the row's own coefficients and misses a gain of `1e-6` whose
+    /// row needs `u = 1e5`. Default: the norm of the farthest corner of the input bounds
+    /// when every input is bounded (the largest input the QP may apply), else
+    /// [`DEFAULT_INPUT_RANGE`]; set it to the inputs' plausible range, `+inf` turns the
+    /// report off. Not positive or NaN: [`BuildError::NotPositive`] at build.
+    pub fn input_range(mut self, limit: f64) -> Self {
+        self.input_range = Some(limit);
+        self
+    }
+
     /// Settings of the QP back-end.
     pub fn qp_settings(mut self, settings: QpSettings) -> Self {
         self.qp = settings;
@@ -295,6 +321,24 @@ impl<Sys: System> ControllerBuilder<Sys> {
                 bounded.push((j, lower, upper));
             }
         }
+        let input_range = match self.input_range {
+            Some(limit) if limit.is_nan() || limit <= 0.0 => {
+                return Err(BuildError::NotPositive {
+                    field: Field::InputRange,
+                    value: limit,
+                });
+            }
+            Some(limit) => limit,
+            None if bounded.len() == m => bounded
+                .iter()
+                .map(|&(_, lower, upper): &(usize, f64, f64)| {
+                    let a = lower.abs().max(upper.abs());
+                    a * a
+                })
+                .sum::<f64>()
+                .sqrt(),
+            None => DEFAULT_INPUT_RANGE,
+        };
         let required = derivation.required_orders();
         let channels = model
             .disturbances
@@ -330,18 +374,22 @@ impl<Sys: System> ControllerBuilder<Sys> {
                     active: false,
                     input_authority: 0.0,
                     authority_lost: false,
+                    required_input: 0.0,
+                    weak_authority: false,
                     input_orders: b.input_orders.clone(),
                 })
                 .collect(),
             clf: clf.as_ref().map(|_| ClfRow::new(m)),
             active: RowSet::default(),
             qp: None,
+            input_beyond_range: false,
         };
         let warnings = warning::of_structures(derivation.structures(), model.inputs);
         Ok(Controller {
             build_warnings: warnings.len(),
             warnings,
             start_authority: self.start_authority,
+            input_range,
             derivation,
             cascades,
             estimator,

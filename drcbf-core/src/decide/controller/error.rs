@@ -19,6 +19,8 @@ pub enum Field {
     DefaultPole,
     /// The threshold of the start check on the input gain.
     StartAuthority,
+    /// The input range of the authority report.
+    InputRange,
     /// The input bounds of one input.
     InputBound {
         /// The input.
@@ -33,6 +35,7 @@ impl fmt::Display for Field {
             Field::SlackWeight => f.write_str("slack_weight"),
             Field::DefaultPole => f.write_str("default_pole"),
             Field::StartAuthority => f.write_str("start_authority"),
+            Field::InputRange => f.write_str("input_range"),
             Field::InputBound { input } => write!(f, "input_bounds[{input}]"),
         }
     }

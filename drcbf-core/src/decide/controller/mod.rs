@@ -83,7 +83,9 @@ mod problem;
 mod report;
 pub mod warning;
 
-pub use builder::{ControllerBuilder, DEFAULT_CASCADE_POLE, DEFAULT_SAMPLE_TIME, Objective};
+pub use builder::{
+    ControllerBuilder, DEFAULT_CASCADE_POLE, DEFAULT_INPUT_RANGE, DEFAULT_SAMPLE_TIME, Objective,
+};
 pub use error::{BuildError, ControlError, Field, Row, Rows};
 pub use problem::{SAFEST_WEIGHT, SolverFactory};
 pub use report::{BarrierReport, StepCounts, StepResult, StepStatus};
@@ -130,6 +132,8 @@ pub struct Controller<Sys: System> {
     build_warnings: usize,
     /// The threshold of the start check on the input authority.
     start_authority: f64,
+    /// The input range of the authority report.
+    input_range: f64,
     last_u: Vec<f64>,
     /// Nominal rate `f(x) + g(x) u` and the entries of `g` (sampled observers).
     rate: Vec<f64>,
@@ -352,6 +356,8 @@ impl<Sys: System> Controller<Sys> {
             report.input_authority = split.input_authority;
             report.authority_lost = !split.has_input_authority();
             cascade.row(split, &mut report.row)?;
+            report.required_input = required_input(&report.row);
+            report.weak_authority = report.required_input > self.input_range;
         }
         if let (Some(clf), Some(row)) = (self.clf.as_mut(), self.result.clf.as_mut()) {
             clf.row(
@@ -432,6 +438,8 @@ impl<Sys: System> Controller<Sys> {
             report.residual = report.row.residual(&self.result.u);
             report.active = self.result.active.contains(k);
         }
+        let norm = self.result.u.iter().map(|v| v * v).sum::<f64>().sqrt();
+        self.result.input_beyond_range = norm > self.input_range;
         self.last_u.copy_from_slice(&self.result.u);
         if self.estimator.is_sampled() {
             self.sys
@@ -439,6 +447,21 @@ impl<Sys: System> Controller<Sys> {
             self.estimator.advance(x, &self.rate);
         }
         Ok(&self.result)
+    }
+}
+
+/// `(mu - phi_0)^+ / |phi_1|`: the smallest input norm at which `row` alone holds (`+inf`
+/// where `phi_1 = 0` and `u = 0` does not satisfy it).
+fn required_input(row: &crate::decide::cascade::DrcbfRow) -> f64 {
+    let deficit = row.mu - row.phi0;
+    if deficit <= 0.0 {
+        return 0.0;
+    }
+    let gain = row.phi1.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if gain == 0.0 {
+        f64::INFINITY
+    } else {
+        deficit / gain
     }
 }
 

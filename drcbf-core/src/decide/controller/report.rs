@@ -48,6 +48,16 @@ pub struct BarrierReport {
     /// (`input_authority` at or below [`crate::derive::AUTHORITY_THRESHOLD`]): the row
     /// then holds or fails whatever the input, and the step reports it.
     pub authority_lost: bool,
+    /// What the row asks of the input: the smallest input norm at which this row alone
+    /// holds, `(mu - phi_0)^+ / |phi_1|` (the minimum-norm solution of `phi_0 + phi_1 u >=
+    /// mu`): `0` where `u = 0` satisfies it, `+inf` where `phi_1 = 0` and it does not. A
+    /// gain that is small for what the row needs shows here, however large the gain is
+    /// against the row's own coefficients ([`Self::input_authority`]).
+    pub required_input: f64,
+    /// Whether [`Self::required_input`] exceeds the controller's input range
+    /// ([`super::ControllerBuilder::input_range`]): the gain is too small for what the row
+    /// asks, and a QP that honours the row drives the input beyond any plausible value.
+    pub weak_authority: bool,
     /// Each input's own relative degree for this barrier (index = input;
     /// [`crate::derive::BarrierStructure::input_orders`]): the row holds the inputs of
     /// order `r` only. Fixed at build; the step does not write it.
@@ -64,6 +74,15 @@ pub struct StepCounts {
 }
 
 impl StepResult {
+    /// The barriers whose rows ask more input than the input range at this step
+    /// ([`BarrierReport::weak_authority`]).
+    pub fn weak_authority(&self) -> impl Iterator<Item = &'static str> + '_ {
+        self.barriers
+            .iter()
+            .filter(|b| b.weak_authority)
+            .map(|b| b.name)
+    }
+
     /// The barriers over which the input has lost its authority at this step
     /// ([`BarrierReport::authority_lost`]).
     pub fn lost_authority(&self) -> impl Iterator<Item = &'static str> + '_ {
@@ -93,4 +112,8 @@ pub struct StepResult {
     pub active: RowSet,
     /// The solver's report, when solved.
     pub qp: Option<QpReport>,
+    /// Whether the applied input's norm `|u|` exceeds the controller's input range
+    /// ([`super::ControllerBuilder::input_range`]): where a gain is nearly zero, the QP
+    /// honours a row with an input beyond any plausible value.
+    pub input_beyond_range: bool,
 }
