@@ -95,6 +95,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 solved: s.solved,
                 fallback: s.fallback,
                 assumption_violated: s.assumption_violated,
+                alarm: s.alarm,
                 step_time: s.step_time,
             });
         }

@@ -277,6 +277,7 @@ mod tests {
             solved: t < 0.5,
             fallback: None,
             assumption_violated: false,
+            alarm: None,
             step_time: 0.0,
         }
     }

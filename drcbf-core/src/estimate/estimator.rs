@@ -352,8 +352,24 @@ struct Channel {
     delta: Vec<f64>,
     observer: Option<ChannelObserver>,
     /// The first derivative order whose raw estimate proved Assumption 1 violated at the
-    /// last fill.
-    alarm: Option<usize>,
+    /// last fill, the estimate and its limit `delta_j + eps_j`.
+    alarm: Option<(usize, f64, f64)>,
+    /// The bounds the rows switch to while the alarm fires ([`Estimator::worst_case_on_alarm`]).
+    alarm_bounds: Option<Vec<f64>>,
+}
+
+/// An observer's proof that a disturbance left its declared bounds: the raw estimate of
+/// `d^(order)` is beyond `delta_order + eps_order` ([`Estimator::alarms`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Alarm {
+    /// The channel.
+    pub channel: &'static str,
+    /// The first derivative order at fault.
+    pub order: usize,
+    /// The raw estimate `w_hat_order`.
+    pub estimate: f64,
+    /// `delta_order + eps_order`, which `|estimate|` exceeds.
+    pub limit: f64,
 }
 
 /// The estimation stage of a controller.
@@ -366,6 +382,8 @@ pub struct Estimator {
     clf_estimates: Estimates,
     sample_time: f64,
     t0: Option<f64>,
+    /// Whether an alarmed channel's rows switch to its alarm bounds.
+    worst_case_on_alarm: bool,
 }
 
 /// A declared channel for [`Estimator::new`]: its name, the state it enters, the
@@ -544,6 +562,7 @@ impl Estimator {
                 delta,
                 observer,
                 alarm: None,
+                alarm_bounds: None,
             });
         }
         let n = built.len();
@@ -555,7 +574,37 @@ impl Estimator {
             clf_estimates: Estimates::new(n, clf_orders),
             sample_time,
             t0: None,
+            worst_case_on_alarm: false,
         })
+    }
+
+    /// While a channel's alarm fires ([`Self::alarms`]), its barrier-row estimates and
+    /// bounds become those of the worst case with `bounds[c]` (estimate 0, bound
+    /// `bounds[c][j]`) instead of its saturated observer estimates, whose certificate
+    /// the alarm voids; the other channels' observers, independent of it, are kept. The
+    /// CLF keeps the raw estimates. `bounds` has one entry per declared channel (`None`:
+    /// the channel keeps its estimates); validated by the controller's builder.
+    pub fn worst_case_on_alarm(&mut self, bounds: Vec<Option<Vec<f64>>>) {
+        for (ch, b) in self.channels.iter_mut().zip(bounds) {
+            ch.alarm_bounds = b;
+        }
+        self.worst_case_on_alarm = true;
+    }
+
+    /// Each declared channel's state and its declared bound `delta_0` on `|d|` (`None`:
+    /// no bound was given, as with the nominal source), in channel order.
+    pub fn disturbance_bounds(&self) -> impl Iterator<Item = (usize, Option<f64>)> + '_ {
+        self.channels
+            .iter()
+            .map(|c| (c.state, c.delta.first().copied()))
+    }
+
+    /// The declared Assumption-1 bounds of each channel with an observer, by channel
+    /// index (`None`: no observer).
+    pub fn observed_bounds(&self) -> impl Iterator<Item = Option<(&'static str, &[f64])>> + '_ {
+        self.channels
+            .iter()
+            .map(|c| c.observer.as_ref().map(|_| (c.name, c.delta.as_slice())))
     }
 
     /// The source of disturbance information.
@@ -622,7 +671,20 @@ impl Estimator {
     pub fn alarms(&self) -> impl Iterator<Item = (&'static str, usize)> + '_ {
         self.channels
             .iter()
-            .filter_map(|c| c.alarm.map(|j| (c.name, j)))
+            .filter_map(|c| c.alarm.map(|(j, _, _)| (c.name, j)))
+    }
+
+    /// The first channel's alarm of the last fill ([`Self::alarms`]) with the estimate
+    /// and the limit it exceeds.
+    pub fn first_alarm(&self) -> Option<Alarm> {
+        self.channels.iter().find_map(|c| {
+            c.alarm.map(|(order, estimate, limit)| Alarm {
+                channel: c.name,
+                order,
+                estimate,
+                limit,
+            })
+        })
     }
 
     /// Whether any channel's disturbance left its declared bounds at the last fill
@@ -713,7 +775,16 @@ impl Estimator {
                         .iter()
                         .zip(raw_eps)
                         .zip(&ch.delta)
-                        .position(|((w, e), d)| w.abs() > d + e);
+                        .enumerate()
+                        .find(|(_, ((w, e), d))| w.abs() > *d + *e)
+                        .map(|(j, ((w, e), d))| (j, *w, d + e));
+                    if let (true, Some(_), Some(bounds)) =
+                        (self.worst_case_on_alarm, ch.alarm, &ch.alarm_bounds)
+                    {
+                        for j in 0..est.orders() {
+                            est.put(c, j, 0.0, bounds.get(j).copied().unwrap_or(0.0));
+                        }
+                    }
                 }
             }
         }
@@ -722,7 +793,8 @@ impl Estimator {
 
     /// First-order hold: advances the observers over the sample that just ended, from the
     /// stored start point to the state `x` measured now, whose nominal rate with the
-    /// input held over that sample is `rate`. Does nothing in the other modes.
+    /// input held over that sample is `rate`, once: the start point is consumed, so a
+    /// second call before [`Self::advance`] does nothing. Does nothing in the other modes.
     pub fn catch_up(&mut self, x: &[f64], rate: &[f64]) {
         if self.update.hold() != Some(Hold::FirstOrder) {
             return;
@@ -731,7 +803,9 @@ impl Estimator {
             let Some(o) = &mut ch.observer else {
                 continue;
             };
-            let (Some(d), Some((x0, nu0))) = (o.discrete.as_mut(), o.held) else {
+            // Taken: a retry of the same sample after a failed step does not advance the
+            // observers a second time.
+            let (Some(d), Some((x0, nu0))) = (o.discrete.as_mut(), o.held.take()) else {
                 continue;
             };
             let (x1, nu1) = (

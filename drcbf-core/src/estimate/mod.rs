@@ -24,6 +24,6 @@ pub mod worst_case;
 pub use bound::BoundMethod;
 pub use estimates::{Estimates, EstimatesError, EstimatesSizeError, SourceKind};
 pub use estimator::{
-    ChannelInput, ChannelSpec, ContinuousState, DEFAULT_BANDWIDTH, EstimateError, Estimator,
+    Alarm, ChannelInput, ChannelSpec, ContinuousState, DEFAULT_BANDWIDTH, EstimateError, Estimator,
     ObserverDesign, ObserverUpdate,
 };

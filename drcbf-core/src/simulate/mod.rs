@@ -371,6 +371,7 @@ fn run<Sys: System>(
             None => result.barriers.iter().map(|b| b.b).collect(),
         };
         let clf_value = result.clf.as_ref().map(|c| c.value);
+        let alarm = result.alarm;
         signal.evaluate(t, &mut dist);
         let assumption_violated = controller.estimator().assumption_violated();
         let est = controller.estimator().estimates();
@@ -395,6 +396,7 @@ fn run<Sys: System>(
             solved,
             fallback,
             assumption_violated,
+            alarm,
             step_time,
         });
         if k == samples {

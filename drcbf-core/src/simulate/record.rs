@@ -5,7 +5,7 @@ use std::io::Write;
 use smallvec::SmallVec;
 
 use super::SimError;
-use crate::decide::controller::Fallback;
+use crate::decide::controller::{Fallback, OnAlarm};
 
 /// The numbers of one field of a [`Sample`]: a slice (it dereferences to `[f64]`) stored
 /// inline up to six entries, so recording a sample of a small system allocates nothing
@@ -40,6 +40,10 @@ pub struct Sample {
     /// Whether an observer proved the disturbance outside its declared bounds
     /// ([`crate::estimate::Estimator::alarms`]).
     pub assumption_violated: bool,
+    /// The rule that acted on the alarm ([`crate::decide::controller::StepResult::alarm`]):
+    /// with [`OnAlarm::WorstCase`] the estimates and bounds of the alarmed channels are
+    /// the worst case of their alarm bounds.
+    pub alarm: Option<OnAlarm>,
     /// Wall time of the control step in seconds.
     pub step_time: f64,
 }
@@ -65,7 +69,7 @@ impl Record {
     /// The CSV column names: `t`, states, inputs, `slack`, barriers, then per channel and
     /// order `d_<c>[_<j>]`, `est_<c>[_<j>]`, `eps_<c>[_<j>]`, then `clf`, `solved`, `fallback` (the
     /// rule applied when the QP was not solved: `error`, `hold_last`, `safest`),
-    /// `assumption_violated`.
+    /// `assumption_violated`, `on_alarm` (the rule that acted: `continue`, `worst_case`).
     pub fn columns(&self) -> Vec<String> {
         let mut cols = vec!["t".to_string()];
         cols.extend(self.states.iter().map(|s| s.to_string()));
@@ -86,6 +90,7 @@ impl Record {
         cols.push("solved".into());
         cols.push("fallback".into());
         cols.push("assumption_violated".into());
+        cols.push("on_alarm".into());
         cols
     }
 
@@ -116,6 +121,15 @@ impl Record {
                 .to_string(),
             );
             row.push(u8::from(s.assumption_violated).to_string());
+            row.push(
+                match s.alarm {
+                    None => "",
+                    Some(OnAlarm::Continue) => "continue",
+                    Some(OnAlarm::WorstCase) => "worst_case",
+                    Some(OnAlarm::Stop) => "stop",
+                }
+                .to_string(),
+            );
             w.write_record(&row)?;
         }
         w.flush()?;

@@ -704,6 +704,7 @@ mod tests {
                 solved: true,
                 fallback: None,
                 assumption_violated: false,
+                alarm: None,
                 step_time: 0.0,
             });
         }

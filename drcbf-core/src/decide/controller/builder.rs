@@ -1,11 +1,12 @@
 //! The validating builder of a [`Controller`]: names, not indices; defaults for what has
 //! a sensible one; every error typed and naming its barrier, channel, input or field.
 
+use super::checks::{CheckState, MeasurementChecks};
 use super::error::{BuildError, Field};
 use super::problem::{Problem, SolverFactory};
 use super::report::{BarrierReport, StepCounts, StepResult, StepStatus};
 use super::warning::{self, DEFAULT_START_AUTHORITY};
-use super::{Controller, Fallback};
+use super::{Controller, Fallback, OnAlarm};
 use crate::System;
 use crate::decide::cascade::{Cascade, DrcbfRow};
 use crate::decide::clf::{Clf, ClfRow};
@@ -48,6 +49,8 @@ pub enum Objective<Sys: System> {
 /// | input bounds | none |
 /// | sample time | [`DEFAULT_SAMPLE_TIME`] |
 /// | fallback | [`Fallback::Safest`] |
+/// | rule while an observer alarm fires | [`OnAlarm::Continue`] |
+/// | measurement checks (stuck sensor, jump) | none ([`MeasurementChecks::none`]) |
 /// | start check of the input gain | [`DEFAULT_START_AUTHORITY`] |
 /// | QP back-end | [`QpBackend::Auto`] (exact dense active set for small problems, Clarabel above) with [`QpSettings::default`] |
 pub struct ControllerBuilder<Sys: System> {
@@ -63,6 +66,11 @@ pub struct ControllerBuilder<Sys: System> {
     input_bounds: Vec<Option<(f64, f64)>>,
     sample_time: f64,
     fallback: Fallback,
+    on_alarm: OnAlarm,
+    alarm_bounds: Vec<Option<Vec<f64>>>,
+    /// The first channel whose alarm bounds were given twice.
+    repeated_alarm_bounds: Option<usize>,
+    checks: MeasurementChecks,
     start_authority: f64,
     qp: QpSettings,
     backend: QpBackend,
@@ -84,6 +92,10 @@ impl<Sys: System> ControllerBuilder<Sys> {
             input_bounds: vec![None; model.input_dim()],
             sample_time: DEFAULT_SAMPLE_TIME,
             fallback: Fallback::Safest,
+            on_alarm: OnAlarm::Continue,
+            alarm_bounds: vec![None; model.disturbances.len()],
+            repeated_alarm_bounds: None,
+            checks: MeasurementChecks::none(),
             start_authority: DEFAULT_START_AUTHORITY,
             qp: QpSettings::default(),
             backend: QpBackend::default(),
@@ -179,6 +191,42 @@ impl<Sys: System> ControllerBuilder<Sys> {
     /// What to apply when the QP fails.
     pub fn fallback(mut self, fallback: Fallback) -> Self {
         self.fallback = fallback;
+        self
+    }
+
+    /// What a step does while an observer proves a disturbance outside its declared
+    /// bounds: keep going ([`OnAlarm::Continue`], the default), switch the alarmed
+    /// channels' rows to the worst case of their [`Self::alarm_bounds`]
+    /// ([`OnAlarm::WorstCase`]), or return a typed error ([`OnAlarm::Stop`]). Why each
+    /// exists: [`OnAlarm`].
+    pub fn on_alarm(mut self, rule: OnAlarm) -> Self {
+        self.on_alarm = rule;
+        self
+    }
+
+    /// The bounds `delta_fallback_0..` on `|d^(j)|` of one channel that
+    /// [`OnAlarm::WorstCase`] assumes while the channel's alarm fires: one per declared
+    /// Assumption-1 bound, each finite and at least the declared `delta_j` (else
+    /// [`Self::build`] fails with [`BuildError::AlarmBound`] or
+    /// [`BuildError::AlarmBoundCount`] naming the channel). Needed for every observed
+    /// channel with [`OnAlarm::WorstCase`] ([`BuildError::AlarmBoundsMissing`]), checked
+    /// and unused with the other rules. Once per channel
+    /// ([`BuildError::DuplicateAlarmBounds`]).
+    pub fn alarm_bounds(mut self, channel: Channel<Sys>, bounds: &[f64]) -> Self {
+        if let Some(slot) = self.alarm_bounds.get_mut(channel.index()) {
+            if slot.is_some() && self.repeated_alarm_bounds.is_none() {
+                self.repeated_alarm_bounds = Some(channel.index());
+            }
+            *slot = Some(bounds.to_vec());
+        }
+        self
+    }
+
+    /// The plausibility checks of each step's measured state: a stuck sensor and a jump
+    /// ([`super::checks`] has the rules). Invalid settings make [`Self::build`] fail
+    /// ([`BuildError::MaxJumpCount`], [`BuildError::NotPositive`] naming the state).
+    pub fn measurement_checks(mut self, checks: MeasurementChecks) -> Self {
+        self.checks = checks;
         self
     }
 
@@ -308,7 +356,52 @@ impl<Sys: System> ControllerBuilder<Sys> {
                 spec,
             })
             .collect();
-        let estimator = Estimator::new(self.kind, self.update, channels, self.sample_time)?;
+        let mut estimator = Estimator::new(self.kind, self.update, channels, self.sample_time)?;
+        if let Some(c) = self.repeated_alarm_bounds {
+            return Err(BuildError::DuplicateAlarmBounds {
+                channel: model.disturbances[c].name,
+            });
+        }
+        let observed: Vec<_> = estimator.observed_bounds().collect();
+        for (observed, bounds) in observed.iter().zip(&self.alarm_bounds) {
+            let Some((channel, delta)) = *observed else {
+                continue;
+            };
+            let Some(bounds) = bounds else {
+                if self.on_alarm == OnAlarm::WorstCase {
+                    return Err(BuildError::AlarmBoundsMissing { channel });
+                }
+                continue;
+            };
+            if bounds.len() != delta.len() {
+                return Err(BuildError::AlarmBoundCount {
+                    channel,
+                    needed: delta.len(),
+                    given: bounds.len(),
+                });
+            }
+            if let Some((order, (&value, &declared))) = bounds
+                .iter()
+                .zip(delta)
+                .enumerate()
+                .find(|(_, (b, d))| !(b.is_finite() && **b > 0.0 && **b >= **d))
+            {
+                return Err(BuildError::AlarmBound {
+                    channel,
+                    order,
+                    value,
+                    declared,
+                });
+            }
+        }
+        if self.on_alarm == OnAlarm::WorstCase {
+            estimator.worst_case_on_alarm(self.alarm_bounds);
+        }
+        self.checks.validate(model.states)?;
+        let checks = CheckState::new(
+            self.checks,
+            disturbance_per_state(&estimator, model.state_dim()),
+        );
         let (qp, backend) = (self.qp, self.backend);
         let mut make = self.solver.unwrap_or_else(|| {
             Box::new(move |n_vars, n_rows| make_solver(backend, n_vars, n_rows, qp))
@@ -336,6 +429,8 @@ impl<Sys: System> ControllerBuilder<Sys> {
             clf: clf.as_ref().map(|_| ClfRow::new(m)),
             active: RowSet::default(),
             qp: None,
+            missed_samples: 0,
+            alarm: None,
         };
         let warnings = warning::of_structures(derivation.structures(), model.inputs);
         Ok(Controller {
@@ -348,8 +443,12 @@ impl<Sys: System> ControllerBuilder<Sys> {
             clf,
             problem,
             fallback: self.fallback,
+            on_alarm: self.on_alarm,
+            checks,
             sample_time: self.sample_time,
             started: false,
+            last_t: 0.0,
+            stepped: false,
             counts: StepCounts::default(),
             last_u: vec![0.0; m],
             rate: vec![0.0; model.state_dim()],
@@ -358,6 +457,18 @@ impl<Sys: System> ControllerBuilder<Sys> {
             sys: self.sys,
         })
     }
+}
+
+/// Per state, the sum of the declared bounds `delta_0` of the channels entering it
+/// (`+inf` if one has none).
+pub(super) fn disturbance_per_state(estimator: &Estimator, states: usize) -> Vec<f64> {
+    let mut bound = vec![0.0; states];
+    for (state, delta) in estimator.disturbance_bounds() {
+        if let Some(b) = bound.get_mut(state) {
+            *b += delta.unwrap_or(f64::INFINITY);
+        }
+    }
+    bound
 }
 
 fn positive(field: Field, value: f64) -> Result<(), BuildError> {

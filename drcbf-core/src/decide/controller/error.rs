@@ -24,6 +24,11 @@ pub enum Field {
         /// The input.
         input: &'static str,
     },
+    /// The jump limit of one state ([`super::MeasurementChecks::max_jump`]).
+    MaxJump {
+        /// The state.
+        state: &'static str,
+    },
 }
 
 impl fmt::Display for Field {
@@ -34,6 +39,7 @@ impl fmt::Display for Field {
             Field::DefaultPole => f.write_str("default_pole"),
             Field::StartAuthority => f.write_str("start_authority"),
             Field::InputBound { input } => write!(f, "input_bounds[{input}]"),
+            Field::MaxJump { state } => write!(f, "max_jump[{state}]"),
         }
     }
 }
@@ -138,6 +144,57 @@ pub enum BuildError {
         /// The channel.
         channel: &'static str,
     },
+    /// [`super::OnAlarm::WorstCase`] needs the alarm bounds of every observed channel
+    /// ([`super::ControllerBuilder::alarm_bounds`]).
+    #[error(
+        "disturbance `{channel}`: on_alarm(WorstCase) needs its alarm bounds (`.alarm_bounds({channel}, ..)`)"
+    )]
+    AlarmBoundsMissing {
+        /// The channel.
+        channel: &'static str,
+    },
+    /// The alarm bounds of a channel were given twice.
+    #[error("disturbance `{channel}`: its alarm bounds were given twice; give them once")]
+    DuplicateAlarmBounds {
+        /// The channel.
+        channel: &'static str,
+    },
+    /// The alarm bounds of a channel: one per declared Assumption-1 bound.
+    #[error(
+        "disturbance `{channel}`: {needed} alarm bounds (one per declared delta_j) are needed, {given} given"
+    )]
+    AlarmBoundCount {
+        /// The channel.
+        channel: &'static str,
+        /// Entries needed.
+        needed: usize,
+        /// Entries given.
+        given: usize,
+    },
+    /// An alarm bound is not finite, not positive, or below the declared `delta_order`
+    /// (a disturbance that left its declared bounds is larger than them).
+    #[error(
+        "disturbance `{channel}`: alarm bound {order} = {value} must be finite, > 0 and at least \
+         the declared delta_{order} = {declared}"
+    )]
+    AlarmBound {
+        /// The channel.
+        channel: &'static str,
+        /// The derivative order.
+        order: usize,
+        /// The value.
+        value: f64,
+        /// The declared Assumption-1 bound.
+        declared: f64,
+    },
+    /// The jump limits of [`super::MeasurementChecks::max_jump`]: one per state.
+    #[error("measurement checks: {given} jump limits given, the model has {states} states")]
+    MaxJumpCount {
+        /// Entries given.
+        given: usize,
+        /// States declared.
+        states: usize,
+    },
     /// The QP back-end was built for another size.
     #[error(
         "the {problem} solver was built for {built:?} (variables, rows), the problem is {needed:?}"
@@ -187,6 +244,107 @@ pub enum ControlError {
         state: &'static str,
         /// Its value.
         value: f64,
+    },
+    /// The step's time is not finite.
+    #[error("step time t = {t} is not finite")]
+    NonFiniteTime {
+        /// The time given.
+        t: f64,
+    },
+    /// The step's time is before the last step's (or the start's): time went back.
+    /// Nothing changed; the next step must be at `from` or later.
+    #[error(
+        "time went back: the last step (or the start) was at t = {from}, this step is at t = {to}"
+    )]
+    TimeWentBack {
+        /// The time of the last successful step, or of the start.
+        from: f64,
+        /// The time given.
+        to: f64,
+    },
+    /// Sampled observers ([`crate::estimate::Estimator::is_sampled`]) advance one sample
+    /// per step: this step is later than the next sample (`expected`, the last step's
+    /// time plus `T`, or the start time for the first step), so at least one sample was
+    /// dropped and the discrete observers, which did not see it, would no longer be
+    /// covered by their certified bound. Nothing changed: call again at `expected`, or
+    /// restart with [`super::Controller::start`] at the current time and state.
+    #[error(
+        "sample skipped: the sampled observers expect the next step at t = {expected}, \
+         this step is at t = {got} (restart the controller, or step at t = {expected})"
+    )]
+    SampleSkipped {
+        /// The time of the next sample.
+        expected: f64,
+        /// The time given.
+        got: f64,
+    },
+    /// Sampled observers: this step is after the last step but before the next sample
+    /// (`expected`), or repeats the last step's time; stepping would advance the discrete
+    /// observers by a sample that did not elapse. Nothing changed.
+    #[error(
+        "off sample: the sampled observers expect the next step at t = {expected}, this step \
+         is at t = {got}, between the last step and the next sample"
+    )]
+    OffSample {
+        /// The time of the next sample.
+        expected: f64,
+        /// The time given.
+        got: f64,
+    },
+    /// An observer proved the disturbance outside its declared bounds and the rule is
+    /// [`super::OnAlarm::Stop`]: the raw estimate of `d^(order)` of `channel` is beyond
+    /// `limit = delta_order + eps_order` at time `t`. Nothing was applied; the step
+    /// returns this error while the alarm fires.
+    #[error(
+        "assumption 1 violated on `{channel}` at t = {t}: |estimate of d^({order})| = {} > \
+         delta + eps = {limit} (on_alarm: Stop)",
+        estimate.abs()
+    )]
+    AssumptionViolated {
+        /// The channel.
+        channel: &'static str,
+        /// The first derivative order at fault.
+        order: usize,
+        /// The step time.
+        t: f64,
+        /// The raw estimate.
+        estimate: f64,
+        /// `delta_order + eps_order`.
+        limit: f64,
+    },
+    /// The measured state `state` repeated bit-for-bit over `samples` steps in a row while
+    /// its nominal rate, beyond the declared disturbance bound, says it moved: a stuck
+    /// sensor ([`super::checks`]). Nothing was applied.
+    #[error(
+        "state `{state}` stuck at {value} for {samples} steps up to t = {t}, while its rate says it moves"
+    )]
+    StuckMeasurement {
+        /// The state.
+        state: &'static str,
+        /// The repeated value.
+        value: f64,
+        /// Steps in a row with the same value.
+        samples: usize,
+        /// The step time.
+        t: f64,
+    },
+    /// The measured state `state` is off its one-step prediction from the last accepted
+    /// measurement by more than the declared limit: a jump or spike
+    /// ([`super::checks`]). Nothing was applied.
+    #[error(
+        "state `{state}` jumped at t = {t}: measured {value}, predicted {predicted}, |residual| > max_jump = {limit}"
+    )]
+    MeasurementJump {
+        /// The state.
+        state: &'static str,
+        /// The step time.
+        t: f64,
+        /// The measurement.
+        value: f64,
+        /// The prediction from the last accepted measurement.
+        predicted: f64,
+        /// The declared limit.
+        limit: f64,
     },
     /// The reference input has the wrong length.
     #[error("reference input has {got} entries, the model has {want} inputs")]

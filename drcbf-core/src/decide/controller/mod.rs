@@ -65,6 +65,30 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
+//! # Time
+//!
+//! Each step's time `t` must be finite ([`ControlError::NonFiniteTime`]) and not before
+//! the last successful step's (or the start's): [`ControlError::TimeWentBack`] names both
+//! times. What else is allowed depends on the observers:
+//!
+//! - continuous observers, and the nominal and worst-case sources: any `t` at or after
+//!   the last step. An equal time re-evaluates the step at the same instant (a new
+//!   reference input, say; the continuous observer states are the integrator's). A gap
+//!   of more than one sample is not an error, the observers having been integrated over
+//!   it, and is reported in [`StepResult::missed_samples`];
+//! - sampled observers ([`crate::estimate::Estimator::is_sampled`]): the discrete
+//!   observers advance one sample per step, so the first step after the start is at the
+//!   start time and every next one at the last step's time plus `T`, within
+//!   [`SAMPLE_TOLERANCE`]. A later step means dropped samples the observers did not see
+//!   ([`ControlError::SampleSkipped`]); an earlier one, or the last step's time repeated,
+//!   a sample that did not elapse ([`ControlError::OffSample`]).
+//!
+//! A failed step changes no clock: the next step is checked against the same last time.
+//! With sampled observers the controller carries on either by a step at the expected
+//! time (a retry after a refused measurement: the first-order hold does not advance twice)
+//! or by a restart ([`Controller::start`]) at the current time and state, which resets the
+//! observers and the time origin of their bounds.
+//!
 //! A failed solve is a typed outcome: the [`Fallback`] rule gives the input, which is
 //! never NaN, and the step says so in [`StepResult::status`] and counts it in
 //! [`Controller::counts`]. After construction a step allocates nothing in the
@@ -78,12 +102,14 @@
 //! warnings.
 
 mod builder;
+pub mod checks;
 mod error;
 mod problem;
 mod report;
 pub mod warning;
 
 pub use builder::{ControllerBuilder, DEFAULT_CASCADE_POLE, DEFAULT_SAMPLE_TIME, Objective};
+pub use checks::MeasurementChecks;
 pub use error::{BuildError, ControlError, Field, Row, Rows};
 pub use problem::{SAFEST_WEIGHT, SolverFactory};
 pub use report::{BarrierReport, StepCounts, StepResult, StepStatus};
@@ -96,6 +122,11 @@ use crate::derive::Derivation;
 use crate::estimate::Estimator;
 use crate::{Model, System};
 use problem::Problem;
+
+/// The tolerance of a sampled step's time, relative to `T`: a step is at the next
+/// sample when `|t - (t_last + T)| <= SAMPLE_TOLERANCE T` (plus four rounding units of
+/// `t`).
+pub const SAMPLE_TOLERANCE: f64 = 1e-9;
 
 /// What the controller applies when the QP fails (infeasible rows, or a numerical
 /// failure of the solver). Every such step reports [`StepStatus::Fallback`] with the
@@ -112,6 +143,38 @@ pub enum Fallback {
     Safest,
 }
 
+/// What a step does while an observer proves a disturbance outside its declared bounds
+/// ([`crate::estimate::Estimator::alarms`]: the raw estimate of `d^(j)` is beyond
+/// `delta_j + eps_j`, which Assumption 1 and Theorem 1 together exclude). Chosen with
+/// [`ControllerBuilder::on_alarm`]; the rule that acted is in [`StepResult::alarm`] and
+/// the steps with an alarm are counted in [`StepCounts::alarms`].
+///
+/// While the alarm fires the saturated estimates (12)-(13) and bounds of the alarmed
+/// channel are not certified, so the rows (20) built from them do not guarantee
+/// `b >= 0` any more:
+///
+/// - [`OnAlarm::Continue`] keeps them (the behaviour without a rule): for a transient the
+///   user accepts, or a controller that only logs;
+/// - [`OnAlarm::WorstCase`] replaces them, on the alarmed channels only, by the worst case
+///   of bounds the user declares for a disturbance outside its nominal ones
+///   ([`ControllerBuilder::alarm_bounds`], at least the Assumption-1 `delta`): estimate
+///   0, bound `delta_fallback_j`, the robust rows of \[14\]. Conservative, but the
+///   barrier holds for any disturbance within the fallback bounds; if the input bounds
+///   cannot satisfy those rows, the [`Fallback`] rule acts and is counted;
+/// - [`OnAlarm::Stop`] returns [`ControlError::AssumptionViolated`] naming the channel,
+///   the order and the time at every step while the alarm fires: the caller's own safe
+///   action (a landing, a stop) takes over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OnAlarm {
+    /// Keep the observer estimates and bounds (the default).
+    #[default]
+    Continue,
+    /// Switch the alarmed channels' rows to the worst case of their alarm bounds.
+    WorstCase,
+    /// Return [`ControlError::AssumptionViolated`].
+    Stop,
+}
+
 /// A DRCBF controller (or safety filter) for a declared system.
 pub struct Controller<Sys: System> {
     sys: Sys,
@@ -121,8 +184,14 @@ pub struct Controller<Sys: System> {
     clf: Option<Box<dyn Clf<Sys>>>,
     problem: Problem,
     fallback: Fallback,
+    on_alarm: OnAlarm,
+    checks: checks::CheckState,
     sample_time: f64,
     started: bool,
+    /// The time of the last successful step, or of the start.
+    last_t: f64,
+    /// Whether a step succeeded since the start.
+    stepped: bool,
     counts: StepCounts,
     /// The build's warnings, then those of the last start.
     warnings: Vec<Warning>,
@@ -231,6 +300,31 @@ impl<Sys: System> Controller<Sys> {
         self.fallback
     }
 
+    /// The rule applied while an observer alarm fires.
+    pub fn on_alarm(&self) -> OnAlarm {
+        self.on_alarm
+    }
+
+    /// The measurement checks ([`checks`]).
+    pub fn measurement_checks(&self) -> &MeasurementChecks {
+        &self.checks.settings
+    }
+
+    /// Replaces the measurement checks ([`checks`]; as
+    /// [`ControllerBuilder::measurement_checks`]) and forgets the reference
+    /// measurement: the next step is not checked against an earlier one.
+    ///
+    /// # Errors
+    /// As the builder: [`BuildError::MaxJumpCount`], [`BuildError::NotPositive`]; the
+    /// checks are then unchanged.
+    pub fn set_measurement_checks(&mut self, checks: MeasurementChecks) -> Result<(), BuildError> {
+        checks.validate(self.sys.model().states)?;
+        let disturbance =
+            builder::disturbance_per_state(&self.estimator, self.sys.model().state_dim());
+        self.checks = checks::CheckState::new(checks, disturbance);
+        Ok(())
+    }
+
     /// The result of the last step.
     pub fn last(&self) -> &StepResult {
         &self.result
@@ -267,6 +361,9 @@ impl<Sys: System> Controller<Sys> {
     /// at fault. On error the controller is left unstarted.
     pub fn start(&mut self, t0: f64, x0: &[f64]) -> Result<(), ControlError> {
         self.started = false;
+        if !t0.is_finite() {
+            return Err(ControlError::NonFiniteTime { t: t0 });
+        }
         self.warnings.truncate(self.build_warnings);
         check_state(self.sys.model(), x0)?;
         self.estimator.start(t0, x0)?;
@@ -303,6 +400,10 @@ impl<Sys: System> Controller<Sys> {
             });
         }
         self.started = true;
+        self.last_t = t0;
+        self.stepped = false;
+        self.checks.reset();
+        self.accept_measurement(x0);
         Ok(())
     }
 
@@ -376,7 +477,11 @@ impl<Sys: System> Controller<Sys> {
         if !self.started {
             return Err(ControlError::NotStarted);
         }
+        let missed = self.check_time(t)?;
         check_state(self.sys.model(), x)?;
+        if self.checks.settings.is_active() {
+            self.check_measurement(t, x)?;
+        }
         if self.estimator.is_sampled() {
             // The input held over the sample that just ended is `last_u`.
             self.sys
@@ -384,8 +489,25 @@ impl<Sys: System> Controller<Sys> {
             self.estimator.catch_up(x, &self.rate);
         }
         self.estimator.fill(t, x)?;
+        let alarm = match self.estimator.first_alarm() {
+            None => None,
+            Some(a) if self.on_alarm == OnAlarm::Stop => {
+                return Err(ControlError::AssumptionViolated {
+                    channel: a.channel,
+                    order: a.order,
+                    t,
+                    estimate: a.estimate,
+                    limit: a.limit,
+                });
+            }
+            Some(_) => Some(self.on_alarm),
+        };
         self.assemble(x, u_ref)?;
         self.result.t = t;
+        self.result.alarm = alarm;
+        if alarm.is_some() {
+            self.counts.alarms += 1;
+        }
         self.counts.steps += 1;
         match self.problem.solve() {
             Ok(report) => {
@@ -438,7 +560,125 @@ impl<Sys: System> Controller<Sys> {
                 .nominal_rate(x, &self.result.u, &mut self.rate, &mut self.scratch);
             self.estimator.advance(x, &self.rate);
         }
+        self.result.missed_samples = missed;
+        self.last_t = t;
+        self.stepped = true;
+        self.accept_measurement(x);
         Ok(&self.result)
+    }
+
+    /// Stores `x` and its nominal rate under the input now held as the reference of the
+    /// measurement checks.
+    fn accept_measurement(&mut self, x: &[f64]) {
+        let c = &mut self.checks;
+        if !c.settings.is_active() {
+            return;
+        }
+        c.reference.copy_from_slice(x);
+        self.sys
+            .nominal_rate(x, &self.last_u, &mut c.reference_rate, &mut self.scratch);
+        c.has_reference = true;
+        c.stale = false;
+        c.jump_refusals = 0;
+    }
+
+    /// The stuck and jump checks of [`checks`] against the last accepted measurement.
+    fn check_measurement(&mut self, t: f64, x: &[f64]) -> Result<(), ControlError> {
+        if !self.checks.has_reference {
+            return Ok(());
+        }
+        let states = self.sys.model().states;
+        let dt = t - self.last_t;
+        let c = &mut self.checks;
+        if c.settings.stuck_samples > 0 {
+            self.sys
+                .nominal_rate(x, &self.last_u, &mut self.rate, &mut self.scratch);
+            let mut stuck = None;
+            for (i, &xi) in x.iter().enumerate() {
+                let moved = (self.rate[i].abs() - c.disturbance[i]) * dt
+                    > checks::STUCK_RESOLUTION * (1.0 + xi.abs());
+                let same = xi.to_bits() == c.reference[i].to_bits();
+                // A stale reference keeps refusing the value it froze at.
+                if same && (moved || (c.stale && c.stuck[i] > 0)) {
+                    c.stuck[i] = c.stuck[i].saturating_add(1);
+                } else {
+                    c.stuck[i] = 0;
+                }
+                if stuck.is_none() && c.stuck[i] as usize >= c.settings.stuck_samples {
+                    stuck = Some(i);
+                }
+            }
+            if let Some(i) = stuck {
+                c.stale = true;
+                return Err(ControlError::StuckMeasurement {
+                    state: states[i],
+                    value: x[i],
+                    samples: c.stuck[i] as usize,
+                    t,
+                });
+            }
+            if c.stale {
+                // The sensor moves again: re-acquired, without a jump check.
+                return Ok(());
+            }
+        }
+        for (i, &limit) in c.settings.max_jump.iter().enumerate() {
+            let predicted = c.reference[i] + dt * c.reference_rate[i];
+            if (x[i] - predicted).abs() > limit {
+                c.jump_refusals += 1;
+                if c.jump_refusals >= checks::MAX_JUMP_REFUSALS {
+                    c.has_reference = false;
+                    c.jump_refusals = 0;
+                }
+                return Err(ControlError::MeasurementJump {
+                    state: states[i],
+                    t,
+                    value: x[i],
+                    predicted,
+                    limit,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The time rules of a step (module docs, "Time"): the missed samples of a
+    /// continuous-time step, or the error.
+    fn check_time(&self, t: f64) -> Result<u64, ControlError> {
+        if !t.is_finite() {
+            return Err(ControlError::NonFiniteTime { t });
+        }
+        if t < self.last_t {
+            return Err(ControlError::TimeWentBack {
+                from: self.last_t,
+                to: t,
+            });
+        }
+        let period = self.sample_time;
+        if self.estimator.is_sampled() {
+            let expected = if self.stepped {
+                self.last_t + period
+            } else {
+                self.last_t
+            };
+            // A relative tolerance on T, and a few rounding units of t for times that are
+            // sums of T.
+            let tolerance = SAMPLE_TOLERANCE * period + 4.0 * f64::EPSILON * t.abs();
+            if (t - expected).abs() <= tolerance {
+                Ok(0)
+            } else if t > expected {
+                Err(ControlError::SampleSkipped { expected, got: t })
+            } else {
+                Err(ControlError::OffSample { expected, got: t })
+            }
+        } else {
+            let periods = ((t - self.last_t) / period).round();
+            Ok(if periods >= 2.0 {
+                periods as u64 - 1
+            } else {
+                0
+            })
+        }
     }
 }
 

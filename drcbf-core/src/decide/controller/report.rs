@@ -1,7 +1,7 @@
 //! What a control step returns: the input, how it was obtained, and the diagnostics of
 //! every barrier and of the CLF.
 
-use super::Fallback;
+use super::{Fallback, OnAlarm};
 use crate::decide::cascade::DrcbfRow;
 use crate::decide::clf::ClfRow;
 use crate::decide::qp::{QpError, QpReport, RowSet};
@@ -61,6 +61,8 @@ pub struct StepCounts {
     pub steps: u64,
     /// Steps whose QP failed and whose input came from the fallback rule.
     pub fallbacks: u64,
+    /// Steps taken while an observer alarm fired (the [`OnAlarm`] rule acted).
+    pub alarms: u64,
 }
 
 impl StepResult {
@@ -93,4 +95,14 @@ pub struct StepResult {
     pub active: RowSet,
     /// The solver's report, when solved.
     pub qp: Option<QpReport>,
+    /// Continuous observers and the sources without observers: the whole sample periods
+    /// `T` that elapsed between the last step (or the start) and this one without a step,
+    /// `round((t - t_last) / T) - 1` (0 for steps one sample apart). Not an error (the
+    /// continuous observers were integrated over the gap, and the bounds are functions
+    /// of time), but a dropped sample to report. Always 0 with sampled observers, which
+    /// refuse a gap ([`super::ControlError::SampleSkipped`]).
+    pub missed_samples: u64,
+    /// The [`OnAlarm`] rule that acted at this step (`None`: no alarm fired). With
+    /// [`OnAlarm::WorstCase`] the alarmed channels' rows used their alarm bounds.
+    pub alarm: Option<OnAlarm>,
 }

@@ -1,0 +1,195 @@
+//! The rule a controller applies while an observer proves a disturbance outside its
+//! declared bounds ([`OnAlarm`]): a cart pushed towards a wall by a wind twice its declared
+//! bound. `Continue` keeps the saturated estimates and crosses the wall; `WorstCase`
+//! switches the alarmed channel's rows to the worst case of its alarm bounds and keeps
+//! `b >= 0`; `Stop` returns the typed error at the first alarm sample.
+
+use drcbf::decide::controller::{BuildError, ControlError};
+use drcbf::prelude::*;
+use drcbf::simulate::SimError;
+
+drcbf::system! {
+    /// A cart pushed by a wind on its position, a wall at `p = 1`.
+    pub struct Cart {
+        states { p, v }
+        inputs { a }
+        disturbances { w -> p }
+        dynamics {
+            dot(p) = v + w;
+            dot(v) = a;
+        }
+        barriers { wall = 1.0 - p; }
+    }
+}
+
+/// Declared `|w|, |w'|, |w''| <= 0.3`; the wind blows at 0.6.
+const DELTA: [f64; 3] = [0.3, 0.3, 0.3];
+const WIND: f64 = 0.6;
+const FALLBACK: [f64; 3] = [1.0, 1.0, 1.0];
+
+/// A constant wind `WIND` towards the wall.
+struct Steady;
+
+impl DisturbanceSignal for Steady {
+    fn orders(&self) -> usize {
+        3
+    }
+    fn evaluate(&self, _t: f64, out: &mut [f64]) {
+        out.fill(0.0);
+        out[0] = WIND;
+    }
+}
+
+fn builder(rule: OnAlarm) -> ControllerBuilder<Cart> {
+    Controller::builder(Cart)
+        .barrier(Cart::WALL, &[3.0, 3.0])
+        .observers(ObserverUpdate::Continuous)
+        .disturbance(Cart::W, ChannelSpec::bounds(&DELTA).poles(&[-20.0, -30.0]))
+        .input_bounds(Cart::A, -4.0, 4.0)
+        .sample_time(2e-3)
+        .on_alarm(rule)
+}
+
+/// Drives towards the wall (`u_ref = 2`) for 6 s in the steady wind.
+fn run(rule: OnAlarm) -> Result<Record, SimError> {
+    let mut ctl = builder(rule)
+        .alarm_bounds(Cart::W, &FALLBACK)
+        .build()
+        .expect("builds");
+    assert_eq!(ctl.on_alarm(), rule);
+    simulate_filter(
+        &mut ctl,
+        &mut |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 2.0,
+        &[0.0, 0.0],
+        &mut Steady,
+        SimSettings::new(6.0),
+    )
+}
+
+#[test]
+fn continue_crosses_the_wall_worst_case_holds_it_stop_refuses_at_the_first_alarm() {
+    let cont = run(OnAlarm::Continue).expect("runs");
+    let first_alarm = cont
+        .samples
+        .iter()
+        .position(|s| s.assumption_violated)
+        .expect("the wind beyond its bound raises the alarm");
+    let alarm_t = cont.samples[first_alarm].t;
+    assert!(
+        cont.samples[first_alarm..]
+            .iter()
+            .all(|s| s.assumption_violated == s.alarm.is_some())
+    );
+    assert_eq!(cont.samples[first_alarm].alarm, Some(OnAlarm::Continue));
+    assert!(
+        cont.samples[..first_alarm]
+            .iter()
+            .all(|s| s.alarm.is_none())
+    );
+    // The saturated estimate stays at the declared 0.3 while the wind is 0.6: the rows
+    // under-compensate and the cart crosses the wall.
+    assert!(
+        cont.min_barrier() < -0.01,
+        "Continue crosses the wall: min b = {}",
+        cont.min_barrier()
+    );
+
+    let worst = run(OnAlarm::WorstCase).expect("runs");
+    // The same samples as Continue up to the first alarm, then the worst case of the
+    // alarm bounds on the alarmed channel: estimate 0, bound 1.
+    let switched = &worst.samples[first_alarm];
+    assert_eq!(switched.t, alarm_t);
+    assert_eq!(switched.alarm, Some(OnAlarm::WorstCase));
+    assert_eq!(
+        (switched.estimate[0], switched.bound[0]),
+        (0.0, FALLBACK[0])
+    );
+    let alarmed = worst.samples.iter().filter(|s| s.alarm.is_some()).count();
+    assert!(alarmed > worst.samples.len() / 2, "{alarmed} alarm samples");
+    assert!(
+        worst.min_barrier() >= 0.0,
+        "WorstCase holds the wall: min b = {}",
+        worst.min_barrier()
+    );
+    eprintln!(
+        "first alarm at t = {alarm_t}; min b: Continue {:.4}, WorstCase {:.4}",
+        cont.min_barrier(),
+        worst.min_barrier()
+    );
+    // The worst-case rows stay feasible here; a fallback would be counted.
+    assert_eq!(worst.qp_failures(), 0);
+
+    match run(OnAlarm::Stop) {
+        Err(SimError::Control {
+            t,
+            source:
+                ControlError::AssumptionViolated {
+                    channel,
+                    order,
+                    t: at,
+                    estimate,
+                    limit,
+                },
+        }) => {
+            assert_eq!((t, at, channel), (alarm_t, alarm_t, "w"));
+            assert!(
+                estimate.abs() > limit && order < DELTA.len(),
+                "{estimate} {limit}"
+            );
+        }
+        other => panic!("Stop returns the typed error at the first alarm: {other:?}"),
+    }
+}
+
+#[test]
+fn alarm_bounds_are_validated_and_named() {
+    assert_eq!(
+        builder(OnAlarm::WorstCase).build().unwrap_err(),
+        BuildError::AlarmBoundsMissing { channel: "w" }
+    );
+    assert_eq!(
+        builder(OnAlarm::WorstCase)
+            .alarm_bounds(Cart::W, &[1.0, 1.0])
+            .build()
+            .unwrap_err(),
+        BuildError::AlarmBoundCount {
+            channel: "w",
+            needed: 3,
+            given: 2
+        }
+    );
+    for (bad, order) in [
+        ([0.2, 1.0, 1.0], 0),
+        ([1.0, f64::NAN, 1.0], 1),
+        ([1.0, 1.0, f64::INFINITY], 2),
+        ([1.0, -1.0, 1.0], 1),
+    ] {
+        let err = builder(OnAlarm::Continue)
+            .alarm_bounds(Cart::W, &bad)
+            .build()
+            .unwrap_err();
+        let BuildError::AlarmBound {
+            channel,
+            order: at,
+            declared,
+            ..
+        } = err
+        else {
+            panic!("{err}");
+        };
+        assert_eq!((channel, at, declared), ("w", order, DELTA[order]), "{err}");
+        assert!(err.to_string().contains("alarm bound"), "{err}");
+    }
+    assert_eq!(
+        builder(OnAlarm::WorstCase)
+            .alarm_bounds(Cart::W, &FALLBACK)
+            .alarm_bounds(Cart::W, &FALLBACK)
+            .build()
+            .unwrap_err(),
+        BuildError::DuplicateAlarmBounds { channel: "w" }
+    );
+    // The other rules need no alarm bounds; the default is Continue.
+    builder(OnAlarm::Stop).build().expect("builds");
+    let ctl = Controller::builder(Cart).build().expect("builds");
+    assert_eq!(ctl.on_alarm(), OnAlarm::Continue);
+}
