@@ -555,6 +555,11 @@ impl Campaign {
         self.seed
     }
 
+    /// The worker count of the pool (0: rayon's default).
+    pub(super) fn threads_or_default(&self) -> usize {
+        self.threads.unwrap_or(0)
+    }
+
     /// The timing the runs of `scenario` use.
     pub fn timing_for<S: Scenario>(&self, scenario: &S) -> CaseTiming {
         self.timing.unwrap_or_else(|| scenario.timing())

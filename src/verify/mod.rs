@@ -44,6 +44,7 @@
 
 pub mod acc;
 pub mod campaign;
+pub mod faults;
 pub mod flexible_joint;
 pub mod moving_obstacle;
 pub mod quadrotor;
@@ -58,6 +59,7 @@ pub use campaign::{
     Campaign, CampaignSummary, FailedRun, MergeError, Performance, Progress, Quantiles, Shard,
     ShardError,
 };
+pub use faults::{FaultCounts, FaultKind, FaultPlan, FaultRun, FaultSummary};
 pub use rng::Rng;
 pub use signal::{SinusoidSum, Wave, WaveSpec};
 pub use sweep::{DEFAULT_PERIODS, Sweep, SweepRow, sweep};

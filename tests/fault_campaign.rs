@@ -1,0 +1,69 @@
+//! A UAV campaign with faults injected into the measurements ([`drcbf::verify::faults`]):
+//! a NaN, a stuck sensor, a dropped sample and a spike in every run. No run panics,
+//! every injected fault is reported by the controller's typed answer, the next step after
+//! each fault succeeds, and no error is left unexplained, over 1,000 runs of 1.5 s (the
+//! example `fault_campaign` runs any number).
+
+use drcbf::verify::uav::UavScenario;
+use drcbf::verify::{Campaign, CaseTiming, FaultKind, FaultPlan};
+
+#[test]
+fn every_injected_fault_is_reported_and_no_run_panics() {
+    let scenario = UavScenario::default();
+    let timing = CaseTiming {
+        horizon: 1.5,
+        ..scenario.timing
+    };
+    let runs = 1000;
+    let summary = Campaign::new(runs, 20)
+        .timing(timing)
+        .run_faults(&scenario, &FaultPlan::uav())
+        .expect("runs");
+    eprintln!("{summary}");
+    for o in &summary.outcomes {
+        if let Some(s) = &o.first_spurious {
+            eprintln!("run {}: {s}", o.index);
+        }
+    }
+    assert_eq!(summary.panics, 0);
+    assert!(summary.failures.is_empty(), "{:?}", summary.failures);
+    assert_eq!(summary.outcomes.len(), runs);
+    for kind in FaultKind::ALL {
+        assert_eq!(summary.injected.of(kind), runs, "{kind}");
+        assert_eq!(summary.reported.of(kind), runs, "{kind} reported");
+        assert_eq!(summary.not_reported.of(kind), 0, "{kind}");
+        assert_eq!(summary.recovered.of(kind), runs, "{kind} recovered");
+    }
+    let first = summary
+        .outcomes
+        .iter()
+        .find_map(|o| o.first_spurious.clone());
+    assert_eq!(summary.spurious, 0, "{first:?}");
+    assert_eq!(summary.violations, 0);
+}
+
+/// Without jump limits a spike is seen only when it raises an observer alarm (a spike on
+/// a channel state, `p_x` or `p_y`); on the other states it goes unseen, and the summary
+/// counts it as not reported. The stuck sensor is still reported by the stuck check.
+#[test]
+fn a_fault_the_checks_cannot_see_is_counted_as_not_reported() {
+    let scenario = UavScenario::default();
+    let timing = CaseTiming {
+        horizon: 1.5,
+        ..scenario.timing
+    };
+    let mut plan = FaultPlan::uav();
+    plan.checks.max_jump.clear();
+    let runs = 100;
+    let summary = Campaign::new(runs, 21)
+        .timing(timing)
+        .run_faults(&scenario, &plan)
+        .expect("runs");
+    eprintln!("{summary}");
+    assert_eq!(summary.panics, 0);
+    assert_eq!(summary.reported.of(FaultKind::Stuck), runs);
+    let spikes = summary.reported.of(FaultKind::Spike);
+    assert!(spikes > 0 && spikes < runs, "{spikes} spikes reported");
+    assert_eq!(summary.not_reported.of(FaultKind::Spike), runs - spikes);
+    assert_eq!(summary.spurious, 0);
+}
