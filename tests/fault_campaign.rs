@@ -4,8 +4,11 @@
 //! each fault succeeds, and no error is left unexplained, over 1,000 runs of 1.5 s (the
 //! example `fault_campaign` runs any number).
 
+use drcbf::decide::controller::Controller;
+use drcbf::estimate::ObserverUpdate;
+use drcbf::robots::uav::{self, Timing, Uav};
 use drcbf::verify::uav::UavScenario;
-use drcbf::verify::{Campaign, CaseTiming, FaultKind, FaultPlan};
+use drcbf::verify::{Campaign, CaseTiming, FaultKind, FaultPlan, Rng, Scenario, SinusoidSum};
 
 #[test]
 fn every_injected_fault_is_reported_and_no_run_panics() {
@@ -66,4 +69,81 @@ fn a_fault_the_checks_cannot_see_is_counted_as_not_reported() {
     assert!(spikes > 0 && spikes < runs, "{spikes} spikes reported");
     assert_eq!(summary.not_reported.of(FaultKind::Spike), runs - spikes);
     assert_eq!(summary.spurious, 0);
+}
+
+/// The UAV with digital observers (zero-order hold, uncertified): sampled observers.
+struct SampledUav(UavScenario);
+
+impl Scenario for SampledUav {
+    type System = Uav;
+    type Disturbance = SinusoidSum;
+
+    fn name(&self) -> &'static str {
+        "uav-zoh"
+    }
+
+    fn timing(&self) -> CaseTiming {
+        self.0.timing()
+    }
+
+    fn controller(
+        &self,
+        sample_time: f64,
+    ) -> Result<Controller<Uav>, Box<dyn std::error::Error + Send + Sync>> {
+        let timing = Timing {
+            horizon: self.0.timing.horizon,
+            sample_time,
+            integrator_step: sample_time,
+        };
+        Ok(
+            uav::controller_builder(self.0.run, &self.0.params, &timing, None)?
+                .observers(ObserverUpdate::ZeroOrderHoldUncertified)
+                .build()?,
+        )
+    }
+
+    fn draw_disturbance(&self, rng: &mut Rng) -> SinusoidSum {
+        self.0.draw_disturbance(rng)
+    }
+
+    fn draw_initial_state(&self, rng: &mut Rng) -> Vec<f64> {
+        self.0.draw_initial_state(rng)
+    }
+
+    fn theorem1_orders(&self) -> usize {
+        self.0.theorem1_orders()
+    }
+}
+
+/// Sampled observers refuse the step after a dropped or refused sample
+/// (`SampleSkipped`); the campaign restarts the controller there, as documented, and
+/// every fault is still reported, without panics or unexplained errors.
+#[test]
+fn sampled_observers_report_a_dropped_sample_and_carry_on_after_a_restart() {
+    let scenario = SampledUav(UavScenario::default());
+    let timing = CaseTiming {
+        horizon: 1.5,
+        ..scenario.timing()
+    };
+    let runs = 100;
+    let summary = Campaign::new(runs, 22)
+        .timing(timing)
+        .run_faults(&scenario, &FaultPlan::uav())
+        .expect("runs");
+    eprintln!("{summary}");
+    for o in &summary.outcomes {
+        if let Some(s) = &o.first_spurious {
+            eprintln!("run {}: {s}", o.index);
+        }
+    }
+    assert_eq!(summary.panics, 0);
+    assert!(summary.failures.is_empty(), "{:?}", summary.failures);
+    for kind in FaultKind::ALL {
+        assert_eq!(summary.reported.of(kind), runs, "{kind} reported");
+        assert_eq!(summary.recovered.of(kind), runs, "{kind} recovered");
+    }
+    assert_eq!(summary.spurious, 0);
+    assert_eq!(summary.violations, 0);
+    // One restart after each fault: every one of them cost the observers a sample.
+    assert_eq!(summary.restarts, 4 * runs);
 }

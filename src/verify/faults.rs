@@ -18,8 +18,12 @@
 //! A step that returns an error applies nothing: the run holds the last input over the
 //! sample (what a caller does), the continuous observers keep integrating with the last
 //! accepted measurement, and the run carries on at the next sample. After a
-//! [`ControlError::SampleSkipped`] the run restarts the controller at the current
-//! sample (the documented recovery of sampled observers). A fault is *reported* when
+//! [`ControlError::SampleSkipped`] the run restarts the controller and steps again (the
+//! documented recovery of sampled observers, needed after every refused measurement
+//! too: the observers missed that sample) at the first sample whose measurement is
+//! valid again (as a caller restarts once its sensor is healthy: a restart resets the
+//! checks, so restarting on a faulty measurement would accept it), counted in
+//! [`FaultRun::restarts`]. A fault is *reported* when
 //! the controller's answer above names it in its window, and *recovered* when the first
 //! step after its window succeeds. Any other error is counted as a spurious report. The
 //! barrier is watched on the true state at every integrator step; each run is wrapped in
@@ -185,6 +189,9 @@ pub struct FaultRun {
     pub first_spurious: Option<String>,
     /// Steps whose QP failed (input from the fallback rule).
     pub qp_failures: usize,
+    /// Restarts of the controller (after [`ControlError::SampleSkipped`], or after a
+    /// restart that failed).
+    pub restarts: usize,
     /// Smallest barrier value on the true state over the integrator steps.
     pub min_barrier: f64,
     /// `min_barrier < 0`.
@@ -216,6 +223,8 @@ pub struct FaultSummary {
     pub violations: usize,
     /// Steps whose QP failed, over all runs.
     pub qp_failures: usize,
+    /// Controller restarts, over all runs ([`FaultRun::restarts`]).
+    pub restarts: usize,
     /// Runs that panicked (caught per run).
     pub panics: usize,
     /// Runs that could not be set up or drawn (with their errors).
@@ -245,10 +254,11 @@ impl fmt::Display for FaultSummary {
         }
         write!(
             f,
-            "  spurious {}  violations {}  QP failures {}  panics {}  failed {}  wall time {:.2} s",
+            "  spurious {}  violations {}  QP failures {}  restarts {}  panics {}  failed {}  wall time {:.2} s",
             self.spurious,
             self.violations,
             self.qp_failures,
+            self.restarts,
             self.panics,
             self.failures.len(),
             self.wall_time_s
@@ -344,6 +354,7 @@ impl Campaign {
             spurious: 0,
             violations: 0,
             qp_failures: 0,
+            restarts: 0,
             panics: 0,
             failures: Vec::new(),
             wall_time_s: clock.elapsed().as_secs_f64(),
@@ -360,6 +371,7 @@ impl Campaign {
                     summary.spurious += run.spurious;
                     summary.violations += usize::from(run.violated);
                     summary.qp_failures += run.qp_failures;
+                    summary.restarts += run.restarts;
                     summary.outcomes.push(run);
                 }
             }
@@ -447,6 +459,7 @@ fn faulty_run<S: Scenario>(
         ..FaultRun::default()
     };
     let mut reported = [false; 4];
+    let mut last_ok: Option<usize> = None;
     let mut recovered = [false; 4];
     for f in &faults {
         out.injected.add(f.kind);
@@ -502,7 +515,14 @@ fn faulty_run<S: Scenario>(
         let ended: Vec<usize> = (0..faults.len())
             .filter(|&a| faults[a].start + faults[a].len == k)
             .collect();
-        if !dropped {
+        if !dropped && xm.iter().all(|v| v.is_finite()) && !ctl.is_started() {
+            // A failed restart left the controller unstarted: restart at this sample.
+            out.restarts += 1;
+            let _ = ctl.start(t, &xm);
+        }
+        let mut attempts = if dropped { 0 } else { 2 };
+        while attempts > 0 {
+            attempts -= 1;
             let result: Result<&StepResult, ControlError> = match policy.as_mut() {
                 Some(p) => {
                     p.reference(t, &xm, &mut u_ref);
@@ -536,17 +556,24 @@ fn faulty_run<S: Scenario>(
                     for (o, (m, x)) in plant.offset.iter_mut().zip(xm.iter().zip(&y[..n])) {
                         *o = m - x;
                     }
+                    last_ok = Some(k);
+                    attempts = 0;
                 }
                 Err(e) => {
+                    // A fault whose window lies between the last accepted step and this
+                    // one: sampled observers missed its samples.
+                    let missed = (0..faults.len()).find(|&a| {
+                        let f = faults[a];
+                        f.start < k && last_ok.is_none_or(|ok| f.start + f.len > ok + 1)
+                    });
+                    let skipped = matches!(e, ControlError::SampleSkipped { .. });
                     let explained = active.filter(|&a| answers(faults[a].kind, &e)).or_else(|| {
-                        (0..faults.len()).find(|&a| {
-                            faults[a].kind == FaultKind::Dropped
-                                && faults[a].start + faults[a].len == k
-                                && answers(FaultKind::Dropped, &e)
-                        })
+                        missed.filter(|&a| faults[a].kind == FaultKind::Dropped && skipped)
                     });
                     match explained {
                         Some(a) => reported[a] = true,
+                        // The consequence of a refused measurement for sampled observers.
+                        None if skipped && missed.is_some() => {}
                         None => {
                             out.spurious += 1;
                             if out.first_spurious.is_none() {
@@ -555,9 +582,14 @@ fn faulty_run<S: Scenario>(
                             }
                         }
                     }
-                    if matches!(e, ControlError::SampleSkipped { .. }) {
-                        // The recovery of sampled observers: restart here.
-                        let _ = ctl.start(t, &xm);
+                    if skipped && active.is_none() {
+                        // The recovery of sampled observers: restart here, step again.
+                        out.restarts += 1;
+                        if ctl.start(t, &xm).is_err() {
+                            attempts = 0;
+                        }
+                    } else {
+                        attempts = 0;
                     }
                 }
             }
