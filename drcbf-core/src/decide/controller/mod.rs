@@ -94,6 +94,11 @@
 //! [`Controller::counts`]. After construction a step allocates nothing in the
 //! controller's own code.
 //!
+//! While an observer proves a disturbance outside its declared bounds, the [`OnAlarm`]
+//! rule chosen at build acts: keep going, switch the alarmed channels to a declared worst
+//! case, or stop with a typed error. The [`checks`] refuse a stuck or jumping measurement
+//! before the observers or the QP see it.
+//!
 //! What is suspect but not wrong is a [`Warning`] in [`Controller::warnings`]: from the
 //! build, every input a barrier's row ignores (its own relative degree is above the
 //! barrier's, or it never reaches the barrier); from each start, every barrier whose
@@ -213,6 +218,8 @@ impl<Sys: System> core::fmt::Debug for Controller<Sys> {
             .field("source", &self.estimator.kind())
             .field("sample_time", &self.sample_time)
             .field("fallback", &self.fallback)
+            .field("on_alarm", &self.on_alarm)
+            .field("measurement_checks", &self.checks.settings)
             .field("counts", &self.counts)
             .field(
                 "input_orders",
@@ -234,11 +241,12 @@ impl<Sys: System> core::fmt::Display for Controller<Sys> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(
             f,
-            "controller of `{}`: source {:?}, T = {} s, fallback {:?}",
+            "controller of `{}`: source {:?}, T = {} s, fallback {:?}, on alarm {:?}",
             self.sys.model().name,
             self.estimator.kind(),
             self.sample_time,
-            self.fallback
+            self.fallback,
+            self.on_alarm
         )?;
         for st in self.derivation.structures() {
             write!(f, "\n  {st}")?;
