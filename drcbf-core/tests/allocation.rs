@@ -84,6 +84,42 @@ fn control_step_allocates_nothing_with_the_dense_back_end() {
     }
 }
 
+/// With the measurement checks on and the worst-case alarm rule acting, the step path
+/// still allocates nothing, refused measurements (a spike, a NaN) included.
+#[test]
+fn checked_steps_and_the_alarm_rule_allocate_nothing() {
+    use drcbf_core::decide::controller::{MeasurementChecks, OnAlarm};
+    use drcbf_core::model::Channel;
+    for kind in ["observer", "zoh"] {
+        let mut c = common::builder(kind)
+            .on_alarm(OnAlarm::WorstCase)
+            .alarm_bounds(Channel::named("w").unwrap(), &[5.0, 5.0, 5.0])
+            .measurement_checks(MeasurementChecks {
+                stuck_samples: 3,
+                // The synthetic v does not follow the input: not checked.
+                max_jump: vec![1.0, f64::INFINITY],
+            })
+            .build()
+            .unwrap();
+        c.start(0.0, &[0.0, 0.0]).unwrap();
+        c.step(0.0, &[0.0, 0.0]).unwrap();
+        let n = allocations_during(|| {
+            for k in 1..200 {
+                // p moves at 5 m/s against a nominal rate of 0.3: the alarm fires.
+                let x = [0.05 * k as f64, 0.3 + 1e-3 * k as f64];
+                let t = 0.01 * k as f64;
+                if k % 50 == 0 {
+                    assert!(c.step(t, &[x[0] + 10.0, x[1]]).is_err());
+                    assert!(c.step(t, &[f64::NAN, 0.3]).is_err());
+                }
+                c.step(t, &x).unwrap();
+            }
+        });
+        assert_eq!(n, 0, "{kind}: {n} allocations in 199 steps");
+        assert!(c.counts().alarms > 100, "{kind}: {:?}", c.counts());
+    }
+}
+
 #[test]
 fn control_step_allocates_only_inside_clarabel() {
     use drcbf_core::decide::qp::QpBackend;
