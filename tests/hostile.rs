@@ -161,6 +161,66 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// Hostile times (NaN, infinities, going back, repeated, off the sample grid) and
+    /// hostile states, with any alarm rule and measurement checks: every step returns a
+    /// result or a typed error with a message, never a panic, a successful step never
+    /// goes back in time, and a restart at a later time carries on.
+    #[test]
+    fn hostile_times_and_measurements_never_panic(
+        times in prop::collection::vec(hostile(), 1..12),
+        states in prop::collection::vec(prop::collection::vec(hostile(), 3), 1..12),
+        source in 0..3usize,
+        rule in 0..3usize,
+        stuck in 0..4usize,
+        jump in hostile(),
+    ) {
+        use drcbf::decide::controller::{MeasurementChecks, OnAlarm};
+        let rule = [OnAlarm::Continue, OnAlarm::WorstCase, OnAlarm::Stop][rule];
+        let update = [
+            ObserverUpdate::Continuous,
+            ObserverUpdate::ZeroOrderHoldUncertified,
+            ObserverUpdate::FirstOrderHoldUncertified,
+        ][source];
+        let checks = MeasurementChecks {
+            stuck_samples: stuck,
+            max_jump: if jump > 0.0 { vec![jump; 3] } else { Vec::new() },
+        };
+        let mut ctl = Controller::builder(Unicycle::default())
+            .barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
+            .observers(update)
+            .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+            .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+            .alarm_bounds(Unicycle::WX, &[1.0, 1.0, 1.0])
+            .alarm_bounds(Unicycle::WY, &[1.0, 1.0, 1.0])
+            .on_alarm(rule)
+            .measurement_checks(checks)
+            .sample_time(0.01)
+            .build()
+            .unwrap();
+        let x0 = [-1.0, 0.0, 0.0];
+        ctl.start(0.0, &x0).unwrap();
+        let mut last = 0.0_f64;
+        for (t, x) in times.iter().zip(states.iter().cycle()) {
+            match ctl.step(*t, x) {
+                Ok(step) => {
+                    prop_assert!(step.u.iter().all(|u| u.is_finite()));
+                    prop_assert!(*t >= last);
+                    last = *t;
+                }
+                Err(err) => prop_assert!(!err.to_string().is_empty()),
+            }
+        }
+        // A restart at a later time carries on, whatever came before.
+        let t = if last.abs() < 1e6 { last + 1.0 } else { 0.0 };
+        ctl.start(t, &x0).unwrap();
+        let step = ctl.step(t, &x0);
+        prop_assert!(step.is_ok(), "{:?}", step.err());
+    }
+}
+
 #[test]
 fn estimates_refuse_out_of_range_indices() {
     let mut est = Estimates::new(2, 3);
