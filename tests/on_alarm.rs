@@ -1,11 +1,14 @@
 //! The rule a controller applies while an observer proves a disturbance outside its
 //! declared bounds ([`OnAlarm`]): a cart pushed towards a wall by a wind twice its declared
-//! bound. `Continue` keeps the saturated estimates and crosses the wall; `WorstCase`
-//! switches the alarmed channel's rows to the worst case of its alarm bounds and keeps
-//! `b >= 0`; `Stop` returns the typed error at the first alarm sample.
+//! bound, and the UAV of Section IV in a wind twice its bounds. `Continue` keeps the
+//! saturated estimates and crosses the wall; `WorstCase` switches the alarmed channel's
+//! rows to the worst case of its alarm bounds and keeps `b >= 0` (for the UAV with the
+//! fallback acting where those rows are infeasible, counted); `Stop` returns the typed
+//! error at the first alarm sample.
 
 use drcbf::decide::controller::{BuildError, ControlError};
 use drcbf::prelude::*;
+use drcbf::robots::uav::{self, Parameters, Timing, Uav, Wind};
 use drcbf::simulate::SimError;
 
 drcbf::system! {
@@ -192,4 +195,71 @@ fn alarm_bounds_are_validated_and_named() {
     builder(OnAlarm::Stop).build().expect("builds");
     let ctl = Controller::builder(Cart).build().expect("builds");
     assert_eq!(ctl.on_alarm(), OnAlarm::Continue);
+}
+
+/// The UAV's DRCBF (36 s at `T = 2 ms`) in the paper's wind with amplitudes twice the
+/// declared `delta_0` (8 and 14 m/s instead of 3.5 and 6), alarm bounds 2.2 times the
+/// declared ones. The wind's start (`d(0)` beyond `delta_0`) raises the alarm at the
+/// first sample after the start.
+fn uav_run(rule: OnAlarm) -> Result<Record, SimError> {
+    let mut params = Parameters::default();
+    params.wind_amplitude = [2.0 * params.delta[0][0], 2.0 * params.delta[1][0]];
+    let timing = Timing::fast();
+    let fallback = |c: usize| params.delta[c].map(|d| 2.2 * d);
+    let mut ctl = uav::controller_builder(uav::Run::Drcbf, &params, &timing, None)
+        .expect("builds")
+        .on_alarm(rule)
+        .alarm_bounds(Uav::WX, &fallback(0))
+        .alarm_bounds(Uav::WY, &fallback(1))
+        .build()
+        .expect("builds");
+    simulate(
+        &mut ctl,
+        &params.x0,
+        &mut Wind::new(&params, true),
+        SimSettings::new(timing.horizon).integrator_step(timing.integrator_step),
+    )
+}
+
+#[test]
+fn the_uav_in_a_wind_twice_its_bounds_crosses_with_continue_and_holds_with_worst_case() {
+    let cont = uav_run(OnAlarm::Continue).expect("runs");
+    let worst = uav_run(OnAlarm::WorstCase).expect("runs");
+    let first = cont
+        .samples
+        .iter()
+        .find(|s| s.assumption_violated)
+        .expect("the alarm fires")
+        .t;
+    eprintln!(
+        "UAV, wind x2: first alarm t = {first}; min b: Continue {:.4}, WorstCase {:.4} \
+         ({} alarm samples, {} fallbacks)",
+        cont.min_barrier(),
+        worst.min_barrier(),
+        worst.samples.iter().filter(|s| s.alarm.is_some()).count(),
+        worst.qp_failures()
+    );
+    assert!(cont.min_barrier() < 0.0, "Continue: {}", cont.min_barrier());
+    assert!(
+        worst.min_barrier() >= 0.0,
+        "WorstCase: {}",
+        worst.min_barrier()
+    );
+    // Where the worst-case rows cannot be met within the turn-rate authority, the
+    // safest input of the fallback acts, and the record counts it.
+    assert!(worst.qp_failures() > 0);
+    assert!(
+        worst
+            .samples
+            .iter()
+            .filter(|s| !s.solved)
+            .all(|s| s.fallback == Some(Fallback::Safest))
+    );
+    match uav_run(OnAlarm::Stop) {
+        Err(SimError::Control {
+            source: ControlError::AssumptionViolated { channel, t, .. },
+            ..
+        }) => assert_eq!((channel, t), ("wx", first)),
+        other => panic!("Stop refuses at the first alarm: {other:?}"),
+    }
 }
