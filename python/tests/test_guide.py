@@ -37,7 +37,8 @@ def test_guide_record_matches_rust_to_1e_12(guide_controller, reference_dir):
     assert len(rows) == len(rec) == 701
     compared = 0
     for k, name in enumerate(header):
-        if name in ("clf", "fallback"):
+        # Empty columns: no CLF, no fallback, no alarm in the guide's run.
+        if name in ("clf", "fallback", "on_alarm"):
             assert all(r[k] == "" for r in rows), name
             continue
         want = [float(r[k]) for r in rows]
@@ -46,7 +47,7 @@ def test_guide_record_matches_rust_to_1e_12(guide_controller, reference_dir):
         for i, (a, b) in enumerate(zip(got, want)):
             assert abs(float(a) - b) <= 1e-12 * max(1.0, abs(b)), f"{name}[{i}]: {a} vs {b}"
             compared += 1
-    assert compared == 701 * (len(header) - 2)
+    assert compared == 701 * (len(header) - 3)
     # The guide's own assertions.
     s = rec.summary()
     assert s["min_barrier"] > 0.0 and s["qp_failures"] == 0
