@@ -11,7 +11,7 @@
 //! - `split_vs_channels/c{1..4}`: one barrier `1 - x_1^2` of the nonlinear chain of
 //!   relative degree 4 with disturbances on the first 1..4 states.
 //!
-//! Every split runs on the expansion's straight-line plan (`drcbf::derive::plan`);
+//! Every split runs on the expansion's straight-line plan (`drcbf-core/src/derive/plan.rs`);
 //! `split_generic/*` times the first three on the generic expansion the plans are traced
 //! from (`Derivation::set_planning(false)`).
 //!

@@ -121,8 +121,8 @@ pub mod prelude {
     };
     pub use drcbf_core::model::{Barrier, Channel, Input, State};
     pub use drcbf_core::simulate::{
-        DisturbanceSignal, NoDisturbance, Policy, Record, SimSettings, Sinusoids, simulate,
-        simulate_filter,
+        DisturbanceSignal, NoDisturbance, Policy, Record, SimError, SimSettings, Sinusoids,
+        simulate, simulate_filter, simulate_measured,
     };
     pub use drcbf_core::{Model, Scalar, StaticModel, System};
     pub use drcbf_macros::system;

@@ -1,4 +1,4 @@
-//! The straight-line plans of the expansion (`drcbf::derive::plan`) against the generic
+//! The straight-line plans of the expansion (`drcbf-core/src/derive/plan.rs`) against the generic
 //! expansion they are traced from: the same split (alpha, beta, beta_u, Gamma, the
 //! authority) at random states and estimates, for the robots, chains up to r = 6 and a
 //! declaration using every elementary function; the generic route wherever a plan must

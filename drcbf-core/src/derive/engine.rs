@@ -322,7 +322,7 @@ impl Engine {
     }
 
     /// Expands `x(t)` once and fills the derivative table of every barrier: by the
-    /// straight-line plan of [`crate::derive::plan`] where one applies, else (and to
+    /// straight-line plan of the crate's `derive::plan` where one applies, else (and to
     /// build the plan, which it then checks) by the generic expansion.
     pub(super) fn expand<Sys: System>(
         &mut self,

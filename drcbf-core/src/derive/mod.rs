@@ -4,7 +4,7 @@
 //!
 //! - [`taylor`]: truncated Taylor series in time whose coefficients are polynomials in the
 //!   estimation errors and the inputs (see (7));
-//! - [`plan`]: the expansion of a declaration traced once into straight-line code and
+//! - `plan` (private): the expansion of a declaration traced once into straight-line code and
 //!   replayed at every state (the generic expansion stays the reference it is checked
 //!   against);
 //! - [`structure`]: each barrier's relative degree (from the dependency graph, raised
@@ -17,7 +17,7 @@
 
 mod engine;
 pub mod error;
-pub mod plan;
+mod plan;
 pub mod split;
 pub mod structure;
 pub mod taylor;

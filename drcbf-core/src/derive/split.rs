@@ -320,7 +320,7 @@ impl<Sys: System> Derivation<Sys> {
     }
 
     /// Whether the evaluations run on the straight-line plan of the expansion (see
-    /// [`crate::derive::plan`]): traced at the first evaluation, kept while the system's
+    /// the crate's `derive::plan`): traced at the first evaluation, kept while the system's
     /// functions make the same calls, and checked against the generic expansion when
     /// traced. Evaluating another instance of the system with other parameters traces a
     /// new plan (which allocates), up to 8 times; the generic expansion then serves for

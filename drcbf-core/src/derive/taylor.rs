@@ -1084,7 +1084,7 @@ macro_rules! on_arena {
 }
 
 /// The coefficient types of the ring: `f64`, and [`Trace`], which records the operations
-/// done on it as straight-line code (see [`crate::derive::plan`]).
+/// done on it as straight-line code (see the crate's `derive::plan`).
 ///
 /// Every operation of the ring is written once over `Coef`; on `f64` each is the plain
 /// arithmetic it was written as.

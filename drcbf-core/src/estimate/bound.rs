@@ -82,7 +82,7 @@ use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
 use crate::estimate::observer::{DisturbanceObserver, Observer, ObserverError, ObserverGains};
-pub use crate::estimate::worst_case::{WorstCaseBound, WorstCaseSettings};
+use crate::estimate::worst_case::WorstCaseBound;
 
 /// Relative margin of the outward rounding of every certified bound (see the module docs,
 /// "Outward rounding"): `1e-12`, about 4,500 units in the last place of `f64`.
@@ -156,7 +156,7 @@ pub enum BoundError {
         /// How far the table got.
         reached: f64,
     },
-    /// A setting of [`WorstCaseSettings`] is out of range.
+    /// A setting of [`crate::estimate::worst_case::WorstCaseSettings`] is out of range.
     #[error("worst-case setting `{field}` = {value} is out of range: {reason}")]
     InvalidSettings {
         /// The field.
@@ -872,7 +872,7 @@ impl<O: Observer> ChannelEstimator<O> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::estimate::worst_case::abs_linear_integral;
+    use crate::estimate::worst_case::{WorstCaseSettings, abs_linear_integral};
     use nalgebra::DVector;
     use proptest::prelude::*;
 

@@ -153,7 +153,8 @@ impl WorstCaseSettings {
 /// beyond the table are in the [module documentation](self).
 ///
 /// ```
-/// use drcbf_core::estimate::bound::{DiagonalizationBound, WorstCaseBound};
+/// use drcbf_core::estimate::bound::DiagonalizationBound;
+/// use drcbf_core::estimate::worst_case::WorstCaseBound;
 /// use drcbf_core::estimate::observer::ObserverGains;
 /// let gains = ObserverGains::from_real_poles(&[-40.0, -60.0])?;
 /// let delta = [4.0, 3.0, 2.0];

@@ -248,7 +248,7 @@ pub trait System {
     /// expressions of the state and these values: the same calls of [`Scalar`], with the
     /// same constants, whenever the values are the same. What `system!` generates does so.
     ///
-    /// The straight-line plan of the expansion ([`crate::derive::plan`]) is then checked
+    /// The straight-line plan of the expansion (the crate's `derive::plan`) is then checked
     /// by comparing the values with the ones it was traced with; otherwise (the default,
     /// `false`) it is checked by probing the functions call by call at every evaluation.
     fn parameter_values(&self, values: &mut [f64]) -> bool {
