@@ -88,6 +88,8 @@ impl MeasurementChecks {
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct CheckState {
     pub(super) settings: MeasurementChecks,
+    /// `settings.is_active()`, read at every step.
+    pub(super) active: bool,
     /// Per state, the declared bound on the disturbance entering it (`+inf`: unbounded).
     pub(super) disturbance: Vec<f64>,
     /// The last accepted measurement and its nominal rate.
@@ -104,6 +106,7 @@ impl CheckState {
     pub(super) fn new(settings: MeasurementChecks, disturbance: Vec<f64>) -> Self {
         let n = disturbance.len();
         CheckState {
+            active: settings.is_active(),
             settings,
             disturbance,
             reference: vec![0.0; n],
