@@ -469,6 +469,47 @@ fn a_signal_that_does_not_fit_the_model_is_refused_by_the_simulation() {
     );
 }
 
+/// Disturbance settings with no source chosen silently built the baseline that ignores
+/// them (a trial of a boat crossed its barrier to -6.7 that way): now the build names the
+/// channel and the three choices; choosing `.nominal()` keeps the baseline on purpose.
+#[test]
+fn disturbance_settings_without_a_source_are_a_build_error() {
+    let err = Controller::builder(Unicycle::default())
+        .barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
+        .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+        .build()
+        .unwrap_err();
+    assert_eq!(err, BuildError::NoSourceChosen { channel: "wy" });
+    let text = err.to_string();
+    assert!(
+        text.starts_with("disturbance `wy` has settings but no source reads them"),
+        "{text}"
+    );
+    for choice in [".observers(..)", ".worst_case()", ".nominal()"] {
+        assert!(text.contains(choice), "{text}");
+    }
+    let chosen = |b: ControllerBuilder<Unicycle>| {
+        b.barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
+            .disturbance(Unicycle::WX, spec(&[0.2, 0.2, 0.2], -20.0))
+            .disturbance(Unicycle::WY, spec(&[0.2, 0.2, 0.2], -20.0))
+            .build()
+    };
+    let ctl = chosen(Controller::builder(Unicycle::default()).nominal()).unwrap();
+    assert_eq!(ctl.estimator().kind(), SourceKind::Nominal);
+    let ctl = chosen(Controller::builder(Unicycle::default()).worst_case()).unwrap();
+    assert_eq!(ctl.estimator().kind(), SourceKind::WorstCase);
+    let ctl =
+        chosen(Controller::builder(Unicycle::default()).observers(ObserverUpdate::Continuous))
+            .unwrap();
+    assert_eq!(ctl.estimator().kind(), SourceKind::Observer);
+    // No settings and no choice: the baseline, as before.
+    let ctl = Controller::builder(Unicycle::default())
+        .barrier(Unicycle::OBSTACLE, &[2.0, 2.0])
+        .build()
+        .unwrap();
+    assert_eq!(ctl.estimator().kind(), SourceKind::Nominal);
+}
+
 /// A second `.disturbance(WX, ..)` silently replaced the first: now the build names the
 /// channel.
 #[test]

@@ -79,7 +79,8 @@ pub struct Recipe {
     pub sys: DynamicSystem,
     pub poles: Vec<(Barrier<DynamicSystem>, Vec<f64>)>,
     pub default_pole: f64,
-    pub source: SourceKind,
+    /// `None`: not chosen (the baseline without disturbance settings, else an error).
+    pub source: Option<SourceKind>,
     pub update: ObserverUpdate,
     pub channels: Vec<(Channel<DynamicSystem>, ChannelSpec)>,
     pub input_bounds: Vec<(Input<DynamicSystem>, f64, f64)>,
@@ -108,9 +109,10 @@ impl Recipe {
             b = b.barrier(*barrier, poles);
         }
         b = match self.source {
-            SourceKind::Nominal => b.nominal(),
-            SourceKind::WorstCase => b.worst_case(),
-            SourceKind::Observer => b.observers(self.update),
+            None => b,
+            Some(SourceKind::Nominal) => b.nominal(),
+            Some(SourceKind::WorstCase) => b.worst_case(),
+            Some(SourceKind::Observer) => b.observers(self.update),
         };
         for (channel, spec) in &self.channels {
             b = b.disturbance(*channel, spec.clone());
@@ -522,9 +524,11 @@ fn parse_qp_settings(obj: &Bound<'_, PyAny>) -> PyResult<QpSettings> {
 ///
 /// - ``barriers={"name": [p_1, ..., p_r]}``: cascade poles per barrier, as many as its
 ///   relative degree (inferred); barriers not given get ``default_pole`` (1.0) at every level;
-/// - ``source``: ``"ignore"`` (default: the disturbance is ignored, the baseline),
+/// - ``source``: ``"ignore"`` (the disturbance is ignored, the baseline),
 ///   ``"worst_case"`` (Assumption-1 worst case, the robust controller) or ``"observers"``
-///   (one disturbance observer per channel: the DRCBF);
+///   (one disturbance observer per channel: the DRCBF); not given, the baseline, unless
+///   ``disturbances`` are given: then a ``BuildError`` asks for the choice (settings that
+///   no source reads are a mistake, not a baseline);
 /// - ``update``: how the observers advance: ``"continuous"`` (default, integrated with the
 ///   plant), ``"zero_order_hold"``, ``"first_order_hold"`` (certified with the channel's
 ///   ``intersample`` bounds), ``"zero_order_hold_uncertified"``, ``"first_order_hold_uncertified"``;
@@ -590,7 +594,7 @@ fn lookup<K: drcbf::model::names::Kind>(
 impl PyController {
     #[new]
     #[pyo3(signature = (
-        system, *, barriers = None, default_pole = DEFAULT_CASCADE_POLE, source = "ignore",
+        system, *, barriers = None, default_pole = DEFAULT_CASCADE_POLE, source = None,
         update = "continuous", disturbances = None, input_bounds = None,
         sample_time = DEFAULT_SAMPLE_TIME, clf = None, slack_weight = None, fallback = "safest",
         qp_backend = "auto", qp_settings = None
@@ -600,7 +604,7 @@ impl PyController {
         system: PyRef<'_, PySystem>,
         barriers: Option<&Bound<'_, PyAny>>,
         default_pole: f64,
-        source: &str,
+        source: Option<&str>,
         update: &str,
         disturbances: Option<&Bound<'_, PyAny>>,
         input_bounds: Option<&Bound<'_, PyAny>>,
@@ -619,15 +623,19 @@ impl PyController {
                 poles.push((barrier, vector(&p, &format!("barriers[{name}]"), None)?));
             }
         }
-        let source = choice(
-            source,
-            "source",
-            &[
-                (&["ignore", "nominal"], SourceKind::Nominal),
-                (&["worst_case"], SourceKind::WorstCase),
-                (&["observers", "observer"], SourceKind::Observer),
-            ],
-        )?;
+        let source = source
+            .map(|source| {
+                choice(
+                    source,
+                    "source",
+                    &[
+                        (&["ignore", "nominal"], SourceKind::Nominal),
+                        (&["worst_case"], SourceKind::WorstCase),
+                        (&["observers", "observer"], SourceKind::Observer),
+                    ],
+                )
+            })
+            .transpose()?;
         let update = choice(
             update,
             "update",
@@ -865,7 +873,7 @@ impl PyController {
     /// The source of disturbance information: ``"ignore"``, ``"worst_case"`` or ``"observers"``.
     #[getter]
     fn source(&self) -> &'static str {
-        source_name(self.recipe.source)
+        source_name(self.recipe.source.unwrap_or(SourceKind::Nominal))
     }
 
     /// The fallback rule: ``"safest"``, ``"hold_last"`` or ``"error"``.
@@ -981,12 +989,12 @@ impl PyController {
         let mut out = format!(
             "Controller({}: source {}, sample_time {} s, fallback {}, qp_backend {})\n",
             model.name,
-            source_name(r.source),
+            source_name(r.source.unwrap_or(SourceKind::Nominal)),
             r.sample_time,
             fallback_name(r.fallback),
             backend_name(r.backend)
         );
-        if r.source == SourceKind::Observer {
+        if r.source == Some(SourceKind::Observer) {
             out += &format!("  observers: {}\n", update_name(r.update));
         }
         out += &format!("  parameters: {}\n", parameter_text(&sys));

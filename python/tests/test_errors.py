@@ -161,6 +161,7 @@ def wind():
         ({"sample_time": math.nan}, "NotPositive", "`sample_time`"),
         ({"default_pole": 0.0}, "NotPositive", "`default_pole`"),
         ({"source": "observers"}, "Estimate", "disturbance `wx`"),
+        ({"disturbances": {"wx": wind(), "wy": wind()}}, "NoSourceChosen", "disturbance `wx` has settings but no source reads them"),
         ({"source": "worst_case", "disturbances": {"wx": [0.2], "wy": [0.2, 0.2]}}, "Estimate", "disturbance `wx`"),
         ({"source": "observers", "disturbances": {"wx": {"bounds": [0.2, -1.0, 0.2]}, "wy": wind()}}, "Estimate", "delta_1 = -1"),
         ({"input_bounds": {"omega": (3.0, -3.0)}}, "InputInterval", "input_bounds[omega]"),

@@ -189,7 +189,7 @@ class Controller:
         *,
         barriers: Optional[Mapping[str, Sequence[float]]] = None,
         default_pole: float = 1.0,
-        source: Source = "ignore",
+        source: Optional[Source] = None,
         update: Update = "continuous",
         disturbances: Optional[Mapping[str, Union[Sequence[float], Mapping[str, Any]]]] = None,
         input_bounds: Optional[Mapping[str, tuple[Optional[float], Optional[float]]]] = None,

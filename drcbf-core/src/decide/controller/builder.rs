@@ -49,7 +49,7 @@ pub const DEFAULT_INPUT_RANGE: f64 = 1e4;
 /// | setting | default |
 /// |---|---|
 /// | cascade poles of a barrier | [`DEFAULT_CASCADE_POLE`] at every level (relative degree inferred) |
-/// | source of disturbance information | nominal (the disturbance is ignored) |
+/// | source of disturbance information | nominal (the disturbance is ignored); must be chosen when disturbance settings are given ([`BuildError::NoSourceChosen`]) |
 /// | observer of a channel | order the barriers need, [`crate::estimate::ObserverDesign::Bandwidth`] |
 /// | objective | [`Objective::SafetyFilter`] |
 /// | input bounds | none |
@@ -65,6 +65,8 @@ pub struct ControllerBuilder<Sys: System> {
     poles: Vec<Option<Vec<f64>>>,
     default_pole: f64,
     kind: SourceKind,
+    /// Whether `nominal`, `worst_case` or `observers` chose the source.
+    source_chosen: bool,
     update: ObserverUpdate,
     channels: Vec<Option<ChannelSpec>>,
     /// The first channel whose settings were given twice.
@@ -93,6 +95,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
             poles: vec![None; model.barriers.len()],
             default_pole: DEFAULT_CASCADE_POLE,
             kind: SourceKind::Nominal,
+            source_chosen: false,
             update: ObserverUpdate::default(),
             channels: vec![None; model.disturbances.len()],
             repeated_channel: None,
@@ -130,12 +133,14 @@ impl<Sys: System> ControllerBuilder<Sys> {
     /// Ignore the disturbance (the baseline of \[5\]).
     pub fn nominal(mut self) -> Self {
         self.kind = SourceKind::Nominal;
+        self.source_chosen = true;
         self
     }
 
     /// The Assumption-1 worst case of every channel (the robust controller of \[14\]).
     pub fn worst_case(mut self) -> Self {
         self.kind = SourceKind::WorstCase;
+        self.source_chosen = true;
         self
     }
 
@@ -143,13 +148,17 @@ impl<Sys: System> ControllerBuilder<Sys> {
     /// `update` says.
     pub fn observers(mut self, update: ObserverUpdate) -> Self {
         self.kind = SourceKind::Observer;
+        self.source_chosen = true;
         self.update = update;
         self
     }
 
     /// The settings of one disturbance channel: its Assumption-1 bounds, its observer, its
     /// bound method. Once per channel: a second call for the same channel makes
-    /// [`Self::build`] fail with [`BuildError::DuplicateDisturbance`].
+    /// [`Self::build`] fail with [`BuildError::DuplicateDisturbance`]. Settings are read
+    /// by the source chosen with [`Self::observers`] or [`Self::worst_case`]; given with
+    /// no source chosen, [`Self::build`] fails with [`BuildError::NoSourceChosen`] rather
+    /// than build the baseline that ignores them ([`Self::nominal`] chooses it).
     pub fn disturbance(mut self, channel: Channel<Sys>, spec: ChannelSpec) -> Self {
         if let Some(slot) = self.channels.get_mut(channel.index()) {
             if slot.is_some() && self.repeated_channel.is_none() {
@@ -309,6 +318,13 @@ impl<Sys: System> ControllerBuilder<Sys> {
         let m = model.input_dim();
         if let Some(c) = self.repeated_channel {
             return Err(BuildError::DuplicateDisturbance {
+                channel: model.disturbances[c].name,
+            });
+        }
+        if !self.source_chosen
+            && let Some(c) = self.channels.iter().position(Option::is_some)
+        {
+            return Err(BuildError::NoSourceChosen {
                 channel: model.disturbances[c].name,
             });
         }

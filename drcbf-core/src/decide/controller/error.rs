@@ -147,6 +147,15 @@ pub enum BuildError {
         /// The channel.
         channel: &'static str,
     },
+    /// Disturbance settings were given but no source of disturbance information was
+    /// chosen: the build would otherwise be the baseline that ignores them.
+    #[error(
+        "disturbance `{channel}` has settings but no source reads them: choose          `.observers(..)` (the DRCBF) or `.worst_case()` (the robust controller), or          `.nominal()` to ignore the disturbance"
+    )]
+    NoSourceChosen {
+        /// The first channel with settings.
+        channel: &'static str,
+    },
     /// [`super::OnAlarm::WorstCase`] needs the alarm bounds of every observed channel
     /// ([`super::ControllerBuilder::alarm_bounds`]).
     #[error(

@@ -493,7 +493,7 @@ impl<Sys: System> Controller<Sys> {
         }
         let missed = self.check_time(t)?;
         check_state(self.sys.model(), x)?;
-        if self.checks.settings.is_active() {
+        if self.checks.active {
             self.check_measurement(t, x)?;
         }
         if self.estimator.is_sampled() {
@@ -587,7 +587,7 @@ impl<Sys: System> Controller<Sys> {
     /// measurement checks.
     fn accept_measurement(&mut self, x: &[f64]) {
         let c = &mut self.checks;
-        if !c.settings.is_active() {
+        if !c.active {
             return;
         }
         c.reference.copy_from_slice(x);
