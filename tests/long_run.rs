@@ -36,19 +36,8 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-drcbf::system! {
-    /// A cart pushed by a bounded force, a wall at `p = 1`.
-    pub struct Cart {
-        states { p, v }
-        inputs { a }
-        disturbances { w -> p }
-        dynamics {
-            dot(p) = v + w;
-            dot(v) = a;
-        }
-        barriers { wall = 1.0 - p; }
-    }
-}
+mod cart;
+use cart::Cart;
 
 #[test]
 fn a_million_steps_without_nan_allocation_or_time_drift() {

@@ -11,19 +11,8 @@ use drcbf::prelude::*;
 use drcbf::robots::uav::{self, Parameters, Timing, Uav, Wind};
 use drcbf::simulate::SimError;
 
-drcbf::system! {
-    /// A cart pushed by a wind on its position, a wall at `p = 1`.
-    pub struct Cart {
-        states { p, v }
-        inputs { a }
-        disturbances { w -> p }
-        dynamics {
-            dot(p) = v + w;
-            dot(v) = a;
-        }
-        barriers { wall = 1.0 - p; }
-    }
-}
+mod cart;
+use cart::Cart;
 
 /// Declared `|w|, |w'|, |w''| <= 0.3`; the wind blows at 0.6.
 const DELTA: [f64; 3] = [0.3, 0.3, 0.3];

@@ -7,19 +7,8 @@ use drcbf::decide::controller::ControlError;
 use drcbf::estimate::sampled::Intersample;
 use drcbf::prelude::*;
 
-drcbf::system! {
-    /// A cart pushed by a bounded force, a wall at `p = 1`.
-    pub struct Cart {
-        states { p, v }
-        inputs { a }
-        disturbances { w -> p }
-        dynamics {
-            dot(p) = v + w;
-            dot(v) = a;
-        }
-        barriers { wall = 1.0 - p; }
-    }
-}
+mod cart;
+use cart::Cart;
 
 const T: f64 = 1e-3;
 
