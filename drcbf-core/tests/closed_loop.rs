@@ -1,5 +1,5 @@
 //! Closed-loop behaviour of the controller on an unmatched-disturbance system: the
-//! three sources of §2.9, Theorem 1 along the run, Theorem 2's start check, typed errors.
+//! three sources of disturbance information (`SourceKind`), Theorem 1 along the run, Theorem 2's start check, typed errors.
 
 mod common;
 

@@ -30,7 +30,7 @@
 //! ## A barrier whose input gain vanishes at its relative degree
 //!
 //! The relative degree of a barrier is fixed at the first order at which any input
-//! appears (§2.2 of the design notes). The plain lateral barrier of the quadrotor,
+//! appears ([`crate::derive::BarrierStructure`]). The plain lateral barrier of the quadrotor,
 //! `y_max - y`, sees the thrust at order 2 with gain `sin(th) / m`, zero at level
 //! attitude, and the torque only at order 4; the library does not fall back on the
 //! order-4 row where the order-2 gain vanishes. It reports the loss instead: at such a

@@ -18,7 +18,7 @@
 //! where `D` selects the disturbed channels (only there can `d` act, so the ISS term is
 //! the squared norm of the gradient's components on those channels; it equals the
 //! paper's `|dV/dx|^2` when every channel is disturbed). The disturbance term follows the
-//! source of §2.9: none for the nominal source, the worst case `|dV/dx D| delta_0` for
+//! source of disturbance information ([`crate::estimate::SourceKind`]): none for the nominal source, the worst case `|dV/dx D| delta_0` for
 //! the worst-case source, the estimate plus the ISS term for the observer source.
 
 use crate::System;

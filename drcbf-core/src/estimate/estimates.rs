@@ -53,7 +53,7 @@ pub struct EstimatesSizeError {
 }
 
 /// Disturbance estimates `y_hat_{c,j}` and error bounds `eps_{c,j}` per channel `c` and
-/// derivative order `j`: what a source of disturbance information (§2.9) provides.
+/// derivative order `j`: what a source of disturbance information ([`SourceKind`]) provides.
 ///
 /// ```
 /// use drcbf_core::estimate::Estimates;

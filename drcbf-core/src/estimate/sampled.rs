@@ -47,8 +47,8 @@
 //! | first order | `u (T - u) / 2`        | `sup |nu_i'| + delta_1` (bounds `|x_i''|`) | `sup |nu_i''|` |
 //!
 //! (ZOH: mean value theorem; FOH: the linear interpolation error `s (T - s) / 2 sup |f''|`
-//! of a function that is `C^2` on the closed sample). This is the recursion of DESIGN
-//! §2.10, and `|delta_k| <= sum_(j<k) |Phi^j| r_bar` follows. A tighter bound comes from
+//! of a function that is `C^2` on the closed sample). Unrolling the recursion above
+//! gives `|delta_k| <= sum_(j<k) |Phi^j| r_bar`. A tighter bound comes from
 //! unrolling the recursion before taking moduli: with `Phi^m e^(A_bar u) = e^(A_bar (m T +
 //! u))`,
 //!

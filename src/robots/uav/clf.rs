@@ -1,4 +1,4 @@
-//! The path-following CLF of Section IV-A, (25)-(28), for the three sources of §2.9.
+//! The path-following CLF of Section IV-A, (25)-(28), for the three sources of disturbance information (`SourceKind`).
 //!
 //! With the patrol path `p^c(theta)` of (22) and the states `(p_x, p_y, psi, theta_1,
 //! theta_2)` of (23), the path-following errors are
