@@ -8,19 +8,20 @@ use drcbf::decide::controller::Controller;
 use drcbf::estimate::ObserverUpdate;
 use drcbf::robots::uav::{self, Timing, Uav};
 use drcbf::verify::uav::UavScenario;
-use drcbf::verify::{Campaign, CaseTiming, FaultKind, FaultPlan, Rng, Scenario, SinusoidSum};
+use drcbf::verify::{
+    Campaign, CaseTiming, FaultKind, FaultPlan, FaultSummary, Rng, Scenario, SinusoidSum,
+};
 
-#[test]
-fn every_injected_fault_is_reported_and_no_run_panics() {
-    let scenario = UavScenario::default();
+/// `runs` 1.5 s runs of `scenario` with `plan`'s faults, base seed `seed`; the summary is
+/// printed (with each run's first spurious report), and no run panicked.
+fn run_faults<S: Scenario>(scenario: &S, plan: &FaultPlan, runs: usize, seed: u64) -> FaultSummary {
     let timing = CaseTiming {
         horizon: 1.5,
-        ..scenario.timing
+        ..scenario.timing()
     };
-    let runs = 1000;
-    let summary = Campaign::new(runs, 20)
+    let summary = Campaign::new(runs, seed)
         .timing(timing)
-        .run_faults(&scenario, &FaultPlan::uav())
+        .run_faults(scenario, plan)
         .expect("runs");
     eprintln!("{summary}");
     for o in &summary.outcomes {
@@ -29,6 +30,13 @@ fn every_injected_fault_is_reported_and_no_run_panics() {
         }
     }
     assert_eq!(summary.panics, 0);
+    summary
+}
+
+#[test]
+fn every_injected_fault_is_reported_and_no_run_panics() {
+    let runs = 1000;
+    let summary = run_faults(&UavScenario::default(), &FaultPlan::uav(), runs, 20);
     assert!(summary.failures.is_empty(), "{:?}", summary.failures);
     assert_eq!(summary.outcomes.len(), runs);
     for kind in FaultKind::ALL {
@@ -50,20 +58,10 @@ fn every_injected_fault_is_reported_and_no_run_panics() {
 /// counts it as not reported. The stuck sensor is still reported by the stuck check.
 #[test]
 fn a_fault_the_checks_cannot_see_is_counted_as_not_reported() {
-    let scenario = UavScenario::default();
-    let timing = CaseTiming {
-        horizon: 1.5,
-        ..scenario.timing
-    };
     let mut plan = FaultPlan::uav();
     plan.checks.max_jump.clear();
     let runs = 100;
-    let summary = Campaign::new(runs, 21)
-        .timing(timing)
-        .run_faults(&scenario, &plan)
-        .expect("runs");
-    eprintln!("{summary}");
-    assert_eq!(summary.panics, 0);
+    let summary = run_faults(&UavScenario::default(), &plan, runs, 21);
     assert_eq!(summary.reported.of(FaultKind::Stuck), runs);
     let spikes = summary.reported.of(FaultKind::Spike);
     assert!(spikes > 0 && spikes < runs, "{spikes} spikes reported");
@@ -120,23 +118,13 @@ impl Scenario for SampledUav {
 /// every fault is still reported, without panics or unexplained errors.
 #[test]
 fn sampled_observers_report_a_dropped_sample_and_carry_on_after_a_restart() {
-    let scenario = SampledUav(UavScenario::default());
-    let timing = CaseTiming {
-        horizon: 1.5,
-        ..scenario.timing()
-    };
     let runs = 100;
-    let summary = Campaign::new(runs, 22)
-        .timing(timing)
-        .run_faults(&scenario, &FaultPlan::uav())
-        .expect("runs");
-    eprintln!("{summary}");
-    for o in &summary.outcomes {
-        if let Some(s) = &o.first_spurious {
-            eprintln!("run {}: {s}", o.index);
-        }
-    }
-    assert_eq!(summary.panics, 0);
+    let summary = run_faults(
+        &SampledUav(UavScenario::default()),
+        &FaultPlan::uav(),
+        runs,
+        22,
+    );
     assert!(summary.failures.is_empty(), "{:?}", summary.failures);
     for kind in FaultKind::ALL {
         assert_eq!(summary.reported.of(kind), runs, "{kind} reported");
