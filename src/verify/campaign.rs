@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use super::rng::Rng;
 use super::{CaseTiming, RunOutcome, Scenario, VerifyError};
+use crate::decide::controller::Controller;
 
 /// The slice `K/N` of a campaign: the runs with `index % N == K`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -560,6 +561,25 @@ impl Campaign {
         self.threads.unwrap_or(0)
     }
 
+    /// The timing the runs of `scenario` use, validated, and a controller of `scenario`
+    /// built at its sample time (so that a scenario that cannot be built fails before
+    /// any run).
+    pub(super) fn checked_setup<S: Scenario>(
+        &self,
+        scenario: &S,
+    ) -> Result<(CaseTiming, Controller<S::System>), VerifyError> {
+        let timing = self.timing_for(scenario);
+        timing.validate()?;
+        let controller =
+            scenario
+                .controller(timing.sample_time)
+                .map_err(|source| VerifyError::Setup {
+                    scenario: scenario.name(),
+                    source,
+                })?;
+        Ok((timing, controller))
+    }
+
     /// The timing the runs of `scenario` use.
     pub fn timing_for<S: Scenario>(&self, scenario: &S) -> CaseTiming {
         self.timing.unwrap_or_else(|| scenario.timing())
@@ -595,14 +615,7 @@ impl Campaign {
                 reason: "at least one thread".into(),
             });
         }
-        let timing = self.timing_for(scenario);
-        timing.validate()?;
-        scenario
-            .controller(timing.sample_time)
-            .map_err(|source| VerifyError::Setup {
-                scenario: scenario.name(),
-                source,
-            })?;
+        let (timing, _) = self.checked_setup(scenario)?;
         let indices: Vec<usize> = shard.runs(self.runs).collect();
         let total = indices.len();
         let pool = rayon::ThreadPoolBuilder::new()

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use crate::System;
 use crate::decide::controller::{ControlError, MeasurementChecks, StepResult, StepStatus};
 use crate::estimate::ContinuousState;
-use crate::simulate::{DisturbanceSignal, Policy};
+use crate::simulate::{DisturbanceSignal, Plant, Policy};
 
 use super::rng::Rng;
 use super::{Campaign, CaseTiming, RunError, Scenario, VerifyError};
@@ -298,15 +298,7 @@ impl Campaign {
         scenario: &S,
         plan: &FaultPlan,
     ) -> Result<FaultSummary, VerifyError> {
-        let timing = self.timing_for(scenario);
-        timing.validate()?;
-        let mut probe =
-            scenario
-                .controller(timing.sample_time)
-                .map_err(|source| VerifyError::Setup {
-                    scenario: scenario.name(),
-                    source,
-                })?;
+        let (timing, mut probe) = self.checked_setup(scenario)?;
         let n = probe.system().model().state_dim();
         if plan.spike.len() != n {
             return Err(VerifyError::Setting {
@@ -473,12 +465,7 @@ fn faulty_run<S: Scenario>(
     ctl.estimator()
         .continuous_state(&mut y[n..])
         .map_err(|e| e.to_string())?;
-    let mut plant = Integrator::new(
-        n,
-        q,
-        model.disturbances.len() * orders,
-        model.input_entries.len(),
-    );
+    let mut plant = Plant::for_controller(&ctl, orders);
     let (mut xm, mut stuck_value) = (vec![0.0; n], vec![0.0; n]);
     let (mut u, mut u_ref) = (vec![0.0; m], vec![0.0; m]);
     let watch = |x: &[f64], min: &mut f64| {
@@ -553,7 +540,11 @@ fn faulty_run<S: Scenario>(
                     for &a in &ended {
                         recovered[a] = true;
                     }
-                    for (o, (m, x)) in plant.offset.iter_mut().zip(xm.iter().zip(&y[..n])) {
+                    for (o, (m, x)) in plant
+                        .measurement_error()
+                        .iter_mut()
+                        .zip(xm.iter().zip(&y[..n]))
+                    {
                         *o = m - x;
                     }
                     last_ok = Some(k);
@@ -619,100 +610,4 @@ fn faulty_run<S: Scenario>(
     }
     out.violated = out.min_barrier < 0.0;
     Ok(out)
-}
-
-/// RK4 of the plant and the continuous observers, the observers reading the state with
-/// the measurement error of the last accepted sample.
-struct Integrator {
-    n: usize,
-    k: [Vec<f64>; 4],
-    stage: Vec<f64>,
-    rate: Vec<f64>,
-    scratch: Vec<f64>,
-    dist: Vec<f64>,
-    offset: Vec<f64>,
-    seen: Vec<f64>,
-}
-
-impl Integrator {
-    fn new(n: usize, q: usize, dist: usize, entries: usize) -> Self {
-        let z = vec![0.0; n + q];
-        Integrator {
-            n,
-            k: [z.clone(), z.clone(), z.clone(), z.clone()],
-            stage: z,
-            rate: vec![0.0; n],
-            scratch: vec![0.0; entries],
-            dist: vec![0.0; dist],
-            offset: vec![0.0; n],
-            seen: vec![0.0; n],
-        }
-    }
-
-    fn rate<Sys: System>(
-        &mut self,
-        ctl: &crate::decide::controller::Controller<Sys>,
-        signal: &dyn DisturbanceSignal,
-        t: f64,
-        u: &[f64],
-        y: &[f64],
-        out: &mut [f64],
-    ) -> Result<(), crate::estimate::EstimateError> {
-        let n = self.n;
-        let model = *ctl.system().model();
-        ctl.system()
-            .nominal_rate(&y[..n], u, &mut self.rate, &mut self.scratch);
-        if y.len() > n {
-            let (x, xi) = y.split_at(n);
-            for ((s, x), o) in self.seen.iter_mut().zip(x).zip(&self.offset) {
-                *s = x + o;
-            }
-            ctl.estimator()
-                .continuous_rate(&self.seen, &self.rate, xi, &mut out[n..])?;
-        }
-        signal.evaluate(t, &mut self.dist);
-        let orders = (self.dist.len() / model.disturbances.len().max(1)).max(1);
-        for (c, d) in model.disturbances.iter().enumerate() {
-            if let Some(w) = self.dist.get(c * orders) {
-                self.rate[d.state] += w;
-            }
-        }
-        out[..n].copy_from_slice(&self.rate);
-        Ok(())
-    }
-
-    fn rk4<Sys: System>(
-        &mut self,
-        ctl: &crate::decide::controller::Controller<Sys>,
-        signal: &dyn DisturbanceSignal,
-        t: f64,
-        h: f64,
-        u: &[f64],
-        y: &mut [f64],
-    ) -> Result<(), crate::estimate::EstimateError> {
-        let mut k = core::mem::take(&mut self.k);
-        let mut stage = core::mem::take(&mut self.stage);
-        let result = (|| {
-            self.rate(ctl, signal, t, u, y, &mut k[0])?;
-            for (s, (yi, ki)) in stage.iter_mut().zip(y.iter().zip(&k[0])) {
-                *s = yi + 0.5 * h * ki;
-            }
-            self.rate(ctl, signal, t + 0.5 * h, u, &stage, &mut k[1])?;
-            for (s, (yi, ki)) in stage.iter_mut().zip(y.iter().zip(&k[1])) {
-                *s = yi + 0.5 * h * ki;
-            }
-            self.rate(ctl, signal, t + 0.5 * h, u, &stage, &mut k[2])?;
-            for (s, (yi, ki)) in stage.iter_mut().zip(y.iter().zip(&k[2])) {
-                *s = yi + h * ki;
-            }
-            self.rate(ctl, signal, t + h, u, &stage, &mut k[3])?;
-            for (i, yi) in y.iter_mut().enumerate() {
-                *yi += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-            }
-            Ok(())
-        })();
-        self.k = k;
-        self.stage = stage;
-        result
-    }
 }

@@ -416,8 +416,11 @@ fn run<Sys: System>(
     }
     Ok(record)
 }
-/// Scratch of the RK4 integrator of the augmented plant.
-struct Plant {
+/// The RK4 integrator of the augmented plant `[x; xi]`: the plant `x' = f + g u + d(t)`
+/// and the continuous observers, which read `x` plus a measurement error
+/// ([`Plant::measurement_error`]). [`simulate`] runs on it; a runner that steps the plant
+/// itself (the lab's fault campaign) uses the same one. Allocates nothing per step.
+pub struct Plant {
     n: usize,
     k: [Vec<f64>; 4],
     stage: Vec<f64>,
@@ -433,6 +436,19 @@ struct Plant {
 }
 
 impl Plant {
+    /// The integrator for `controller`'s system and continuous observers, with a signal of
+    /// `orders` derivative orders per channel.
+    pub fn for_controller<Sys: System>(controller: &Controller<Sys>, orders: usize) -> Self {
+        let model = *controller.system().model();
+        Plant::new(
+            model.state_dim(),
+            controller.estimator().continuous_dim(),
+            model.disturbances.len(),
+            orders.max(1),
+            model.input_entries.len(),
+        )
+    }
+
     fn new(n: usize, q: usize, channels: usize, orders: usize, entries: usize) -> Self {
         let z = vec![0.0; n + q];
         Plant {
@@ -448,10 +464,16 @@ impl Plant {
         }
     }
 
+    /// The measurement error `measured - true` the observers read the state with (one
+    /// entry per state; zero at construction).
+    pub fn measurement_error(&mut self) -> &mut [f64] {
+        &mut self.offset
+    }
+
     /// `[x; xi]' = [f + g u + d(t); observer rate]` into `out`.
     fn rate<Sys: System>(
         &mut self,
-        controller: &mut Controller<Sys>,
+        controller: &Controller<Sys>,
         signal: &dyn DisturbanceSignal,
         t: f64,
         u: &[f64],
@@ -482,9 +504,14 @@ impl Plant {
         Ok(())
     }
 
-    fn rk4<Sys: System>(
+    /// One RK4 step of length `h` from `t` of the augmented state `y = [x; xi]` under the
+    /// held input `u`.
+    ///
+    /// # Errors
+    /// [`SimError::Estimate`] when the observers' rate cannot be evaluated.
+    pub fn rk4<Sys: System>(
         &mut self,
-        controller: &mut Controller<Sys>,
+        controller: &Controller<Sys>,
         signal: &dyn DisturbanceSignal,
         t: f64,
         h: f64,
