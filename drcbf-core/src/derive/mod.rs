@@ -10,6 +10,8 @@
 //! - [`structure`]: each barrier's relative degree (from the dependency graph, raised
 //!   where the input terms cancel in the expansion), the disturbance derivatives it needs
 //!   and the degrees of its `beta_i`;
+//! - [`extension`]: the integrator counts of a dynamic extension
+//!   ([`crate::model::Extended`]) that make the chosen inputs act in each barrier;
 //! - [`split`]: the split `alpha_i`, `beta_i`, `beta_u`, `Gamma_i` of (7) and (19) at a
 //!   state, from one expansion shared by all barriers;
 //! - [`error`]: construction-time ([`ModelError`], [`StructureError`]) and
@@ -20,6 +22,7 @@ mod elementary;
 pub mod enclose;
 mod engine;
 pub mod error;
+pub mod extension;
 mod plan;
 pub mod split;
 pub mod structure;
@@ -28,5 +31,8 @@ pub mod taylor;
 pub use derivation::Derivation;
 pub use enclose::SplitEnclosure;
 pub use error::{DeriveError, EvaluationError, ModelError, StructureError};
+pub use extension::{
+    BarrierExtension, DEFAULT_ADDED_POLE, DEFAULT_KAPPA, Extension, ExtensionError, ExtensionReport,
+};
 pub use split::Split;
 pub use structure::{AUTHORITY_THRESHOLD, BarrierStructure};

@@ -247,6 +247,10 @@ impl<Sys: System> System for Frozen<'_, Sys> {
         self.sys.lyapunov(&z[..self.sys.model().state_dim()])
     }
 
+    fn hard_barriers(&self) -> &[usize] {
+        self.sys.hard_barriers()
+    }
+
     /// `Sys`'s: the frozen functions are fixed compositions of `Sys`'s.
     fn parameter_values(&self, values: &mut [f64]) -> bool {
         self.sys.parameter_values(values)

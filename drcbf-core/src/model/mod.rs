@@ -10,6 +10,7 @@
 //! of [`crate::derive::taylor`].
 
 pub mod dynamic;
+pub mod extended;
 pub mod frozen;
 pub mod interval;
 pub mod names;
@@ -17,6 +18,7 @@ pub mod scalar;
 pub mod system;
 
 pub use dynamic::DynamicSystem;
+pub use extended::{Extended, ExtendedError};
 pub use frozen::Frozen;
 pub use interval::{Interval, Slope};
 pub use names::{Barrier, Channel, Input, Name, NameError, State};

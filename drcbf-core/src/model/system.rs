@@ -279,6 +279,14 @@ pub trait System {
         None
     }
 
+    /// The barriers whose rows a fallback never relaxes: barriers of states the controller
+    /// owns exactly, such as the bounds of an extended input
+    /// ([`crate::model::Extended`]), whose rows hold whenever the QP's input bounds allow
+    /// them. A declaration has none (the default).
+    fn hard_barriers(&self) -> &[usize] {
+        &[]
+    }
+
     /// Writes the values of the parameters into `values` (in the order of
     /// [`Model::parameters`]) and returns `true` if the functions of the system are fixed
     /// expressions of the state and these values: the same calls of [`Scalar`], with the

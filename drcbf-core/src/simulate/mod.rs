@@ -15,10 +15,12 @@
 //! ([`SimSettings::policy`]), and the true state or a [`Measurement`] of it
 //! ([`SimSettings::measurement`], e.g. [`UniformNoise`]).
 
+mod extended;
 mod measure;
 mod record;
 mod signal;
 
+pub use extended::ExtendedPolicy;
 pub use measure::{Exact, InwardNoise, Measurement, UniformNoise};
 pub use record::{Flags, Record, Sample, Values};
 pub use signal::{DisturbanceSignal, NoDisturbance, Policy, Sinusoids, WaveSum};

@@ -75,6 +75,8 @@ pub struct ControllerBuilder<Sys: System> {
     repeated_channel: Option<usize>,
     objective: Objective<Sys>,
     input_bounds: Vec<Option<(f64, f64)>>,
+    /// Per input: its cost weight, if set.
+    input_weights: Vec<Option<f64>>,
     sample_time: f64,
     fallback: Fallback,
     on_alarm: OnAlarm,
@@ -109,6 +111,7 @@ impl<Sys: System> ControllerBuilder<Sys> {
             repeated_channel: None,
             objective: Objective::SafetyFilter,
             input_bounds: vec![None; model.input_dim()],
+            input_weights: vec![None; model.input_dim()],
             sample_time: DEFAULT_SAMPLE_TIME,
             fallback: Fallback::Safest,
             on_alarm: OnAlarm::Continue,
@@ -192,6 +195,21 @@ impl<Sys: System> ControllerBuilder<Sys> {
     /// A safety filter of a reference input (no CLF).
     pub fn safety_filter(mut self) -> Self {
         self.objective = Objective::SafetyFilter;
+        self
+    }
+
+    /// The cost weight `w` of `input` in the objective: the QP minimises
+    /// `1/2 sum_j w_j (u_j - u_ref_j)^2` (+ the slack's term). Default 1 for every input.
+    /// A larger weight makes the filter change that input less and the others more: with
+    /// a dynamic extension ([`crate::model::Extended`]) it decides braking against
+    /// steering (see [`crate::derive::Extension`]). The weight is in the inverse square
+    /// of the input's unit (`v_j` of an extended input is `u_j` per second^`k_j`). A weight
+    /// that is not finite and positive makes [`Self::build`] fail with
+    /// [`BuildError::InputWeight`].
+    pub fn input_weight(mut self, input: Input<Sys>, weight: f64) -> Self {
+        if let Some(slot) = self.input_weights.get_mut(input.index()) {
+            *slot = Some(weight);
+        }
         self
     }
 
@@ -564,7 +582,33 @@ impl<Sys: System> ControllerBuilder<Sys> {
         let mut make = self.solver.unwrap_or_else(|| {
             Box::new(move |n_vars, n_rows| make_solver(backend, n_vars, n_rows, qp))
         });
-        let problem = Problem::new(model, slack_weight, bounded, robust, &mut make)?;
+        let mut weights = vec![1.0; m];
+        for (j, w) in self.input_weights.iter().enumerate() {
+            if let Some(w) = *w {
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(BuildError::InputWeight {
+                        input: model.inputs[j],
+                        value: w,
+                    });
+                }
+                weights[j] = w;
+            }
+        }
+        let mut hard = vec![false; model.barriers.len()];
+        for &k in self.sys.hard_barriers() {
+            if let Some(h) = hard.get_mut(k) {
+                *h = true;
+            }
+        }
+        let problem = Problem::new(
+            model,
+            slack_weight,
+            bounded,
+            robust,
+            weights,
+            hard,
+            &mut make,
+        )?;
         let result = StepResult {
             t: 0.0,
             u: vec![0.0; m],

@@ -140,6 +140,15 @@ pub enum BuildError {
         /// above it"` or `"upper = -inf: no finite input is below it"`.
         reason: &'static str,
     },
+    /// An input's cost weight ([`super::ControllerBuilder::input_weight`]) is not finite
+    /// and positive.
+    #[error("input_weight[{input}]: {value} must be finite and > 0")]
+    InputWeight {
+        /// The input.
+        input: &'static str,
+        /// The weight given.
+        value: f64,
+    },
     /// The settings of one disturbance channel were given twice
     /// ([`super::ControllerBuilder::disturbance`]); the second would silently replace the
     /// first.

@@ -51,6 +51,10 @@ pub(super) struct Problem {
     robust: bool,
     /// Inputs with bounds, in input order, with their bounds.
     bounded: Vec<(usize, f64, f64)>,
+    /// The cost weight of each input.
+    weights: Vec<f64>,
+    /// Per barrier: never relaxed by the safest-input QP ([`crate::System::hard_barriers`]).
+    hard: Vec<bool>,
     solver: Box<dyn QpSolver>,
     data: QpData,
     z: Vec<f64>,
@@ -78,12 +82,15 @@ fn checked(
 
 impl Problem {
     /// `slack_weight`: `Some(m)` with a CLF row, `None` for the safety filter; `robust`:
-    /// measurement-robust rows (auxiliary variables).
+    /// measurement-robust rows (auxiliary variables); `weights`: the cost weight of each
+    /// input; `hard`: per barrier, whether the safest-input QP keeps its row unrelaxed.
     pub(super) fn new(
         model: Model,
         slack_weight: Option<f64>,
         bounded: Vec<(usize, f64, f64)>,
         robust: bool,
+        weights: Vec<f64>,
+        hard: Vec<bool>,
         make: &mut SolverFactory,
     ) -> Result<Self, BuildError> {
         let (m, p) = (model.input_dim(), model.barriers.len());
@@ -95,6 +102,7 @@ impl Problem {
         let solver = checked(make(n_vars, n_rows)?, "QP", (n_vars, n_rows))?;
         let mut data = QpData::new(n_vars, n_rows)?;
         let mut diag = vec![1.0; n_vars];
+        diag[..m].copy_from_slice(&weights);
         if let Some(w) = slack_weight {
             diag[m] = w;
         }
@@ -119,6 +127,8 @@ impl Problem {
             clf,
             robust,
             bounded,
+            weights,
+            hard,
             solver,
             data,
             z: vec![0.0; n_vars],
@@ -207,8 +217,8 @@ impl Problem {
         let linear = self.data.linear_mut();
         linear.iter_mut().for_each(|v| *v = 0.0);
         if let Some(u_ref) = u_ref {
-            for (dst, src) in linear.iter_mut().zip(u_ref) {
-                *dst = -src;
+            for ((dst, src), w) in linear.iter_mut().zip(u_ref).zip(&self.weights) {
+                *dst = -w * src;
             }
         }
         Ok(())
@@ -236,14 +246,20 @@ impl Problem {
 
     /// The safest input: `min 1/2 |u|^2 + SAFEST_WEIGHT/2 s^2` subject to every barrier
     /// row relaxed by one common slack `s >= ...` and the input bounds. Feasible whenever
-    /// the input bounds are.
+    /// the input bounds are, except that the rows of hard barriers
+    /// ([`crate::System::hard_barriers`]) are not relaxed: with them it is feasible
+    /// whenever they and the input bounds are.
     pub(super) fn solve_safest(&mut self, barriers: &[BarrierReport]) -> Result<&[f64], QpError> {
         let m = self.model.input_dim();
         let n = self.safest_data.n_vars();
         for (k, report) in barriers.iter().enumerate() {
             let c = &mut self.coeffs[..n];
             barrier_row(report, c, m + 1);
-            c[m] = -1.0;
+            c[m] = if self.hard.get(k) == Some(&true) {
+                0.0
+            } else {
+                -1.0
+            };
             self.safest_data.set_row(k, c, barrier_bound(report))?;
         }
         self.safest.solve(&self.safest_data, &mut self.safest_z)?;

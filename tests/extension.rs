@@ -1,0 +1,304 @@
+//! Dynamic extension (`drcbf::model::Extended`, `drcbf::derive::Extension`): integrator
+//! counts worked by hand, the typed errors, the exact chains, and closed loops in which
+//! the filter without the extension only brakes where the extended one steers.
+
+use drcbf::System;
+use drcbf::decide::controller::Controller;
+use drcbf::derive::{DEFAULT_ADDED_POLE, Extension, ExtensionError};
+use drcbf::model::{Barrier, Extended, ExtendedError, Input};
+use drcbf::simulate::{ExtendedPolicy, NoDisturbance, Policy, SimSettings, simulate};
+
+drcbf::system! {
+    /// A unicycle whose speed and turn rate are both inputs, a round obstacle (6) and a
+    /// wind drift on the position.
+    struct Rover {
+        params { ox: f64 = 0.0, oy: f64 = 0.0, rad: f64 = 1.0 }
+        states { px, py, th }
+        inputs { v, omega }
+        disturbances { wx -> px, wy -> py }
+        dynamics {
+            dot(px) = v * th.cos() + wx;
+            dot(py) = v * th.sin() + wy;
+            dot(th) = omega;
+        }
+        barriers { obstacle = (px - ox).powi(2) + (py - oy).powi(2) - rad * rad; }
+    }
+}
+
+/// Go to the goal `(4, 0)`: speed proportional to the distance (at most 1 m/s), turn
+/// rate proportional to the heading error.
+fn go_to_goal(_t: f64, x: &[f64], u: &mut [f64]) {
+    let (dx, dy) = (4.0 - x[0], -x[1]);
+    u[0] = dx.hypot(dy).min(1.0);
+    let err = dy.atan2(dx) - x[2];
+    u[1] = 2.0 * err.sin().atan2(err.cos());
+}
+
+#[test]
+fn the_unicycle_needs_one_integrator_on_its_speed() {
+    let (ext, report) = Extension::new(Rover::default())
+        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+        .bounds(Rover::V, 0.0, 1.5)
+        .bounds(Rover::OMEGA, -2.0, 2.0)
+        .build()
+        .unwrap();
+    // obstacle' = 2 (p - o) . (v cos th, v sin th) + ...: v at 1; omega at 2 (times v).
+    assert_eq!(report.integrators, [1, 0]);
+    let b = &report.barriers[0];
+    assert_eq!(b.input_orders, [Some(1), Some(2)]);
+    assert_eq!((b.relative_degree, b.extended_degree), (1, 2));
+    assert_eq!(b.acting, [0, 1]);
+    // The bound barriers of v: order 1 in v'.
+    let names: Vec<_> = report
+        .extended
+        .iter()
+        .map(|s| (s.name, s.relative_degree))
+        .collect();
+    assert_eq!(names, [("obstacle", 2), ("v_max", 1), ("v_min", 1)]);
+    assert_eq!(ext.hard_barriers(), &[1, 2]);
+    // omega is not extended: its bound stays an input bound.
+    assert_eq!(ext.input_bounds(), &[None, Some((-2.0, 2.0))]);
+    assert_eq!(
+        report.poles(0, &[0.8], DEFAULT_ADDED_POLE),
+        [0.8, DEFAULT_ADDED_POLE]
+    );
+    let text = report.to_string();
+    assert!(
+        text.contains("barrier `obstacle`: order 1 -> 2 (v at 1, omega at 2); acting: v, omega"),
+        "{text}"
+    );
+    assert!(text.contains("bound barrier `v_max`: order 1"), "{text}");
+    // The observers of the extended controller need one more derivative of the wind.
+    let plain = drcbf::derive::Derivation::new(&Rover::default()).unwrap();
+    let extended = drcbf::derive::Derivation::new(&ext).unwrap();
+    assert_eq!(plain.required_orders(), [1, 1]);
+    assert_eq!(extended.required_orders(), [2, 2]);
+}
+
+#[test]
+fn everywhere_extends_what_can_act_and_everything_else_stays() {
+    let (_, report) = Extension::new(Rover::default())
+        .everywhere()
+        .build()
+        .unwrap();
+    assert_eq!(report.integrators, [1, 0]);
+    // Nothing asked: nothing extended.
+    let (ext, report) = Extension::new(Rover::default()).build().unwrap();
+    assert_eq!(report.integrators, [0, 0]);
+    assert_eq!(ext.model().states, Rover::default().model().states);
+    assert_eq!(report.barriers[0].acting, [0]);
+}
+
+#[test]
+fn extension_errors_name_what_is_at_fault() {
+    drcbf::system! {
+        struct Twin {
+            states { x, y }
+            inputs { a, b }
+            dynamics { dot(x) = a; dot(y) = b; }
+            barriers { left = 1.0 - x; right = 1.0 - y; }
+        }
+    }
+    let err = Extension::new(Twin)
+        .act(Twin::LEFT, &[Twin::A, Twin::B])
+        .build()
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ExtensionError::NeverReaches {
+                barrier: "left",
+                input: "b",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "input `b` cannot act in barrier `left`: it does not reach the barrier at any order up to 12"
+    );
+    let err = Extension::new(Rover::default())
+        .bounds(Rover::V, 0.0, 1.0)
+        .bounds(Rover::V, 0.0, 2.0)
+        .build()
+        .unwrap_err();
+    assert!(
+        matches!(err, ExtensionError::DuplicateBounds { input: "v" }),
+        "{err}"
+    );
+    let err = Extension::new(Rover::default())
+        .act(Rover::OBSTACLE, &[Rover::OMEGA])
+        .bounds(Rover::V, 1.0, 0.0)
+        .build()
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ExtensionError::Extended(ExtendedError::Bounds { input: "v", .. })
+        ),
+        "{err}"
+    );
+    // Extended input states of the wrong length.
+    let ext = Extended::new(Rover::default(), &[1, 0], &[]).unwrap();
+    let err = ext.state_of(&[0.0; 3], &[0.0, 1.0]).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "the extended input states has 2 entries, 1 needed"
+    );
+    assert!(
+        ext.start_state(&[0.0; 3], Some(&[1.0]), &[0.0, 0.0])
+            .is_err()
+    );
+    assert!(matches!(
+        Extended::new(Rover::default(), &[1], &[]),
+        Err(ExtendedError::IntegratorCount {
+            given: 1,
+            inputs: 2,
+            ..
+        })
+    ));
+}
+
+#[test]
+fn conflicting_requirements_name_the_barriers() {
+    // a reaches `near` at 1 and `far` at 2; b the other way round.
+    drcbf::system! {
+        struct Cross {
+            states { x, y, z }
+            inputs { a, b }
+            dynamics { dot(x) = a + z; dot(y) = b + x; dot(z) = b; }
+            barriers { near = 1.0 - x; far = 1.0 - y; }
+        }
+    }
+    let (_, report) = Extension::new(Cross).everywhere().build().unwrap();
+    println!("{report}");
+    let near = &report.barriers[0];
+    let far = &report.barriers[1];
+    assert_eq!(near.input_orders, [Some(1), Some(2)]);
+    assert_eq!(far.input_orders, [Some(2), Some(1)]);
+    let err = Extension::new(Cross)
+        .act(
+            Barrier::<Cross>::named("near").unwrap(),
+            &[Cross::A, Cross::B],
+        )
+        .act(
+            Barrier::<Cross>::named("far").unwrap(),
+            &[Cross::A, Cross::B],
+        )
+        .build()
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "no integrator counts make the requested inputs act together: barrier `near` with a (order 1), b (order 2); barrier `far` with a (order 2), b (order 1)"
+    );
+}
+
+#[test]
+fn the_chains_are_integrated_exactly() {
+    drcbf::system! {
+        struct Lift {
+            states { h, w }
+            inputs { f }
+            dynamics { dot(h) = w; dot(w) = f - 9.81; }
+            barriers { ceiling = 10.0 - h; }
+        }
+    }
+    let ext = Extended::new(Lift, &[2], &[]).unwrap();
+    assert_eq!(ext.model().states, ["h", "w", "f", "f'"]);
+    assert_eq!(ext.model().inputs, ["f''"]);
+    // f(t) = f0 + f1 t + v t^2 / 2, f'(t) = f1 + v t.
+    let mut z = vec![0.0, 0.0, 9.0, 0.5];
+    ext.advance_chains(&mut z, &[2.0], 0.1).unwrap();
+    assert!((z[2] - (9.0 + 0.05 + 0.01)).abs() < 1e-15, "{}", z[2]);
+    assert!((z[3] - 0.7).abs() < 1e-15, "{}", z[3]);
+    assert_eq!(&z[..2], &[0.0, 0.0]);
+    let mut u = [0.0];
+    ext.applied_input(&z, &[2.0], &mut u).unwrap();
+    assert_eq!(u[0], z[2]);
+    // The tracking reference of a chain of two: poles at -kappa twice.
+    let mut policy =
+        ExtendedPolicy::new(&ext, |_t: f64, _x: &[f64], u: &mut [f64]| u[0] = 10.0, 3.0);
+    let mut v = [0.0];
+    policy.reference(0.0, &[0.0, 0.0, 9.0, 0.5], &mut v);
+    // -(kappa^2 (f - 10) + 2 kappa f') = -(9 (-1) + 6 0.5) = 6.
+    assert!((v[0] - 6.0).abs() < 1e-14, "{}", v[0]);
+    assert_eq!(policy.input_reference(), &[10.0]);
+}
+
+/// In calm air, started off the centre line: without the extension the filter can only
+/// brake (omega is absent from the row) and parks before the obstacle; with it, the
+/// filter turns and reaches the goal. The bound v >= 0 holds at every sample.
+#[test]
+fn without_the_extension_the_filter_parks_with_it_it_steers_around() {
+    let x0 = [-3.0, 0.3, 0.0];
+    let horizon = 20.0;
+    // Without the extension.
+    let mut plain = Controller::builder(Rover::default())
+        .input_bounds(Rover::V, 0.0, 1.5)
+        .input_bounds(Rover::OMEGA, -2.0, 2.0)
+        .sample_time(0.01)
+        .build()
+        .unwrap();
+    let mut policy = go_to_goal;
+    let record = simulate(
+        &mut plain,
+        &x0,
+        &mut NoDisturbance { orders: 2 },
+        SimSettings::new(horizon).policy(&mut policy),
+    )
+    .unwrap();
+    let px = record.state("px").unwrap();
+    let end = *px.last().unwrap();
+    println!("plain: px end {end:.3}, min b {:.4}", record.min_barrier());
+    assert!(
+        end < -0.9,
+        "the plain filter passed the obstacle: px = {end}"
+    );
+    assert!(record.min_barrier() >= -1e-9);
+
+    // With it.
+    let (ext, report) = Extension::new(Rover::default())
+        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+        .bounds(Rover::V, 0.0, 1.5)
+        .bounds(Rover::OMEGA, -2.0, 2.0)
+        .build()
+        .unwrap();
+    let omega = Input::of(&ext, "omega").unwrap();
+    let rate = Input::of(&ext, "v'").unwrap();
+    let z0 = ext.start_state(&x0, None, &[1.0, 0.0]).unwrap();
+    let mut policy = ExtendedPolicy::new(&ext, go_to_goal, 2.0);
+    let obstacle = Barrier::of(&ext, "obstacle").unwrap();
+    let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
+    let mut ctl = Controller::builder(ext)
+        .barrier(obstacle, &poles)
+        .input_bounds(omega, -2.0, 2.0)
+        .input_weight(rate, 10.0)
+        .sample_time(0.01)
+        .build()
+        .unwrap();
+    let record = simulate(
+        &mut ctl,
+        &z0,
+        &mut NoDisturbance { orders: 2 },
+        SimSettings::new(horizon).policy(&mut policy),
+    )
+    .unwrap();
+    let px = record.state("px").unwrap();
+    let py = record.state("py").unwrap();
+    let v = record.state("v").unwrap();
+    let (ex, ey) = (*px.last().unwrap(), *py.last().unwrap());
+    let vmin = v.iter().copied().fold(f64::INFINITY, f64::min);
+    println!(
+        "extended: end ({ex:.3}, {ey:.3}), min b {:.4}, v min {vmin:e}, qp failures {}",
+        record.min_barrier(),
+        record.qp_failures()
+    );
+    assert!(
+        (ex - 4.0).hypot(ey) < 0.1,
+        "the extended filter did not reach the goal"
+    );
+    assert!(record.min_barrier() >= -1e-9);
+    assert!(vmin >= 0.0, "v went below its bound: {vmin}");
+    assert_eq!(record.qp_failures(), 0);
+}
