@@ -54,6 +54,7 @@ pub mod acc;
 pub mod flexible_joint;
 pub mod quadrotor;
 pub mod scenario;
+pub mod steering;
 pub mod uav;
 pub mod unicycle;
 
