@@ -405,3 +405,67 @@ fn unicycle() {
         ],
     });
 }
+
+drcbf::system! {
+    /// A unicycle whose speed and turn rate are both inputs, with a wind drift: the
+    /// obstacle sees `v` at order 1 and `omega` only at order 2.
+    struct Rover {
+        params { ox: f64 = 2.0, oy: f64 = 1.0, rad: f64 = 0.5 }
+        states { px, py, th }
+        inputs { v, omega }
+        disturbances { dx -> px, dy -> py }
+        dynamics {
+            dot(px) = v * th.cos() + dx;
+            dot(py) = v * th.sin() + dy;
+            dot(th) = omega;
+        }
+        barriers { obstacle = (px - ox).powi(2) + (py - oy).powi(2) - rad * rad; }
+    }
+}
+
+/// The dynamic extension `drcbf::model::Extended` with one integrator on the speed:
+/// `z = (px, py, th, v)`, inputs `(v', omega)`. The extended split against finite
+/// differences of simulated extended trajectories: both inputs at order 2, and the bound
+/// barriers `v_max - v`, `v - v_min` of relative degree 1 in `v'`.
+#[test]
+fn extended_unicycle() {
+    let ext = drcbf::model::Extended::new(Rover::default(), &[1, 0], &[(0, 0.0, 2.5)]).unwrap();
+    check(&Case {
+        sys: ext,
+        x0: &[0.3, -0.2, 0.6, 1.5],
+        u: &[0.4, -0.5],
+        waves: &[
+            Wave::new(0.3, 0.2, 1.3, 0.1),
+            Wave::new(-0.2, 0.3, 1.8, 0.9),
+        ],
+        expected: &[
+            // obstacle' = 2 dx_ (v cos th + dx) + 2 dy_ (v sin th + dy); obstacle'' holds
+            // v' (2 dx_ cos th + 2 dy_ sin th) and omega 2 v (dy_ cos th - dx_ sin th),
+            // and 2 dx^2 + 2 dy^2 (by (7)).
+            Expected {
+                name: "obstacle",
+                relative_degree: 2,
+                disturbance_relative_degree: Some(1),
+                disturbance_orders: &[2, 2],
+                inputs: &[0, 1],
+                beta_degrees: &[1, 2],
+            },
+            Expected {
+                name: "v_max",
+                relative_degree: 1,
+                disturbance_relative_degree: None,
+                disturbance_orders: &[0, 0],
+                inputs: &[0],
+                beta_degrees: &[0],
+            },
+            Expected {
+                name: "v_min",
+                relative_degree: 1,
+                disturbance_relative_degree: None,
+                disturbance_orders: &[0, 0],
+                inputs: &[0],
+                beta_degrees: &[0],
+            },
+        ],
+    });
+}

@@ -53,6 +53,7 @@
 pub mod acc;
 pub mod flexible_joint;
 pub mod quadrotor;
+pub mod rover;
 pub mod scenario;
 pub mod steering;
 pub mod uav;
