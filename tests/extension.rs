@@ -270,7 +270,7 @@ fn without_the_extension_the_filter_parks_with_it_it_steers_around() {
     let mut policy = ExtendedPolicy::new(&ext, go_to_goal, 2.0);
     let obstacle = Barrier::of(&ext, "obstacle").unwrap();
     let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
-    let mut ctl = Controller::builder(ext)
+    let mut ctl = Controller::builder(ext.clone())
         .barrier(obstacle, &poles)
         .input_bounds(omega, -2.0, 2.0)
         .input_weight(rate, 10.0)
@@ -301,4 +301,95 @@ fn without_the_extension_the_filter_parks_with_it_it_steers_around() {
     assert!(record.min_barrier() >= -1e-9);
     assert!(vmin >= 0.0, "v went below its bound: {vmin}");
     assert_eq!(record.qp_failures(), 0);
+}
+
+/// The controller that owns the chains, driving the declared plant with the ramp
+/// `u(t_k + tau) = u(t_k) + tau v` (RK4 on the plant's own state), against the
+/// simulation of the extended system: the same samples up to rounding.
+#[test]
+fn the_controller_owning_the_chains_is_the_simulated_extended_loop() {
+    use drcbf::decide::extended::ExtendedController;
+    let build = || {
+        let (ext, report) = Extension::new(Rover::default())
+            .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+            .bounds(Rover::V, 0.0, 1.5)
+            .bounds(Rover::OMEGA, -2.0, 2.0)
+            .build()
+            .unwrap();
+        let omega = Input::of(&ext, "omega").unwrap();
+        let rate = Input::of(&ext, "v'").unwrap();
+        let obstacle = Barrier::of(&ext, "obstacle").unwrap();
+        let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
+        Controller::builder(ext)
+            .barrier(obstacle, &poles)
+            .input_bounds(omega, -2.0, 2.0)
+            .input_weight(rate, 10.0)
+            .sample_time(0.01)
+            .build()
+            .unwrap()
+    };
+    let x0 = [-3.0, 0.3, 0.0];
+    let mut u_ref0 = [0.0; 2];
+    go_to_goal(0.0, &x0, &mut u_ref0);
+    let horizon = 8.0;
+
+    let mut ctl = build();
+    let ext = ctl.system().clone();
+    let z0 = ext.start_state(&x0, None, &u_ref0).unwrap();
+    let mut policy = ExtendedPolicy::new(&ext, go_to_goal, 2.0);
+    let record = simulate(
+        &mut ctl,
+        &z0,
+        &mut NoDisturbance { orders: 2 },
+        SimSettings::new(horizon).policy(&mut policy),
+    )
+    .unwrap();
+
+    let mut owner = ExtendedController::new(build(), 2.0);
+    owner.start(0.0, &x0, None, &u_ref0).unwrap();
+    let plant = Rover::default();
+    let (h, steps) = (0.01, record.samples.len());
+    let mut x = x0;
+    let mut worst = 0.0_f64;
+    let mut scratch = [0.0; 8];
+    for (k, sample) in record.samples.iter().enumerate().take(steps) {
+        let t = k as f64 * h;
+        for (xi, si) in x.iter().zip(sample.x.iter()) {
+            worst = worst.max((xi - si).abs());
+        }
+        let mut u_ref = [0.0; 2];
+        go_to_goal(t, &x, &mut u_ref);
+        let u = owner.step(t, &x, &u_ref).unwrap().to_vec();
+        // The applied speed is the simulated chain state; the turn rate the input.
+        assert!(
+            (u[0] - sample.x[3]).abs() <= 1e-9,
+            "t = {t}: {} vs {}",
+            u[0],
+            sample.x[3]
+        );
+        assert!((u[1] - sample.u[1]).abs() <= 1e-9);
+        // RK4 of the plant over the sample with the ramp.
+        let rate = |x: &[f64], tau: f64, out: &mut [f64], scratch: &mut [f64]| {
+            let mut u = [0.0; 2];
+            owner.input_at(tau, &mut u).unwrap();
+            plant.nominal_rate(x, &u, out, scratch);
+        };
+        let (mut k1, mut k2, mut k3, mut k4) = ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
+        rate(&x, 0.0, &mut k1, &mut scratch);
+        let x2: Vec<f64> = (0..3).map(|i| x[i] + 0.5 * h * k1[i]).collect();
+        rate(&x2, 0.5 * h, &mut k2, &mut scratch);
+        let x3: Vec<f64> = (0..3).map(|i| x[i] + 0.5 * h * k2[i]).collect();
+        rate(&x3, 0.5 * h, &mut k3, &mut scratch);
+        let x4: Vec<f64> = (0..3).map(|i| x[i] + h * k3[i]).collect();
+        rate(&x4, h, &mut k4, &mut scratch);
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+    println!("largest state difference over {steps} samples: {worst:e}");
+    assert!(worst <= 1e-9, "{worst}");
+    // Misuse is an error, not a panic.
+    let mut fresh = ExtendedController::new(build(), 2.0);
+    assert!(fresh.step(0.0, &x0, &u_ref0).is_err());
+    assert!(fresh.start(0.0, &x0[..2], None, &u_ref0).is_err());
 }

@@ -29,7 +29,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (title, scenario) in [("calm air", p.calm()), ("pushing wind", p.clone())] {
         println!("{title}:");
         for (variant, run) in VARIANTS.iter().zip(scenario.compare()?) {
-            println!("  {}", run.summary);
+            let mut times: Vec<f64> = run.record.samples.iter().map(|s| s.step_time).collect();
+            times.sort_by(f64::total_cmp);
+            let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+            println!("  {}  step median {:.2} us", run.summary, median * 1e6);
             if *variant != Variant::Baseline {
                 let (px, py) = (run.record.state("px"), run.record.state("py"));
                 let path: Vec<(f64, f64)> = px

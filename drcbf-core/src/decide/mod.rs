@@ -5,9 +5,12 @@
 //! - [`clf`]: control Lyapunov function rows, the ISS-CLF of (21);
 //! - [`qp`]: the quadratic program (21), its solvers and the Appendix's closed form
 //!   (34)-(37);
-//! - [`controller`]: the controller that runs the pipeline at every sample.
+//! - [`controller`]: the controller that runs the pipeline at every sample;
+//! - [`extended`]: the controller of a dynamic extension, which owns the extended
+//!   inputs' states.
 
 pub mod cascade;
 pub mod clf;
 pub mod controller;
+pub mod extended;
 pub mod qp;

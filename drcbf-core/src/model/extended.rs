@@ -63,6 +63,10 @@
 //! receives the chain's output, for `k_j = 1` the ramp `u_j(t) = u_j(t_k) + (t - t_k) v_j`
 //! over the sample, not a held `u_j`: that is the system the proof is about, and what
 //! [`crate::simulate::simulate`] integrates when the plant is the extended system.
+//! [`crate::decide::extended::ExtendedController`] owns the chains for a real plant: it
+//! takes `x` and `u_ref`, returns `u`, integrates the chains exactly over each sample and
+//! gives the ramp within it; `tests/extension.rs` checks that it reproduces the simulated
+//! extended loop sample for sample.
 //!
 //! ## Bounds on an extended input
 //!
@@ -588,6 +592,59 @@ impl<Sys: System> Extended<Sys> {
                 sum += w[j] * term;
                 z[s + l] = sum;
             }
+        }
+        Ok(())
+    }
+
+    /// Writes into `w_ref` the reference of the extended inputs that tracks the
+    /// reference `u_ref` of the declared inputs at the extended state `z`: for an input
+    /// with `k` integrators the rate that drives its chain to `u_ref` with all `k` poles at
+    /// `-kappa`,
+    ///
+    /// ```text
+    /// v_ref = -sum_{l < k} C(k, l) kappa^(k - l) (u^(l) - [l = 0] u_ref)
+    /// ```
+    ///
+    /// (`k = 1`: `v_ref = -kappa (u - u_ref)`, a first-order filter of bandwidth
+    /// `kappa`); `u_ref` itself for an input that is not extended.
+    ///
+    /// # Errors
+    /// [`ExtendedError::Length`] if a slice is not of the model's length.
+    pub fn rate_reference(
+        &self,
+        z: &[f64],
+        u_ref: &[f64],
+        kappa: f64,
+        w_ref: &mut [f64],
+    ) -> Result<(), ExtendedError> {
+        let m = self.integrators.len();
+        for (what, expected, found) in [
+            ("z", self.model.state_dim(), z.len()),
+            ("u_ref", m, u_ref.len()),
+            ("the extended reference", m, w_ref.len()),
+        ] {
+            if expected != found {
+                return Err(ExtendedError::Length {
+                    what,
+                    expected,
+                    found,
+                });
+            }
+        }
+        for (j, (w, &u_ref)) in w_ref.iter_mut().zip(u_ref).enumerate() {
+            let (Some(s), k) = (self.chain[j], self.integrators[j]) else {
+                *w = u_ref;
+                continue;
+            };
+            // C(k, l) kappa^(k - l), from l = k - 1 (C = k, kappa) down to l = 0.
+            let (mut sum, mut binom, mut power) = (0.0, 1.0, 1.0);
+            for l in (0..k).rev() {
+                binom = binom * (l + 1) as f64 / (k - l) as f64;
+                power *= kappa;
+                let error = z[s + l] - if l == 0 { u_ref } else { 0.0 };
+                sum += binom * power * error;
+            }
+            *w = -sum;
         }
         Ok(())
     }

@@ -7,42 +7,28 @@ use crate::simulate::Policy;
 
 /// A policy of the original system, as the reference of its dynamic extension
 /// ([`Extended`]): at the extended state `z = (x, u_bar)` it asks `inner` for `u_ref` at
-/// `x` and gives each extended input the rate that tracks it through its chain of `k`
-/// integrators with all poles at `-kappa`,
-///
-/// ```text
-/// v_ref = -sum_{l < k} C(k, l) kappa^(k - l) (u^(l) - [l = 0] u_ref)
-/// ```
-///
-/// (for `k = 1`, `v_ref = -kappa (u - u_ref)`: a first-order filter of bandwidth
-/// `kappa`), and each input that is not extended `u_ref` itself. The safety filter then
-/// keeps the extended rates closest to these references (weighted by
+/// `x` and gives each extended input the rate [`Extended::rate_reference`] that tracks
+/// it through its chain of `k` integrators with all poles at `-kappa` (for `k = 1`,
+/// `v_ref = -kappa (u - u_ref)`: a first-order filter of bandwidth `kappa`), and each
+/// input that is not extended `u_ref` itself. The safety filter then keeps the extended
+/// inputs closest to these references (weighted by
 /// [`crate::decide::controller::ControllerBuilder::input_weight`]).
 /// [`crate::derive::DEFAULT_KAPPA`] says how to choose `kappa`.
 #[derive(Debug)]
-pub struct ExtendedPolicy<P> {
+pub struct ExtendedPolicy<'a, Sys, P> {
+    ext: &'a Extended<Sys>,
     inner: P,
     kappa: f64,
-    n: usize,
-    /// Per input: `(first chain state, k)`, `k = 0` for an input that is not extended.
-    chains: Vec<(usize, usize)>,
     u_ref: Vec<f64>,
 }
 
-impl<P: Policy> ExtendedPolicy<P> {
+impl<'a, Sys: System, P: Policy> ExtendedPolicy<'a, Sys, P> {
     /// `inner`'s reference tracked at rate `kappa` (1/s) through `ext`'s integrators.
-    pub fn new<Sys: System>(ext: &Extended<Sys>, inner: P, kappa: f64) -> Self {
-        let chains = ext
-            .integrators()
-            .iter()
-            .enumerate()
-            .map(|(j, &k)| (ext.chain_state(j).unwrap_or(0), k))
-            .collect();
+    pub fn new(ext: &'a Extended<Sys>, inner: P, kappa: f64) -> Self {
         ExtendedPolicy {
+            ext,
             inner,
             kappa,
-            n: ext.plant_dim(),
-            chains,
             u_ref: vec![0.0; ext.integrators().len()],
         }
     }
@@ -53,26 +39,18 @@ impl<P: Policy> ExtendedPolicy<P> {
     }
 }
 
-impl<P: Policy> Policy for ExtendedPolicy<P> {
+impl<Sys: System, P: Policy> Policy for ExtendedPolicy<'_, Sys, P> {
+    /// The extended reference; NaN on every entry if `z` or `v_ref` is not of the
+    /// extended model's size (the controller then refuses the reference by name).
     fn reference(&mut self, t: f64, z: &[f64], v_ref: &mut [f64]) {
-        self.inner.reference(t, &z[..self.n], &mut self.u_ref);
-        for ((v, &(s, k)), &u_ref) in v_ref.iter_mut().zip(&self.chains).zip(&self.u_ref) {
-            if k == 0 {
-                *v = u_ref;
-                continue;
-            }
-            // C(k, l) kappa^(k - l), from l = k - 1 (C = k, kappa) down to l = 0.
-            let mut sum = 0.0;
-            let mut binom = 1.0;
-            let mut power = 1.0;
-            for l in (0..k).rev() {
-                binom *= (l + 1) as f64;
-                binom /= (k - l) as f64;
-                power *= self.kappa;
-                let error = z[s + l] - if l == 0 { u_ref } else { 0.0 };
-                sum += binom * power * error;
-            }
-            *v = -sum;
+        let n = self.ext.plant_dim().min(z.len());
+        self.inner.reference(t, &z[..n], &mut self.u_ref);
+        if self
+            .ext
+            .rate_reference(z, &self.u_ref, self.kappa, v_ref)
+            .is_err()
+        {
+            v_ref.fill(f64::NAN);
         }
     }
 }
