@@ -48,7 +48,7 @@
 //! derivatives; the builder infers both from the extended system as it does for any
 //! system, and [`crate::estimate::EstimatorError::BoundCount`] says how many bounds each
 //! channel needs. The cascade (15) has `r_ext` levels: the user's `r` poles and
-//! `r_ext - r` added ones ([`Extended::poles`]).
+//! `r_ext - r` added ones ([`crate::derive::ExtensionReport::poles`]).
 //!
 //! ## Theorems 1 and 2 on it
 //!
