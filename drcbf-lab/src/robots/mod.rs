@@ -11,6 +11,10 @@
 //! - [`quadrotor`]: a planar quadrotor in the wind between the floor and a wall, with a
 //!   lateral barrier shaped with the attitude and two attitude barriers, all with input
 //!   gains that depend on the attitude.
+//! - [`rover`]: a unicycle whose speed and turn rate are both inputs, passing a round
+//!   obstacle in a wind that pushes it onto the line through the obstacle's centre: the
+//!   filter without the dynamic extension only brakes, the extended one steers
+//!   ([`steering`]: the three compared controllers of the extension's robots).
 //! - [`flexible_joint`]: a single-link flexible-joint arm with a link-angle limit of
 //!   relative degree 4 and the disturbance in the first channel (`r_D = 1`), observers of
 //!   order 4 with complex poles.
