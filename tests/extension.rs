@@ -393,3 +393,72 @@ fn the_controller_owning_the_chains_is_the_simulated_extended_loop() {
     assert!(fresh.step(0.0, &x0, &u_ref0).is_err());
     assert!(fresh.start(0.0, &x0[..2], None, &u_ref0).is_err());
 }
+
+/// A minimum speed and a small turn-rate limit, heading at the obstacle: the obstacle's
+/// row and the speed's bound barrier cannot both hold. The failed rows name both; the
+/// safest-input fallback relaxes the obstacle's row and keeps the bound barrier hard, so
+/// the speed never leaves its bounds at a sample.
+#[test]
+fn jointly_infeasible_bound_and_obstacle_rows_are_named_and_the_bound_stays_hard() {
+    let (ext, report) = Extension::new(Rover::default())
+        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+        .bounds(Rover::V, 0.5, 1.5)
+        .bounds(Rover::OMEGA, -0.2, 0.2)
+        .build()
+        .unwrap();
+    let omega = Input::of(&ext, "omega").unwrap();
+    let obstacle = Barrier::of(&ext, "obstacle").unwrap();
+    let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
+    let build = |ext: Extended<Rover>| {
+        let mut builder = Controller::builder(ext.clone())
+            .barrier(obstacle, &poles)
+            .input_bounds(omega, -0.2, 0.2)
+            .sample_time(0.01);
+        for b in ext.bound_barriers() {
+            let name = ext.model().barriers[b].name;
+            builder = builder.barrier(Barrier::of(&ext, name).unwrap(), &[1.0]);
+        }
+        builder.build().unwrap()
+    };
+    // One step heading at the obstacle at full speed, 0.3 m from it.
+    let mut ctl = build(ext.clone());
+    ctl.start(0.0, &[-5.0, 0.0, 0.0, 1.0]).unwrap();
+    let status = &ctl.step(0.01, &[-1.3, 0.0, 0.0, 1.5]).unwrap().status;
+    assert!(!status.is_solved());
+    let rows = ctl.failed_rows().to_string();
+    println!("failed rows: {rows}");
+    assert!(
+        rows.contains("obstacle") && rows.contains("v_min"),
+        "{rows}"
+    );
+    // A run into it: fallbacks, and v within [0.5, 1.5] at every sample.
+    let mut ctl = build(ext.clone());
+    let z0 = ext
+        .start_state(&[-3.0, 0.0, 0.0], None, &[1.0, 0.0])
+        .unwrap();
+    let mut policy = ExtendedPolicy::new(&ext, go_to_goal, 2.0);
+    let record = simulate(
+        &mut ctl,
+        &z0,
+        &mut NoDisturbance { orders: 2 },
+        SimSettings::new(6.0).policy(&mut policy),
+    )
+    .unwrap();
+    let v = record.state("v").unwrap();
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
+    let fallbacks = record
+        .samples
+        .iter()
+        .filter(|s| s.fallback.is_some())
+        .count();
+    println!(
+        "fallbacks {fallbacks}, v in [{lo}, {hi}], min b {}",
+        record.min_barrier()
+    );
+    assert!(fallbacks > 0);
+    assert!(lo >= 0.5 && hi <= 1.5, "v left its bounds: [{lo}, {hi}]");
+}

@@ -346,6 +346,17 @@ impl<Sys: System> Controller<Sys> {
         &self.result
     }
 
+    /// The rows at fault in the last step's failed QP, by name (empty if the last step
+    /// was solved, or the solver named no rows): what made the sample infeasible, such as
+    /// an obstacle barrier together with the bound barriers of an extended input. Allocates:
+    /// the error path only.
+    pub fn failed_rows(&self) -> Rows {
+        match &self.result.status {
+            StepStatus::Fallback { error, .. } => self.problem.rows_of(error),
+            StepStatus::Solved => Rows::default(),
+        }
+    }
+
     /// Steps and fallbacks since the start.
     pub fn counts(&self) -> StepCounts {
         self.counts
