@@ -251,81 +251,90 @@ impl Parameters {
         delta
     }
 
+    /// The DRCBF without the extension (observers of order 1).
+    pub fn plain_controller(&self) -> Result<Controller<Rover>, SteeringError> {
+        let mut builder = Controller::builder(self.robot)
+            .barrier(Rover::OBSTACLE, &[self.pole])
+            .input_bounds(Rover::V, self.speed.0, self.speed.1)
+            .input_bounds(Rover::OMEGA, -self.omega_max, self.omega_max)
+            .sample_time(self.sample_time)
+            .fallback(Fallback::Safest)
+            .observers(ObserverUpdate::Continuous);
+        for (channel, d) in [Rover::WX, Rover::WY].into_iter().zip(&self.deltas()) {
+            builder = builder.disturbance(
+                channel,
+                ChannelSpec::bounds(d).poles(&self.observer_poles[..1]),
+            );
+        }
+        Ok(builder.build()?)
+    }
+
+    /// The controller of the extended system for `variant` (`Baseline`: the wind
+    /// ignored; otherwise observers of order 2), with the extended system.
+    pub fn extended_controller(
+        &self,
+        variant: Variant,
+    ) -> Result<(Controller<Extended<Rover>>, Extended<Rover>), SteeringError> {
+        let (ext, report) = self.extension()?;
+        let obstacle = Barrier::of(&ext, "obstacle")?;
+        let rate = Input::of(&ext, "v'")?;
+        let omega = Input::of(&ext, "omega")?;
+        let mut builder = Controller::builder(ext.clone())
+            .barrier(obstacle, &report.poles(0, &[self.pole], self.added_pole))
+            .input_bounds(omega, -self.omega_max, self.omega_max)
+            .input_weight(rate, self.rate_weight)
+            .sample_time(self.sample_time)
+            .fallback(Fallback::Safest);
+        for b in ext.bound_barriers() {
+            let bound = Barrier::of(&ext, ext.model().barriers[b].name)?;
+            builder = builder.barrier(bound, &[self.bound_pole]);
+        }
+        builder = if variant == Variant::Baseline {
+            builder.ignore_disturbance()
+        } else {
+            builder.observers(ObserverUpdate::Continuous)
+        };
+        for (name, d) in ["wx", "wy"].into_iter().zip(&self.deltas()) {
+            builder = builder.disturbance(
+                Channel::of(&ext, name)?,
+                ChannelSpec::bounds(d).poles(&self.observer_poles),
+            );
+        }
+        Ok((builder.build()?, ext))
+    }
+
     /// Simulates one variant.
     pub fn simulate(&self, variant: Variant) -> Result<RoverRun, SteeringError> {
         let mut calm = NoDisturbance { orders: 3 };
         let mut wind = self.signal();
         let signal: &mut dyn DisturbanceSignal = if self.is_calm() { &mut calm } else { &mut wind };
-        let delta = self.deltas();
         let inputs = Rover::MODEL.inputs;
         let policy = self.policy;
-        let record;
-        let needed;
-        if variant == Variant::Plain {
-            let mut builder = Controller::builder(self.robot)
-                .barrier(Rover::OBSTACLE, &[self.pole])
-                .input_bounds(Rover::V, self.speed.0, self.speed.1)
-                .input_bounds(Rover::OMEGA, -self.omega_max, self.omega_max)
-                .sample_time(self.sample_time)
-                .fallback(Fallback::Safest)
-                .observers(ObserverUpdate::Continuous);
-            for (channel, d) in [Rover::WX, Rover::WY].into_iter().zip(&delta) {
-                builder = builder.disturbance(
-                    channel,
-                    ChannelSpec::bounds(d).poles(&self.observer_poles[..1]),
-                );
-            }
-            let mut ctl = builder.build()?;
+        let (record, needed) = if variant == Variant::Plain {
+            let mut ctl = self.plain_controller()?;
             let mut nominal = move |_t: f64, x: &[f64], u: &mut [f64]| policy.reference(x, u);
-            record = simulate(
+            let record = simulate(
                 &mut ctl,
                 &self.x0,
                 signal,
                 SimSettings::new(self.horizon).policy(&mut nominal),
             )?;
-            needed = ctl.derivation().required_orders();
+            (record, ctl.derivation().required_orders())
         } else {
-            let (ext, report) = self.extension()?;
+            let (mut ctl, ext) = self.extended_controller(variant)?;
             let mut u_ref = [0.0; 2];
             policy.reference(&self.x0, &mut u_ref);
             let z0 = ext.start_state(&self.x0, None, &u_ref)?;
-            let obstacle = Barrier::of(&ext, "obstacle")?;
-            let rate = Input::of(&ext, "v'")?;
-            let omega = Input::of(&ext, "omega")?;
-            let mut builder = Controller::builder(ext.clone())
-                .barrier(obstacle, &report.poles(0, &[self.pole], self.added_pole))
-                .input_bounds(omega, -self.omega_max, self.omega_max)
-                .input_weight(rate, self.rate_weight)
-                .sample_time(self.sample_time)
-                .fallback(Fallback::Safest);
-            for b in ext.bound_barriers() {
-                builder = builder.barrier(
-                    Barrier::of(&ext, ext.model().barriers[b].name)?,
-                    &[self.bound_pole],
-                );
-            }
-            builder = if variant == Variant::Baseline {
-                builder.ignore_disturbance()
-            } else {
-                builder.observers(ObserverUpdate::Continuous)
-            };
-            for (name, d) in ["wx", "wy"].into_iter().zip(&delta) {
-                builder = builder.disturbance(
-                    Channel::of(&ext, name)?,
-                    ChannelSpec::bounds(d).poles(&self.observer_poles),
-                );
-            }
-            let mut ctl = builder.build()?;
             let inner = move |_t: f64, x: &[f64], u: &mut [f64]| policy.reference(x, u);
             let mut nominal = ExtendedPolicy::new(&ext, inner, self.kappa);
-            record = simulate(
+            let record = simulate(
                 &mut ctl,
                 &z0,
                 signal,
                 SimSettings::new(self.horizon).policy(&mut nominal),
             )?;
-            needed = ctl.derivation().required_orders();
-        }
+            (record, ctl.derivation().required_orders())
+        };
         let observed = variant != Variant::Baseline;
         let summary = summarize(
             variant,
