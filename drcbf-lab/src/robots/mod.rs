@@ -52,6 +52,7 @@
 
 pub mod acc;
 pub mod flexible_joint;
+pub mod quad_wall;
 pub mod quadrotor;
 pub mod scenario;
 pub mod steering;
