@@ -134,6 +134,7 @@ fn the_extension_keeps_the_vehicle_off_the_wall_in_wind() {
     assert!(s.min_barrier >= 0.0, "{s}");
     assert!(s.min_bound_barrier.unwrap() >= 0.0, "{s}");
     assert_eq!((s.qp_failures, s.fallbacks), (0, 0), "{s}");
+    assert!(ext.record.samples.iter().all(|s| !s.authority_lost[1]));
     let margin = s.theorem1_margin.unwrap();
     assert!(margin <= 0.0, "Theorem 1: {margin}");
     assert!(s.reached_goal, "{s}");
@@ -145,6 +146,8 @@ fn the_extension_keeps_the_vehicle_off_the_wall_in_wind() {
     let thrust = ext.record.state("thrust").unwrap();
     let (lo, hi) = p.input_bounds()[0];
     assert!(thrust.iter().all(|f| (lo..=hi).contains(f)));
+    let fmin = thrust.iter().copied().fold(f64::INFINITY, f64::min);
+    println!("  thrust min {fmin:.3} N");
     // Both inputs act: the filter moved the torque from the PD's and the thrust moved.
     assert!(ext.torque_correction > 0.03, "{}", ext.torque_correction);
     assert!(s.input_use[0].mean_change > 0.05, "{s}");
@@ -153,8 +156,13 @@ fn the_extension_keeps_the_vehicle_off_the_wall_in_wind() {
     let plain = p.simulate(Variant::Plain).unwrap();
     let s = &plain.summary;
     println!(
-        "{s}\n  wall {:.2e}, floor {:.2e}",
-        plain.closest_to_wall, plain.lowest
+        "{s}\n  wall {:.2e}, floor {:.2e}, torque correction {:.4}",
+        plain.closest_to_wall, plain.lowest, plain.torque_correction
+    );
+    // Level at the start: the wall row holds no input.
+    assert!(
+        plain.record.samples[0].authority_lost[1],
+        "wall authority at t = 0"
     );
     assert!(s.qp_failures * 10 > s.steps * 9, "{s}");
     assert_eq!(s.fallbacks, s.qp_failures);
@@ -165,8 +173,8 @@ fn the_extension_keeps_the_vehicle_off_the_wall_in_wind() {
     let base = p.simulate(Variant::Baseline).unwrap();
     let s = &base.summary;
     println!(
-        "{s}\n  wall {:.2e}, floor {:.2e}",
-        base.closest_to_wall, base.lowest
+        "{s}\n  wall {:.2e}, floor {:.2e}, torque correction {:.4}",
+        base.closest_to_wall, base.lowest, base.torque_correction
     );
     assert_eq!(s.qp_failures, 0, "{s}");
     assert!(base.closest_to_wall < -0.05 && base.lowest < -0.05, "{s}");

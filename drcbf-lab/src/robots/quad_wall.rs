@@ -1,7 +1,136 @@
-//! The planar quadrotor of [`crate::robots::quadrotor`] with the plain wall barrier
-//! `y_max - y`, made safe by a dynamic extension of the thrust.
+//! The planar quadrotor of [`crate::robots::quadrotor`] against the plain wall barrier
+//! `y_max - y`, made safe by two integrators on the thrust (a dynamic extension,
+//! [`drcbf::derive::Extension`]).
 //!
-//! DOCS-TODO
+//! ```text
+//! y' = vy + wy,   z' = vz + wz,   th' = om
+//! vy' = -T sin(th) / m,   vz' = T cos(th) / m - g,   om' = tau / I
+//! floor = z - z_min,   wall = y_max - y
+//! ```
+//!
+//! The model, the wind (drift velocities `wy`, `wz` on the position channels, `r_D = 1`)
+//! and the parameters are those of [`crate::robots::quadrotor`]; only the barriers differ:
+//! the plain wall, with no attitude shaping and no attitude barriers. The module docs of
+//! [`crate::robots`] ("A barrier whose input gain vanishes at its relative degree") say
+//! why that barrier defeats the plain DRCBF; this module fixes it with the extension.
+//!
+//! ## The orders, by hand
+//!
+//! Along the declared model (the inputs held, as the expansion (7) treats them):
+//!
+//! ```text
+//! wall'     = -vy - wy
+//! wall''    = T sin(th) / m - wy'                                  thrust: order 2, gain sin(th) / m
+//! wall'''   = T cos(th) om / m - wy''
+//! wall''''  = (T cos(th) tau / I - T sin(th) om^2) / m - wy'''      torque: order 4, gain T cos(th) / (m I)
+//! floor'    = vz + wz
+//! floor''   = T cos(th) / m - g + wz'                              thrust: order 2, gain cos(th) / m
+//! floor'''  = -T sin(th) om / m + wz''
+//! floor'''' = -(T sin(th) tau / I + T cos(th) om^2) / m + wz'''     torque: order 4, gain -T sin(th) / (m I)
+//! ```
+//!
+//! Both barriers have relative degree `r = 2`, reached by the thrust alone, and
+//! `r_D = 1`: their rows (20) read `wy, wy'` (resp. `wz, wz'`). The wall's thrust gain
+//! `sin(th) / m` is zero in level flight: there its row (20) holds no input at all, and
+//! the torque, which could turn the vehicle, appears only at order 4.
+//!
+//! **The extension.** `k` integrators on the thrust delay it to order `2 + k`; the torque
+//! stays at 4. The least `k` that makes both act together is `k = (2, 0)`
+//! (`min(2 + k_T, 4 + k_tau)` reached by both): the thrust `F` and its rate `F'` become
+//! states, `F''` and the torque the inputs. Then
+//!
+//! ```text
+//! wall'''   = (F' sin(th) + F cos(th) om) / m - wy''
+//! wall''''  = (F'' sin(th) + 2 F' cos(th) om - F sin(th) om^2 + F cos(th) tau / I) / m - wy'''
+//! floor'''  = (F' cos(th) - F sin(th) om) / m + wz''
+//! floor'''' = (F'' cos(th) - 2 F' sin(th) om - F cos(th) om^2 - F sin(th) tau / I) / m + wz'''
+//! ```
+//!
+//! and the order-4 gains of `(F'', tau)` are
+//!
+//! ```text
+//! wall:  [sin(th) / m,  F cos(th) / (m I)]      floor:  [cos(th) / m,  -F sin(th) / (m I)]
+//! ```
+//!
+//! with determinant `-F / (m^2 I)`. The claim checks out with one condition: the
+//! torque's gain in the wall row does not vanish in level flight (it is `F / (m I)`,
+//! `g / I = 2561` at hover), but it **is proportional to the thrust**, so the thrust is
+//! kept bounded away from 0: `0 < F_min = 0.3 m g <= F <= F_max = 2 m g`. Then for
+//! `|th| < pi / 2` the two rows have independent gains (the determinant is nonzero) and
+//! the wall's torque gain is at least `F_min cos(th) / (m I)`. The thrust bounds become
+//! the hard barriers `thrust_max = F_max - F`, `thrust_min = F - F_min` of the extended
+//! state, of relative degree 2 in `F''` (`thrust_max'' = -F''`), with no disturbance;
+//! the torque bound `|tau| <= L m g` stays a bound of the QP. Extended rows of order 4
+//! read `d^(0..3)` of each channel (`r_D = 1`): the observers (9) have four poles and
+//! Assumption 1 five bounds `delta_0..delta_4`. The cascade (15) has four levels: the
+//! user's `(2, 2)` for the barrier's own levels and two added ones (`added_pole`).
+//! `tests/quad_wall.rs` checks these orders and gains against the library's derivation.
+//!
+//! ## The variants
+//!
+//! The mission of [`crate::robots::quadrotor`]: from hover at `(0.5, 1.0)` its cascaded
+//! PD drives the vehicle to `(1.2, 0.1)`, 0.2 m beyond the wall at `y_max = 1` and
+//! 0.1 m above the floor, in the same side gust and downdraft (strongest at `t = 4 s`);
+//! `T = 0.005 s`, 12 s. The goal is the closest admissible point `(y_max, z_ref)`; the PD
+//! has no integral action and the drift `wz` offsets its height by up to
+//! `k_d |wz| / k_p = 0.25 m`, hence the tolerance 0.3 m. The three variants of
+//! [`crate::robots::steering`]:
+//!
+//! - `plain`: the declared system, rows (20) of order 2 under
+//!   `F_min <= T <= F_max`, `|tau| <= L m g`, observers (9) of two poles. At level
+//!   attitude the wall row has no input, and the rows can be met at only 26 of 2401
+//!   samples: 2375 infeasible, the safest-input fallback at each of them, and the vehicle
+//!   lost (floor -424 m, wall -33.6 m), as the note of [`crate::robots`] reported for the
+//!   same filter with `T >= 0`.
+//! - `baseline`: the extended system, the disturbance ignored: every row feasible, and
+//!   the wind carries the vehicle 0.23 m through the wall and 0.14 m through the floor.
+//! - `extended`: the extended system with observers: no infeasible sample, no fallback,
+//!   every barrier and bound barrier non-negative, the vehicle held on the wall.
+//!
+//! Measured with [`Parameters::default`] (`tests/quad_wall.rs`; "torque correction" is
+//! the mean of `|tau - tau_PD(x)|`, how far the filter moved the torque from the PD's):
+//!
+//! | variant | min b (wall, floor) | min bound barrier | goal (m) | infeasible / fallbacks | Theorem-1 margin | thrust mean / max (N) | torque mean abs / max (N m) | torque correction (N m) |
+//! |---|---|---|---|---|---|---|---|---|
+//! | `baseline` | -0.230, -0.137 | 2.49 | 0.323 | 0 / 0 | - | 4.76 / 5.17 | 0.001 / 0.084 | 0.051 |
+//! | `plain` | -33.6, -424 | - | 425 | 2375 / 2375 | -5.3e-6 | 5.04 / 9.54 | 0.001 / 0.243 | 4.57 |
+//! | `extended` | 1.1e-5, 4.1e-5 | 2.64 | 0.233 (end `(1.000, 0.333)`) | 0 / 0 | -6.2e-9 | 4.76 / 5.04 | 0.001 / 0.077 | 0.063 |
+//!
+//! The extended DRCBF holds the vehicle on the wall to within 1.1e-5 m: once the
+//! observers have converged their bounds are tiny, and so is the robust term of the rows.
+//! The applied torque stays small (the wall's torque gain is about 2561 per N m of
+//! torque in `wall''''`) while the filter removes on average 0.063 N m of the PD's
+//! torque; the thrust moves by 0.078 N on average from hover.
+//!
+//! ## Tuning (what was tried)
+//!
+//! - **Added cascade poles** (the levels 3 and 4 of (15)). With the default
+//!   [`drcbf::derive::DEFAULT_ADDED_POLE`] = 1.5 the order-4 cascade from hover allows
+//!   only `wall'''' >= -4.5 m/s^4` at the start, that is `tau >= -0.002 N m` with the
+//!   torque gain 2561: the filter cut the PD's attitude loop, and the vehicle (safe,
+//!   min b 0.22) flew 32 m away from the wall. Added poles 5, 10, 20 track the attitude
+//!   loop; 10 is the default.
+//! - **Objective weights** ([`drcbf::decide::controller::ControllerBuilder::input_weight`]).
+//!   With unit weights the floor row moved the torque rather than `F''` (at `th = 0.03` its
+//!   torque gain `F sin(th) / (m I)` is about 77 against `cos(th) / m` = 2 for `F''`),
+//!   tilting the vehicle: it wandered to `y = -3.9 m` and back (added poles 10, kappa 10:
+//!   min b 7.7e-3, torque at its bound at 221 samples). Torque weight 100 mostly cured
+//!   it, 1e3 to 1e5 held the vehicle on the wall with the torque never at its bound;
+//!   the default is `(1, 1e4)` on `(F'', tau)`.
+//! - **kappa** ([`drcbf::simulate::ExtendedPolicy`], the thrust chain's poles at
+//!   `-kappa`): 2 (the default [`drcbf::derive::DEFAULT_KAPPA`]), 5, 10 and 20 were all
+//!   safe with the weights above; 10 (a thrust lag of 0.1 s, within the PD's loop) is the
+//!   default.
+//! - **Observer poles** of the extended runs: at `(-20, -25, -30, -35)` the Theorem-1
+//!   margin was +1.0e-9 (at `t = 11.985 s` the converged bound of `wz` is 1.3e-8, below the
+//!   numerical error of the estimate), at `(-20, -30, -40, -50)` +2.7e-6; at
+//!   `(-10, -15, -20, -25)` (the default) -6.2e-9 and at `(-5, -10, -15, -20)` -3.5e-8.
+//! - **The initial extended state** ([`drcbf::model::Extended::start_state`]): the
+//!   measured actuator, hover `F = m g`, `F' = 0`, is the default. Started instead at the
+//!   PD's reference clipped inside the bounds (3.0 N, the PD asks to descend), the
+//!   floor's Theorem-2 start condition fails at level 2 and the controller refuses to start.
+//! - **`F_min`**: 0.1, 0.3 and 0.5 `m g` gave the same run (the thrust stays within
+//!   4.07-5.04 N in the extended run); only the bound barriers' minimum changes.
 
 use drcbf::decide::controller::{Controller, ControllerBuilder, Fallback};
 use drcbf::derive::{Extension, ExtensionReport};
