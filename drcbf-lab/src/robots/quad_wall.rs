@@ -64,7 +64,7 @@
 //! read `d^(0..3)` of each channel (`r_D = 1`): the observers (9) have four poles and
 //! Assumption 1 five bounds `delta_0..delta_4`. The cascade (15) has four levels: the
 //! user's `(2, 2)` for the barrier's own levels and two added ones (`added_pole`).
-//! `tests/quad_wall.rs` checks these orders and gains against the library's derivation.
+//! `drcbf-lab/tests/quad_wall.rs` checks these orders and gains against the library's derivation.
 //!
 //! ## The variants
 //!
@@ -87,7 +87,7 @@
 //! - `extended`: the extended system with observers: no infeasible sample, no fallback,
 //!   every barrier and bound barrier non-negative, the vehicle held on the wall.
 //!
-//! Measured with [`Parameters::default`] (`tests/quad_wall.rs`; "torque correction" is
+//! Measured with [`Parameters::default`] (`drcbf-lab/tests/quad_wall.rs`; "torque correction" is
 //! the mean of `|tau - tau_PD(x)|`, how far the filter moved the torque from the PD's):
 //!
 //! | variant | min b (wall, floor) | min bound barrier | goal (m) | infeasible / fallbacks | Theorem-1 margin | thrust mean / max (N) | torque mean abs / max (N m) | torque correction (N m) |
@@ -189,7 +189,8 @@ pub struct Parameters {
     pub policy: CascadedPd,
     /// Wind `(amplitude, angular frequency, phase)` of `wy`, `wz`.
     pub wind: [(f64, f64, f64); 2],
-    /// Assumption-1 bounds `delta_{c,0..4}` (the extended rows read `d^(0..3)`, their observers one order more).
+    /// Assumption-1 bounds `delta_{c,0..4}` (the extended rows read `d^(0..3)`, their
+    /// observers one order more).
     pub delta: [[f64; 5]; 2],
     /// Observer poles of the plain controller (rows of order 2 read `d^(0..1)`).
     pub plain_observer_poles: Vec<f64>,
