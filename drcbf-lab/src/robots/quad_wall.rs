@@ -64,7 +64,8 @@
 //! read `d^(0..3)` of each channel (`r_D = 1`): the observers (9) have four poles and
 //! Assumption 1 five bounds `delta_0..delta_4`. The cascade (15) has four levels: the
 //! user's `(2, 2)` for the barrier's own levels and two added ones (`added_pole`).
-//! `drcbf-lab/tests/quad_wall.rs` checks these orders and gains against the library's derivation.
+//! `drcbf-lab/tests/quad_wall.rs` checks these orders and gains against the library's
+//! derivation.
 //!
 //! ## The variants
 //!
@@ -87,8 +88,10 @@
 //! - `extended`: the extended system with observers: no infeasible sample, no fallback,
 //!   every barrier and bound barrier non-negative, the vehicle held on the wall.
 //!
-//! Measured with [`Parameters::default`] (`drcbf-lab/tests/quad_wall.rs`; "torque correction" is
-//! the mean of `|tau - tau_PD(x)|`, how far the filter moved the torque from the PD's):
+//! Measured with [`Parameters::default`] (`drcbf-lab/tests/quad_wall.rs`; "torque
+//! correction" is the mean of `|tau - tau_PD(x)|`, how far the filter moved the torque
+//! from the PD's; in `plain` it mostly measures the PD's torque growing with the
+//! tumbling attitude):
 //!
 //! | variant | min b (wall, floor) | min bound barrier | goal (m) | infeasible / fallbacks | Theorem-1 margin | thrust mean / max (N) | torque mean abs / max (N m) | torque correction (N m) |
 //! |---|---|---|---|---|---|---|---|---|
@@ -128,7 +131,8 @@
 //! - **The initial extended state** ([`drcbf::model::Extended::start_state`]): the
 //!   measured actuator, hover `F = m g`, `F' = 0`, is the default. Started instead at the
 //!   PD's reference clipped inside the bounds (3.0 N, the PD asks to descend), the
-//!   floor's Theorem-2 start condition fails at level 2 and the controller refuses to start.
+//!   floor's Theorem-2 start condition fails at level 2 and the controller refuses to
+//!   start.
 //! - **`F_min`**: 0.1, 0.3 and 0.5 `m g` gave the same run (the thrust stays within
 //!   4.07-5.04 N in the extended run); only the bound barriers' minimum changes.
 
