@@ -56,6 +56,7 @@
 
 pub mod acc;
 pub mod flexible_joint;
+pub mod quad_wall;
 pub mod quadrotor;
 pub mod rover;
 pub mod scenario;
