@@ -48,7 +48,8 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use drcbf::simulate::Record;
-use drcbf_lab::robots::{Outcome, RUNS, Robot};
+use drcbf_lab::robots::steering::{SteeringSummary, VARIANTS};
+use drcbf_lab::robots::{Outcome, RUNS, Robot, quad_wall, rover};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde_json::{Value, json};
@@ -57,7 +58,7 @@ use serde_json::{Value, json};
 #[derive(Parser, Debug)]
 #[command(about = "Robot scenarios of drcbf: baseline against DRCBF")]
 struct Args {
-    /// A scenario name (unicycle, moving_obstacle, ...) or `all`.
+    /// A scenario name (unicycle, moving_obstacle, ..., rover, quad_wall) or `all`.
     #[arg(long, default_value = "all")]
     robot: String,
     /// Output directory (one sub-directory per robot).
@@ -75,9 +76,34 @@ fn main() -> ExitCode {
     }
 }
 
+/// The robots of the dynamic extension ([`drcbf_lab::robots::steering`]), by name: each
+/// runs its three variants and gives their summaries and records.
+const STEERED: [&str; 2] = ["rover", "quad_wall"];
+
+fn steered(name: &str) -> Result<Vec<(SteeringSummary, Record)>, Box<dyn Error>> {
+    Ok(match name {
+        "rover" => rover::Parameters::default()
+            .compare()?
+            .into_iter()
+            .map(|r| (r.summary, r.record))
+            .collect(),
+        _ => VARIANTS
+            .iter()
+            .map(|&v| {
+                quad_wall::Parameters::default()
+                    .simulate(v)
+                    .map(|o| (o.summary, o.record))
+            })
+            .collect::<Result<_, _>>()?,
+    })
+}
+
 fn run(args: Args) -> Result<(), Box<dyn Error>> {
-    let robots: Vec<Robot> = if args.robot == "all" {
+    let all = args.robot == "all";
+    let robots: Vec<Robot> = if all {
         Robot::ALL.to_vec()
+    } else if STEERED.contains(&args.robot.as_str()) {
+        Vec::new()
     } else {
         vec![Robot::named(&args.robot)?]
     };
@@ -102,6 +128,23 @@ fn run(args: Args) -> Result<(), Box<dyn Error>> {
         });
         let file = BufWriter::new(File::create(dir.join("summary.json"))?);
         serde_json::to_writer_pretty(file, &summary)?;
+    }
+    for name in STEERED {
+        if !all && args.robot != name {
+            continue;
+        }
+        println!("{name} (dynamic extension: baseline, plain, extended):");
+        let dir = args.out.join(name);
+        fs::create_dir_all(&dir)?;
+        let mut summaries = Vec::new();
+        for (summary, record) in steered(name)? {
+            println!("  {summary}");
+            let csv = BufWriter::new(File::create(dir.join(format!("{}.csv", summary.variant)))?);
+            record.write_csv(csv)?;
+            summaries.push(summary);
+        }
+        let file = BufWriter::new(File::create(dir.join("summary.json"))?);
+        serde_json::to_writer_pretty(file, &json!({ "robot": name, "runs": summaries }))?;
     }
     println!("written to {}", args.out.display());
     Ok(())

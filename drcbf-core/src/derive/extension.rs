@@ -36,7 +36,11 @@
 //!   Raise the weight of the rate of an input that carries another input's gain.
 //! - **The added cascade poles** ([`DEFAULT_ADDED_POLE`], [`ExtensionReport::poles`]): the
 //!   user's `r` poles stay; the `r_ext - r` levels the extension adds get their own.
-//!   Faster added poles ask more of the rate inputs and were less feasible.
+//!   Faster added poles ask more of the rate inputs and were less feasible on the
+//!   unicycle; but added poles much slower than the system's own time scale make the
+//!   cascade ask too little of the fast loop: a planar quadrotor with two integrators on
+//!   its thrust (`drcbf-lab/src/robots/quad_wall.rs`) was safe but flew off its task at
+//!   1.5 and worked at 5 to 20. Choose them near the poles of the barrier's own levels.
 //! - **kappa**, the rate at which an extended input tracks the policy's reference
 //!   ([`crate::simulate::ExtendedPolicy`], [`DEFAULT_KAPPA`]).
 //! - **The initial extended state** ([`crate::model::Extended::start_state`]): the

@@ -15,6 +15,8 @@
 //!   obstacle in a wind that pushes it onto the line through the obstacle's centre: the
 //!   filter without the dynamic extension only brakes, the extended one steers
 //!   ([`steering`]: the three compared controllers of the extension's robots).
+//! - [`quad_wall`]: the same quadrotor against the plain wall `y_max - y`, kept safe by two
+//!   integrators on the thrust (the plain DRCBF loses the vehicle).
 //! - [`flexible_joint`]: a single-link flexible-joint arm with a link-angle limit of
 //!   relative degree 4 and the disturbance in the first channel (`r_D = 1`), observers of
 //!   order 4 with complex poles.
@@ -50,9 +52,11 @@
 //! the gain `c cos(th) / I`, and adds the attitude barriers `th_max -/+ th` (torque gain
 //! `-/+ 1 / I`); together they imply `y <= y_max`, and on the attitude set every barrier
 //! keeps a gain bounded away from zero (the derivation is in the module docs of
-//! [`quadrotor`]). No change to the library is needed. (A dynamic extension, thrust as a
-//! state driven by its second derivative, would also give a non-vanishing gain, at
-//! relative degree 4, but it changes the inputs of the declared model.)
+//! [`quadrotor`]). No change to the library is needed. The plain barrier itself is served
+//! by the dynamic extension ([`drcbf::derive::Extension`]): [`quad_wall`] makes the thrust
+//! a state driven by its second derivative, so that the thrust's second derivative and
+//! the torque act together at order 4 with a torque gain `F cos(th) / (m I)` that does not
+//! vanish in level flight, and keeps the vehicle off the wall in the same wind.
 
 pub mod acc;
 pub mod flexible_joint;
