@@ -51,6 +51,7 @@
 //! relative degree 4, but it changes the inputs of the declared model.)
 
 pub mod acc;
+pub mod bicycle;
 pub mod flexible_joint;
 pub mod quadrotor;
 pub mod scenario;
