@@ -2,7 +2,128 @@
 //! with a lateral drift it does not measure: robot (c) of the dynamic extension
 //! ([`super::steering`]).
 //!
-//! MODULE DOCS: filled in below with the measured numbers.
+//! ## The model
+//!
+//! ```text
+//! x' = v cos(psi),   y' = v sin(psi) + w,   psi' = v tan(delta) / L,   v' = a,   delta' = sigma
+//! ```
+//!
+//! `(x, y)` is the rear-axle point, `psi` the heading, `v` the speed, `delta` the
+//! steering angle; the inputs are the acceleration `a` and the steering rate `sigma`.
+//! `w` is an unknown lateral drift velocity (crosswind, road camber, tyre side-slip),
+//! unmatched: no input enters `y` directly. Barriers:
+//!
+//! ```text
+//! left  = y_max - y,   right = y - y_min                      (road edges)
+//! obstacle = (x - xo)^2 + (y - yo)^2 - r^2                    (the round obstacle of (6))
+//! speed_max = v_max - v,   speed_min = v                      (no reversing)
+//! steer_left = delta_max - delta,   steer_right = delta + delta_max
+//! ```
+//!
+//! ## The orders, by hand
+//!
+//! Road edge (`right` is the same with the opposite sign):
+//!
+//! ```text
+//! left'   = -(v sin psi + w)
+//! left''  = -(a sin psi + v^2 cos psi tan(delta) / L + w')
+//! left''' = -(sin psi) a' - (v^2 cos psi / (L cos^2 delta)) sigma - w'' + (terms in the
+//!           states, a among them once it is one)
+//! ```
+//!
+//! so `a` appears at order 2 with the gain `-sin psi` and `sigma` only at order 3. The
+//! obstacle: `obstacle'' = 2 |p'|^2 + 2 (x - xo)(a cos psi - v sin psi psi') + 2 (y - yo)
+//! (a sin psi + v cos psi psi' + w')`: `a` at order 2 with the gain `2 ((x - xo) cos psi +
+//! (y - yo) sin psi)`, and `sigma` at order 3 through `psi'' = ... + v sigma / (L cos^2
+//! delta)` with the gain `2 v^2 ((y - yo) cos psi - (x - xo) sin psi) / (L cos^2 delta)`.
+//! The speed range sees `a` at order 1 and never `sigma`; the steering range `sigma` at
+//! order 1 and never `a`. The drift enters at order 1 (`r_D = 1`) in the road edges and
+//! the obstacle.
+//!
+//! The relative degree is the first order with an input (the split (7)), so the declared
+//! rows (20) of the road edges and the obstacle hold `a` alone: the **plain** DRCBF can
+//! only brake, and on the straight road (`psi = 0`) the road edges' rows have no input
+//! at all. One integrator on `a` ([`Extension::act`] with both inputs on the three
+//! barriers) makes `a` a state, `a'` the input, and puts `a'` and `sigma` together at
+//! order 3 in all three (the speed range goes to order 2 in `a'`, the steering range
+//! stays at 1). The bounds `-6 <= a <= 3` become the hard bound barriers `a_max`,
+//! `a_min` (order 1 in `a'`); `|sigma| <= 0.5` stays an input bound of the QP. The rows
+//! of the extended system read `w, w', w''`: observers (9) of order 3 instead of 2,
+//! Assumption-1 bounds `delta_0..delta_3`. `tests/bicycle.rs` checks these orders and the
+//! road edge's gains against the closed forms above.
+//!
+//! ## Parameters
+//!
+//! Wheelbase `L = 2.7 m` (a mid-size passenger car). The road is two lanes of 3.5 m
+//! (the usual European motorway lane width); the car starts on the centre of the right
+//! one (`y = 0`, right edge at `-1.75 m`, left edge at `5.25 m`), and the reference point
+//! keeps half a car width (0.9 m) from the edges: `y_min = -0.85`, `y_max = 4.35`. The
+//! obstacle (a stopped vehicle) is at `(40, -0.5)`, `r = 2 m` with the car's clearance.
+//! Cruise speed 10 m/s, `v_max = 15 m/s`, `-6 <= a <= 3 m/s^2` (hard braking, moderate
+//! acceleration), `|delta| <= 0.5 rad`, `|sigma| <= 0.5 rad/s`: the scenario's choice,
+//! in the range of a passenger car. The nominal policy ([`LaneKeeping`]) keeps the lane
+//! centre at the cruise speed and knows nothing of the obstacle; the goal is the line
+//! `x = 90 m` within 12 s. Drift: `w = offset + a_1 cos(0.6 t + phi_1) + a_2 cos(1.7 t +
+//! phi_2)` with the declared family `|offset| <= 0.05`, `a_1 <= 0.15`, `a_2 <= 0.05 m/s`
+//! (Assumption-1 bounds [`Parameters::delta`]); the scenario's drift is `-0.04`,
+//! `(0.12, 0.6, 0)`, `(0.04, 1.7, 1)`. `T = 0.01 s`, RK4 at the same step, observers
+//! with the default bandwidth (poles -20, -30, -40), continuous update.
+//!
+//! ## The three variants ([`super::steering::Variant`]), measured
+//!
+//! On the scenario's drift (`cargo run --release -p drcbf-lab --example
+//! bicycle_campaign`):
+//!
+//! | variant | min b (declared) | min bound barrier | goal | infeasible samples | `sigma` mean `|u|` | largest `|delta|` |
+//! |---|---|---|---|---|---|---|
+//! | `baseline` | 0.286 | 1.32 | reached | 0 | 0.057 rad/s | 0.21 rad |
+//! | `plain` | -2.9e-3 (`speed_min`; `obstacle` -8.5e-4 m^2) | - | parks at `x = 38.0 m`, 52 m short | 626 | 0.013 rad/s | 0.14 rad (at standstill) |
+//! | `extended` | 0.279 | 1.33 | reached | 0 | 0.057 rad/s | 0.22 rad |
+//!
+//! The extended DRCBF steers out to the left lane, passes the obstacle, returns to its
+//! lane and crosses the goal line; it also brakes, from 10 to 5.4 m/s while
+//! passing (mean `|a|` 0.76 m/s^2), because the round barrier (6) limits the rate at
+//! which the distance shrinks even when the car would pass at a safe offset.
+//! Theorem-1 margin -2.8e-6 (the bounds held). The plain DRCBF brakes in its lane
+//! (its `y` stays below 0.5 m) and stops on the obstacle's boundary; there its rows
+//! lose their authority (the speed is zero, the heading straight), the QP is
+//! infeasible at 626 samples, the safest-input fallback acts, and the declared
+//! barriers are missed by little (a speed of -2.9e-3 m/s, the obstacle's barrier at
+//! -8.5e-4 m^2) while the drift moves the parked car. Its Theorem-1 margin is -6.7e-5.
+//!
+//! Campaign ([`Parameters::campaign`], 1,000 drifts with seed 1: offset, amplitudes and
+//! phases uniform within the declared family, the same drift for every variant;
+//! 13.7 s for the 3,000 runs on 2 threads of an AMD EPYC shared with other builds,
+//! 73 drifts/s):
+//!
+//! | variant | violated runs | infeasible samples | goal reached | worst min b |
+//! |---|---|---|---|---|
+//! | `baseline` | 0 | 0 | 1000 | 0.212 |
+//! | `plain` | 829 | 540,807 | 0 | -0.091 |
+//! | `extended` | 0 | 0 | 1000 | 0.272 |
+//!
+//! (no bound barrier of an extended run below 1.31; worst Theorem-1 margin -4.7e-7 for
+//! `extended`, -1.2e-5 for `plain`). The drift is small against the road's margins, so
+//! the baseline that ignores it stays safe here too: this robot isolates the extension
+//! (`plain` against `extended`), not the disturbance rejection.
+//!
+//! ## Tuning (what was tried)
+//!
+//! - Obstacle cascade poles: `(1, 1)` braked to 3.7 m/s and missed the goal line by
+//!   1.4 m in 12 s (safe, no infeasible sample); `(1.5, 1.5)` and `(2, 2)` reach it,
+//!   `(2, 2)` brakes least (kept); `(3, 3)` gave 19 infeasible samples; `(0.7, 0.7)`
+//!   fails Theorem 2's start condition (level 2 negative at the start).
+//! - Road-edge poles `(1.5, 1.5)`: with `(1, 1)` and a drift family of twice the present
+//!   bounds the plain controller's first QP was infeasible (no input in the road edges'
+//!   rows at `psi = 0`); the drift family was halved as well.
+//! - Weight of `a'` ([`Parameters::rate_weight`]): 0.1, 1, 10, 30 and 100 gave the same
+//!   run to three digits (where it matters two active rows, the obstacle and the left
+//!   edge, fix both inputs); 10 kept.
+//! - Added cascade pole 3 instead of 1.5: less braking (mean `|a|` 0.63), the same
+//!   safety in 200 drifts; the default 1.5 kept. `kappa = 1` instead of 2 (with obstacle
+//!   poles `(1, 1)`): slower, missed the goal line by 0.17 m. The initial extended state
+//!   is the reference clipped inside the bounds (`start_state(x0, None, &u_ref)`, `a = 0`
+//!   at the cruise speed).
 
 use drcbf::System;
 use drcbf::decide::controller::{Controller, ControllerBuilder, DEFAULT_CASCADE_POLE, Fallback};
