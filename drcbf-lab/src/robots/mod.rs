@@ -59,6 +59,7 @@
 //! vanish in level flight, and keeps the vehicle off the wall in the same wind.
 
 pub mod acc;
+pub mod bicycle;
 pub mod flexible_joint;
 pub mod quad_wall;
 pub mod quadrotor;
