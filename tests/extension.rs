@@ -462,3 +462,48 @@ fn jointly_infeasible_bound_and_obstacle_rows_are_named_and_the_bound_stays_hard
     assert!(fallbacks > 0);
     assert!(lo >= 0.5 && hi <= 1.5, "v left its bounds: [{lo}, {hi}]");
 }
+
+/// The turn rate's gain in the extended row is proportional to the speed, now a state:
+/// started at zero speed, the start check says that `omega` has no gain in the row (the
+/// extension does not cure it); at speed it says nothing.
+#[test]
+fn the_start_check_reports_each_inputs_gain_in_the_extended_row() {
+    use drcbf::decide::controller::Warning;
+    let (ext, report) = Extension::new(Rover::default())
+        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+        .build()
+        .unwrap();
+    let obstacle = Barrier::of(&ext, "obstacle").unwrap();
+    let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
+    let mut ctl = Controller::builder(ext.clone())
+        .barrier(obstacle, &poles)
+        .sample_time(0.01)
+        .build()
+        .unwrap();
+    let lost = |ctl: &Controller<Extended<Rover>>| {
+        ctl.warnings()
+            .iter()
+            .filter(|w| matches!(w, Warning::InputGainLostAtStart { .. }))
+            .map(|w| (w.barrier(), w.input(), w.to_string()))
+            .collect::<Vec<_>>()
+    };
+    let z = ext
+        .start_state(&[-3.0, 0.1, 0.0], Some(&[0.0, 0.0]), &[0.0, 0.0])
+        .unwrap();
+    ctl.start(0.0, &z).unwrap();
+    let found = lost(&ctl);
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert_eq!((found[0].0, found[0].1), ("obstacle", Some("omega")));
+    assert!(
+        found[0]
+            .2
+            .contains("input `omega` has no gain in the row at the start"),
+        "{}",
+        found[0].2
+    );
+    let z = ext
+        .start_state(&[-3.0, 0.1, 0.0], Some(&[1.0, 0.0]), &[0.0, 0.0])
+        .unwrap();
+    ctl.start(0.0, &z).unwrap();
+    assert!(lost(&ctl).is_empty(), "{:?}", lost(&ctl));
+}

@@ -49,7 +49,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use drcbf::simulate::Record;
 use drcbf_lab::robots::steering::{SteeringSummary, VARIANTS};
-use drcbf_lab::robots::{Outcome, RUNS, Robot, quad_wall, rover};
+use drcbf_lab::robots::{Outcome, RUNS, Robot, bicycle, quad_wall, rover};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde_json::{Value, json};
@@ -58,7 +58,7 @@ use serde_json::{Value, json};
 #[derive(Parser, Debug)]
 #[command(about = "Robot scenarios of drcbf: baseline against DRCBF")]
 struct Args {
-    /// A scenario name (unicycle, moving_obstacle, ..., rover, quad_wall) or `all`.
+    /// A scenario name (unicycle, moving_obstacle, ..., rover, quad_wall, bicycle) or `all`.
     #[arg(long, default_value = "all")]
     robot: String,
     /// Output directory (one sub-directory per robot).
@@ -78,7 +78,7 @@ fn main() -> ExitCode {
 
 /// The robots of the dynamic extension ([`drcbf_lab::robots::steering`]), by name: each
 /// runs its three variants and gives their summaries and records.
-const STEERED: [&str; 2] = ["rover", "quad_wall"];
+const STEERED: [&str; 3] = ["rover", "quad_wall", "bicycle"];
 
 fn steered(name: &str) -> Result<Vec<(SteeringSummary, Record)>, Box<dyn Error>> {
     Ok(match name {
@@ -87,6 +87,14 @@ fn steered(name: &str) -> Result<Vec<(SteeringSummary, Record)>, Box<dyn Error>>
             .into_iter()
             .map(|r| (r.summary, r.record))
             .collect(),
+        "bicycle" => VARIANTS
+            .iter()
+            .map(|&v| {
+                bicycle::Parameters::default()
+                    .simulate(v)
+                    .map(|o| (o.summary, o.record))
+            })
+            .collect::<Result<_, _>>()?,
         _ => VARIANTS
             .iter()
             .map(|&v| {

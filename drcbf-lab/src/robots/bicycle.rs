@@ -457,7 +457,7 @@ impl Parameters {
                 let z0 = ext.start_state(&self.x0, None, &u_ref)?;
                 let nominal = move |_t: f64, x: &[f64], u: &mut [f64]| policy.reference(x, u);
                 let mut ext_policy = ExtendedPolicy::new(&ext, nominal, self.kappa);
-                let builder = self.extended_builder(ext, &report)?;
+                let builder = self.extended_builder(ext.clone(), &report)?;
                 let builder = if variant == Variant::Baseline {
                     builder.ignore_disturbance()
                 } else {

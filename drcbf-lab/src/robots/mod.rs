@@ -17,6 +17,9 @@
 //!   ([`steering`]: the three compared controllers of the extension's robots).
 //! - [`quad_wall`]: the same quadrotor against the plain wall `y_max - y`, kept safe by two
 //!   integrators on the thrust (the plain DRCBF loses the vehicle).
+//! - [`bicycle`]: a kinematic bicycle (car-like; acceleration and steering-rate inputs)
+//!   passing an obstacle between two road edges in a crosswind drift: the filter without
+//!   the extension brakes and parks, the extended one changes lanes.
 //! - [`flexible_joint`]: a single-link flexible-joint arm with a link-angle limit of
 //!   relative degree 4 and the disturbance in the first channel (`r_D = 1`), observers of
 //!   order 4 with complex poles.

@@ -429,6 +429,23 @@ impl<Sys: System> Controller<Sys> {
                     threshold: self.start_authority,
                     relative_degree: st.relative_degree,
                 });
+                continue;
+            }
+            // Each input of the row: its share of the authority.
+            let gains = &report.row.phi1;
+            let largest = gains.iter().fold(0.0_f64, |m, g| m.max(g.abs()));
+            for &j in &st.inputs {
+                let share =
+                    report.input_authority * gains.get(j).map_or(0.0, |g| g.abs()) / largest;
+                if share < self.start_authority {
+                    self.warnings.push(Warning::InputGainLostAtStart {
+                        barrier: st.name,
+                        input: self.sys.model().inputs[j],
+                        t: t0,
+                        authority: share,
+                        threshold: self.start_authority,
+                    });
+                }
             }
         }
         for (k, cascade) in self.cascades.iter().enumerate() {

@@ -21,6 +21,11 @@
 //!   [`start_authority`](super::ControllerBuilder::start_authority) threshold
 //!   ([`DEFAULT_START_AUTHORITY`]).
 //!
+//!   And every input of a row whose own share of that authority,
+//!   `authority |beta_u,j(x0)| / max_i |beta_u,i(x0)|`, is below the threshold while the
+//!   row's is not ([`Warning::InputGainLostAtStart`]): the other inputs carry the row
+//!   there (an extended unicycle started at zero speed has no turn authority).
+//!
 //! A weak gain at the start is a warning, not an error: the start already fails when the
 //! QP cannot be solved at `x0` ([`super::ControlError::InfeasibleAtStart`]), and a gain
 //! that vanishes at the start state while the row holds is not wrong in itself (a
@@ -82,6 +87,24 @@ pub enum Warning {
         /// The barrier's relative degree `r` (the order of the row).
         relative_degree: usize,
     },
+    /// At the start state one input of the row has (nearly) no gain although the row has:
+    /// its share `authority |beta_u,j| / max_i |beta_u,i|` of the barrier's
+    /// [`crate::derive::Split::input_authority`] is below the threshold. An input that
+    /// acts only through a state, such as a turn rate whose gain is proportional to a
+    /// speed that a dynamic extension made a state, has no authority while that state is
+    /// 0: the extension does not cure it.
+    InputGainLostAtStart {
+        /// The barrier.
+        barrier: &'static str,
+        /// The input.
+        input: &'static str,
+        /// The start time.
+        t: f64,
+        /// The input's share of the authority at the start state.
+        authority: f64,
+        /// The threshold it falls below.
+        threshold: f64,
+    },
 }
 
 impl Warning {
@@ -90,23 +113,27 @@ impl Warning {
         match self {
             Warning::InputAboveRow { barrier, .. }
             | Warning::InputUnreached { barrier, .. }
-            | Warning::WeakGainAtStart { barrier, .. } => barrier,
+            | Warning::WeakGainAtStart { barrier, .. }
+            | Warning::InputGainLostAtStart { barrier, .. } => barrier,
         }
     }
 
     /// The input the warning is about, if it is about one.
     pub fn input(&self) -> Option<&'static str> {
         match self {
-            Warning::InputAboveRow { input, .. } | Warning::InputUnreached { input, .. } => {
-                Some(input)
-            }
+            Warning::InputAboveRow { input, .. }
+            | Warning::InputUnreached { input, .. }
+            | Warning::InputGainLostAtStart { input, .. } => Some(input),
             Warning::WeakGainAtStart { .. } => None,
         }
     }
 
     /// Whether the warning comes from the start (else from the build).
     pub fn at_start(&self) -> bool {
-        matches!(self, Warning::WeakGainAtStart { .. })
+        matches!(
+            self,
+            Warning::WeakGainAtStart { .. } | Warning::InputGainLostAtStart { .. }
+        )
     }
 }
 
@@ -143,6 +170,18 @@ impl fmt::Display for Warning {
                 "barrier `{barrier}`: the input gain of its row (order {relative_degree}) \
                  vanishes at the start (t = {t}): authority {authority:e} < {threshold:e}; \
                  the row barely constrains the input there"
+            ),
+            Warning::InputGainLostAtStart {
+                barrier,
+                input,
+                t,
+                authority,
+                threshold,
+            } => write!(
+                f,
+                "barrier `{barrier}`: input `{input}` has no gain in the row at the start \
+                 (t = {t}): its authority {authority:e} < {threshold:e}, the other inputs \
+                 carry the row"
             ),
         }
     }
