@@ -507,3 +507,50 @@ fn the_start_check_reports_each_inputs_gain_in_the_extended_row() {
     ctl.start(0.0, &z).unwrap();
     assert!(lost(&ctl).is_empty(), "{:?}", lost(&ctl));
 }
+
+/// Delaying an input far enough to meet another in one barrier can push a second barrier
+/// past the ring's limit: `a` reaches `far` at order 12 (a chain of twelve integrators),
+/// `b` at order 1; making both act there needs eleven integrators on `b`, which raise
+/// `near` (where `b` acts at order 2) to order 13.
+#[test]
+fn an_extension_past_the_ring_names_the_barrier_and_the_order() {
+    drcbf::system! {
+        struct Long {
+            states { x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, y, z }
+            inputs { a, b }
+            dynamics {
+                dot(x1) = x2 + b; dot(x2) = x3; dot(x3) = x4; dot(x4) = x5; dot(x5) = x6;
+                dot(x6) = x7; dot(x7) = x8; dot(x8) = x9; dot(x9) = x10; dot(x10) = x11;
+                dot(x11) = x12; dot(x12) = a;
+                dot(y) = z; dot(z) = b;
+            }
+            barriers { far = 1.0 - x1; near = 1.0 - y; }
+        }
+    }
+    let far = Barrier::<Long>::named("far").unwrap();
+    let err = Extension::new(Long)
+        .act(
+            far,
+            &[
+                Input::<Long>::named("a").unwrap(),
+                Input::<Long>::named("b").unwrap(),
+            ],
+        )
+        .build()
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ExtensionError::BeyondRing {
+                barrier: "near",
+                order: 13,
+                max: 12
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "barrier `near` would reach order 13 with the extension, beyond the supported maximum 12"
+    );
+}
