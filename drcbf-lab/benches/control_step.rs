@@ -19,6 +19,12 @@
 //! inputs bounded, `step_vs_obstacles/auto/N` with the back-end `Auto` picks (printed
 //! with the rule that picked it) and `step_vs_obstacles/clarabel/N` with Clarabel.
 //!
+//! And one step of the rover of `drcbf_lab::robots::rover` (speed and turn rate, one
+//! obstacle, two observers) without and with the dynamic extension:
+//! `extension/plain` (1 barrier, observers of order 1) and `extension/extended` (the
+//! obstacle of order 2 and the two bound barriers of the speed, observers of order 2),
+//! at one state above the obstacle, moving past it.
+//!
 //! Timed by the benchmarking thread's CPU clock (`benches/common` of the `drcbf` package),
 //! not the wall clock.
 
@@ -148,7 +154,53 @@ fn bench_robot<Sys: System + Copy + 'static>(c: &mut Criterion<ThreadCpuTime>, s
     group.finish();
 }
 
+/// One step of the rover without and with the extension.
+fn bench_extension(c: &mut Criterion<ThreadCpuTime>) {
+    use drcbf_lab::robots::rover;
+    use drcbf_lab::robots::steering::Variant;
+    let p = rover::Parameters::default();
+    let x = [0.0, 1.4, 0.0];
+    let u_ref = [1.0, 0.2];
+    let mut group = c.benchmark_group("extension");
+    let mut plain = p.plain_controller().expect("plain rover");
+    plain.start(0.0, &x).expect("plain start");
+    let mut t = 0.0;
+    group.bench_function("plain", |b| {
+        b.iter(|| {
+            t += 1e-2;
+            black_box(
+                plain
+                    .step_with_reference(t, black_box(&x), &u_ref)
+                    .expect("solved")
+                    .u[0],
+            )
+        })
+    });
+    let (mut ext_ctl, ext) = p
+        .extended_controller(Variant::Extended)
+        .expect("extended rover");
+    let z = ext.start_state(&x, Some(&[0.8, 0.0]), &u_ref).expect("z");
+    let mut w_ref = [0.0; 2];
+    ext.rate_reference(&z, &u_ref, p.kappa, &mut w_ref)
+        .expect("w_ref");
+    ext_ctl.start(0.0, &z).expect("extended start");
+    let mut t = 0.0;
+    group.bench_function("extended", |b| {
+        b.iter(|| {
+            t += 1e-2;
+            black_box(
+                ext_ctl
+                    .step_with_reference(t, black_box(&z), &w_ref)
+                    .expect("solved")
+                    .u[0],
+            )
+        })
+    });
+    group.finish();
+}
+
 fn bench(c: &mut Criterion<ThreadCpuTime>) {
+    bench_extension(c);
     let params = Parameters::default();
     let timing = Timing::fast();
     // A state on the way along the path, after the observers have converged.
