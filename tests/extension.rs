@@ -554,3 +554,26 @@ fn an_extension_past_the_ring_names_the_barrier_and_the_order() {
         "barrier `near` would reach order 13 with the extension, beyond the supported maximum 12"
     );
 }
+
+/// A name looked up in another run-time system is refused by name, never an index out
+/// of range.
+#[test]
+fn a_name_of_another_system_is_refused() {
+    use drcbf::model::DynamicSystem;
+    let small = DynamicSystem::parse(
+        "struct A { states { x } inputs { u } dynamics { dot(x) = u; } barriers { wall = 1.0 - x; } }",
+    )
+    .unwrap();
+    let large = DynamicSystem::parse(
+        "struct A { states { x, y } inputs { u, w } dynamics { dot(x) = u; dot(y) = w; } \
+         barriers { wall = 1.0 - x; roof = 1.0 - y; } }",
+    )
+    .unwrap();
+    let roof = Barrier::of(&large, "roof").unwrap();
+    let w = Input::of(&large, "w").unwrap();
+    let err = Extension::new(small).act(roof, &[w]).build().unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "model `A` declares no barrier `roof` (declared: wall)"
+    );
+}

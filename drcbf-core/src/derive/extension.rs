@@ -53,7 +53,7 @@ use crate::derive::Derivation;
 use crate::derive::error::DeriveError;
 use crate::derive::structure::BarrierStructure;
 use crate::derive::taylor::MAX_ORDER;
-use crate::model::{Barrier, Extended, ExtendedError, Input};
+use crate::model::{Barrier, Extended, ExtendedError, Input, NameError};
 
 /// The default pole of each cascade level an extension adds (`1.5`): slower than the
 /// default cascade pole would not track, faster asks more of the rate input (added poles
@@ -129,6 +129,10 @@ pub enum ExtensionError {
         /// The extended inputs present at it.
         inputs: String,
     },
+    /// A barrier or input name that is not the extended system's (a name looked up in
+    /// another system of the same type).
+    #[error(transparent)]
+    Name(#[from] NameError),
     /// Bounds given twice for one input.
     #[error("input `{input}` is bounded twice")]
     DuplicateBounds {
@@ -256,6 +260,8 @@ pub struct Extension<Sys> {
     acting: Vec<(usize, usize)>,
     everywhere: bool,
     bounds: Vec<(usize, f64, f64)>,
+    /// The first name given that is not `sys`'s: `(kind, name)`.
+    alien: Option<(&'static str, &'static str)>,
 }
 
 impl<Sys: System> Extension<Sys> {
@@ -266,12 +272,27 @@ impl<Sys: System> Extension<Sys> {
             acting: Vec::new(),
             everywhere: false,
             bounds: Vec::new(),
+            alien: None,
+        }
+    }
+
+    /// Remembers the first name that is not the model's.
+    fn check_name(&mut self, what: &'static str, index: usize, name: &'static str) {
+        let model = self.sys.model();
+        let known = match what {
+            "barrier" => model.barriers.get(index).map(|b| b.name),
+            _ => model.inputs.get(index).copied(),
+        };
+        if known != Some(name) && self.alien.is_none() {
+            self.alien = Some((what, name));
         }
     }
 
     /// `inputs` must act in `barrier`'s row.
     pub fn act(mut self, barrier: Barrier<Sys>, inputs: &[Input<Sys>]) -> Self {
+        self.check_name("barrier", barrier.index(), barrier.name());
         for u in inputs {
+            self.check_name("input", u.index(), u.name());
             self.acting.push((barrier.index(), u.index()));
         }
         self
@@ -288,6 +309,7 @@ impl<Sys: System> Extension<Sys> {
     /// the extended state if the input is extended, input bounds of the QP otherwise
     /// ([`Extended::input_bounds`]).
     pub fn bounds(mut self, input: Input<Sys>, lower: f64, upper: f64) -> Self {
+        self.check_name("input", input.index(), input.name());
         self.bounds.push((input.index(), lower, upper));
         self
     }
@@ -297,10 +319,23 @@ impl<Sys: System> Extension<Sys> {
     /// # Errors
     /// [`ExtensionError`]: the original system does not derive, an input never reaches a
     /// barrier it must act in, no `k` serves every requirement, a barrier would exceed the
-    /// ring's limit, the extended expansion does not carry an input where predicted, or
-    /// the bounds are not usable.
+    /// ring's limit, the extended expansion does not carry an input where predicted, a
+    /// name is not the system's, or the bounds are not usable.
     pub fn build(self) -> Result<(Extended<Sys>, ExtensionReport), ExtensionError> {
         let model = *self.sys.model();
+        if let Some((what, name)) = self.alien {
+            let declared: Vec<&str> = match what {
+                "barrier" => model.barriers.iter().map(|b| b.name).collect(),
+                _ => model.inputs.to_vec(),
+            };
+            return Err(NameError {
+                model: model.name,
+                what,
+                name: name.to_string(),
+                declared: declared.join(", "),
+            }
+            .into());
+        }
         let derivation = Derivation::new(&self.sys)?;
         let rho: Vec<Vec<Option<usize>>> = derivation
             .structures()
