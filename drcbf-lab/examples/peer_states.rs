@@ -68,16 +68,13 @@ struct Args {
     seed: u64,
 }
 
-/// SplitMix64: a small seeded generator, so the draw is the same on every machine.
+/// SplitMix64 ([`drcbf_lab::verify::rng::splitmix64`]): a small seeded generator, so the
+/// draw is the same on every machine.
 struct SplitMix64(u64);
 
 impl SplitMix64 {
     fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        drcbf_lab::verify::rng::splitmix64(&mut self.0)
     }
 
     /// Uniform in `[lo, hi)`.

@@ -14,8 +14,10 @@
 //! state is a function of `(S, i)` alone: the runs can be executed in any order, on any
 //! number of threads or machines, and draw the same numbers.
 
-/// One step of SplitMix64 on `state`.
-fn splitmix64(state: &mut u64) -> u64 {
+/// One step of SplitMix64 on `state`: the next output (the campaign's seeding, and a
+/// small seeded stream of its own for callers that need one, such as
+/// `examples/peer_states.rs`).
+pub fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
     mix64(*state)
 }
