@@ -70,3 +70,64 @@
 //!   every sample;
 //! - parameters can change while it runs: `ctl.system_mut().xo = 2.5` moves the obstacle
 //!   for the next step, with nothing rebuilt.
+//!
+//! # When the speed is an input too
+//!
+//! Give the same robot its speed as a second input, `0 <= v <= 1.5`. Now the obstacle
+//! sees `v` at order 1 and `omega` only at order 2 (times `v`): the barrier's row is of
+//! order 1 and holds `v` alone, so the filter can only brake, and the build says so
+//! (`Warning::InputAboveRow`). [`crate::derive::Extension`] integrates the speed once, so
+//! that its rate `v'` and the turn rate act together in a row of order 2 (the bound of
+//! `v` becomes two barriers of the extended state, which the fallback keeps hard);
+//! [`crate::simulate::ExtendedPolicy`] tracks the policy's speed through the integrator.
+//! In calm air the plain filter parks in front of the obstacle; the extended one passes:
+//!
+//! ```
+//! use drcbf::prelude::*;
+//! use drcbf::derive::DEFAULT_ADDED_POLE;
+//!
+//! drcbf::system! {
+//!     pub struct Rover {
+//!         params { xo: f64 = 0.0, yo: f64 = 0.0, r: f64 = 1.0 }
+//!         states { px, py, th }
+//!         inputs { v, omega }
+//!         dynamics { dot(px) = v * th.cos(); dot(py) = v * th.sin(); dot(th) = omega; }
+//!         barriers { obstacle = (px - xo).powi(2) + (py - yo).powi(2) - r * r; }
+//!     }
+//! }
+//!
+//! let go_to_goal = |_t: f64, x: &[f64], u: &mut [f64]| {
+//!     let (dx, dy) = (4.0 - x[0], -x[1]);
+//!     let heading_error = dy.atan2(dx) - x[2];
+//!     u[0] = dx.hypot(dy).min(1.0);
+//!     u[1] = 2.0 * heading_error.sin().atan2(heading_error.cos()); // wrapped to [-pi, pi]
+//! };
+//! let x0 = [-3.0, 0.3, 0.0];
+//! let (ext, report) = Extension::new(Rover::default())
+//!     .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+//!     .bounds(Rover::V, 0.0, 1.5)
+//!     .build()?;
+//! assert_eq!(report.integrators, [1, 0]); // the inputs are now (v', omega)
+//! let mut ctl = Controller::builder(ext.clone())
+//!     .barrier(Barrier::of(&ext, "obstacle")?, &report.poles(0, &[1.0], DEFAULT_ADDED_POLE))
+//!     .input_bounds(Input::of(&ext, "omega")?, -2.0, 2.0)
+//!     .input_weight(Input::of(&ext, "v'")?, 10.0) // steer rather than brake
+//!     .sample_time(0.01)
+//!     .build()?;
+//! let z0 = ext.start_state(&x0, None, &[1.0, 0.0])?; // the speed starts inside its bounds
+//! let mut policy = ExtendedPolicy::new(&ext, go_to_goal, 2.0);
+//! let run = simulate(
+//!     &mut ctl,
+//!     &z0,
+//!     &mut NoDisturbance::default(),
+//!     SimSettings::new(20.0).policy(&mut policy),
+//! )?;
+//! assert!(run.min_barrier() >= 0.0);
+//! assert!(run.state("px").unwrap().last().unwrap() > &3.9, "past the obstacle, at the goal");
+//! assert!(run.state("v").unwrap().iter().all(|&v| v >= 0.0), "the bound held at every sample");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! For a real plant, [`crate::decide::extended::ExtendedController`] keeps the
+//! integrator's state: it takes the measured `x` and the policy's `u_ref` and returns the
+//! input to apply.

@@ -111,14 +111,15 @@ pub mod prelude {
         BuildError, ControlError, Controller, ControllerBuilder, Fallback, OnAlarm, StepResult,
         StepStatus,
     };
-    pub use drcbf_core::derive::{Derivation, Split};
+    pub use drcbf_core::decide::extended::{ExtendedControlError, ExtendedController};
+    pub use drcbf_core::derive::{Derivation, Extension, ExtensionError, Split};
     pub use drcbf_core::estimate::{
         BoundMethod, ChannelSpec, Enclosure, Estimates, ObserverDesign, ObserverUpdate, SourceKind,
     };
-    pub use drcbf_core::model::{Barrier, Channel, Input, State};
+    pub use drcbf_core::model::{Barrier, Channel, Extended, ExtendedError, Input, State};
     pub use drcbf_core::simulate::{
-        DisturbanceSignal, NoDisturbance, Policy, Record, SimError, SimSettings, Sinusoids,
-        simulate,
+        DisturbanceSignal, ExtendedPolicy, NoDisturbance, Policy, Record, SimError, SimSettings,
+        Sinusoids, simulate,
     };
     pub use drcbf_core::{Model, Scalar, StaticModel, System};
     pub use drcbf_macros::system;
