@@ -577,3 +577,52 @@ fn a_name_of_another_system_is_refused() {
         "model `A` declares no barrier `roof` (declared: wall)"
     );
 }
+
+proptest::proptest! {
+    /// The chain of `k` integrators advanced in one exact step equals RK4 on the chain
+    /// (exact for its polynomial solution) over many small steps, for any `k <= 3`,
+    /// initial chain, held rate and step; and forward then back returns to the start.
+    #[test]
+    fn chains_advance_exactly(
+        k in 1usize..=3,
+        chain in proptest::collection::vec(-2.0f64..2.0, 3),
+        v in -3.0f64..3.0,
+        dt in 0.001f64..0.5,
+    ) {
+        drcbf::system! {
+            struct Point { states { p } inputs { u } dynamics { dot(p) = u; } barriers { wall = 1.0 - p; } }
+        }
+        let ext = Extended::new(Point, &[k], &[]).unwrap();
+        let mut z = vec![0.0];
+        z.extend_from_slice(&chain[..k]);
+        let mut exact = z.clone();
+        ext.advance_chains(&mut exact, &[v], dt).unwrap();
+        // RK4 on the extended drift with the input v, 50 steps.
+        let mut y = z.clone();
+        let h = dt / 50.0;
+        let mut scratch = [0.0; 4];
+        let rate = |y: &[f64], out: &mut [f64], scratch: &mut [f64]| ext.nominal_rate(y, &[v], out, scratch);
+        for _ in 0..50 {
+            let n = y.len();
+            let (mut k1, mut k2, mut k3, mut k4) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            rate(&y, &mut k1, &mut scratch);
+            let y2: Vec<f64> = (0..n).map(|i| y[i] + 0.5 * h * k1[i]).collect();
+            rate(&y2, &mut k2, &mut scratch);
+            let y3: Vec<f64> = (0..n).map(|i| y[i] + 0.5 * h * k2[i]).collect();
+            rate(&y3, &mut k3, &mut scratch);
+            let y4: Vec<f64> = (0..n).map(|i| y[i] + h * k3[i]).collect();
+            rate(&y4, &mut k4, &mut scratch);
+            for i in 0..n {
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        for i in 1..=k {
+            proptest::prop_assert!((y[i] - exact[i]).abs() <= 1e-12 * (1.0 + exact[i].abs()), "k = {k}, entry {i}: {} vs {}", y[i], exact[i]);
+        }
+        let mut back = exact.clone();
+        ext.advance_chains(&mut back, &[v], -dt).unwrap();
+        for i in 1..=k {
+            proptest::prop_assert!((back[i] - z[i]).abs() <= 1e-12 * (1.0 + z[i].abs()));
+        }
+    }
+}

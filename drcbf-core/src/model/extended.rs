@@ -76,7 +76,9 @@
 //! with no disturbance: their rows are exact. For `k_j = 1` and cascade pole `p` the row
 //! is `v_j <= p (hi - u_j)`, so one sample later `u_j + T v_j <= hi - (1 - p T)(hi - u_j)`:
 //! **with `p T <= 1` the bound holds at every sample at which the row holds**, with no
-//! clipping. The fallback of an infeasible sample must not relax them
+//! clipping, up to the rounding of the update `u_j + T v_j` (with the row active at
+//! `p T = 1` exactly, the sum lands on `hi` to within an ulp; a pole with `p T < 1`
+//! leaves the margin `(1 - p T)(hi - u_j)`). The fallback of an infeasible sample must not relax them
 //! ([`System::hard_barriers`]). A bound of an input with `k_j = 0`, or of a rate `v_j`, is
 //! an ordinary input bound of the QP ([`Extended::input_bounds`]).
 //!
