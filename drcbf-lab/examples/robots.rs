@@ -18,6 +18,13 @@
 //!
 //! Scenarios: `unicycle`, `moving_obstacle`, `acc`, `quadrotor`, `flexible_joint` (their
 //! models, parameters and sources are in the module docs of [`drcbf_lab::robots`]).
+//!
+//! The robots of the dynamic extension, `rover`, `quad_wall` and `bicycle`
+//! ([`drcbf_lab::robots::steering`]), run their three variants (`baseline`: extended, the
+//! disturbance ignored; `plain`: the DRCBF without the extension; `extended`) and write
+//! `DIR/NAME/<variant>.csv` and `summary.json` (min b, goal, infeasible samples,
+//! fallbacks, Theorem-1 margin and the use of every input); their figures are in the
+//! README and in the module docs of each robot.
 //! Measured with the default settings (`min b`: smallest barrier value; margin: the
 //! Theorem-1 margin of the observer run, `<= 0` when the bounds held; no run needed a
 //! fallback or had a failed QP):
