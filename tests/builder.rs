@@ -307,11 +307,7 @@ fn fallbacks_are_counted_in_the_record() {
         SimSettings::new(3.0).policy(&mut straight),
     )
     .unwrap();
-    let fallbacks = record
-        .samples
-        .iter()
-        .filter(|s| s.fallback.is_some())
-        .count();
+    let fallbacks = record.fallbacks();
     assert_eq!(record.qp_failures(), fallbacks);
     assert_eq!(ctl.counts().fallbacks as usize, fallbacks);
     assert!(fallbacks > 0, "the scenario is built to need the fallback");

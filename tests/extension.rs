@@ -3,7 +3,7 @@
 //! the filter without the extension only brakes where the extended one steers.
 
 use drcbf::System;
-use drcbf::decide::controller::Controller;
+use drcbf::decide::controller::{Controller, ControllerBuilder};
 use drcbf::derive::{DEFAULT_ADDED_POLE, Extension, ExtensionError};
 use drcbf::model::{Barrier, Extended, ExtendedError, Input};
 use drcbf::simulate::{ExtendedPolicy, NoDisturbance, Policy, SimSettings, simulate};
@@ -32,6 +32,40 @@ fn go_to_goal(_t: f64, x: &[f64], u: &mut [f64]) {
     u[0] = dx.hypot(dy).min(1.0);
     let err = dy.atan2(dx) - x[2];
     u[1] = 2.0 * err.sin().atan2(err.cos());
+}
+
+/// The rover extended so that both inputs act in the obstacle's row (`v` within `speed`,
+/// `|omega| <= omega_max`), and the builder of its filter: cascade poles
+/// `(1, DEFAULT_ADDED_POLE)`, the bound of `omega` as an input bound, `T = 10 ms`.
+fn extended_filter(
+    speed: (f64, f64),
+    omega_max: f64,
+) -> (Extended<Rover>, ControllerBuilder<Extended<Rover>>) {
+    let (ext, report) = Extension::new(Rover::default())
+        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
+        .bounds(Rover::V, speed.0, speed.1)
+        .bounds(Rover::OMEGA, -omega_max, omega_max)
+        .build()
+        .unwrap();
+    let obstacle = Barrier::of(&ext, "obstacle").unwrap();
+    let mut builder = Controller::builder(ext.clone())
+        .barrier(obstacle, &report.poles(0, &[1.0], DEFAULT_ADDED_POLE))
+        .sample_time(0.01);
+    for (input, bounds) in Input::all_of(&ext).zip(ext.input_bounds()) {
+        if let Some((lo, hi)) = *bounds {
+            builder = builder.input_bounds(input, lo, hi);
+        }
+    }
+    (ext, builder)
+}
+
+/// The filter of [`extended_filter`] with `0 <= v <= 1.5`, `|omega| <= 2` and weight 10 on
+/// `v'` (steer rather than brake).
+fn steering_filter() -> (Extended<Rover>, Controller<Extended<Rover>>) {
+    let (ext, builder) = extended_filter((0.0, 1.5), 2.0);
+    let rate = Input::of(&ext, "v'").unwrap();
+    let ctl = builder.input_weight(rate, 10.0).build().unwrap();
+    (ext, ctl)
 }
 
 #[test]
@@ -258,25 +292,9 @@ fn without_the_extension_the_filter_parks_with_it_it_steers_around() {
     assert!(record.min_barrier() >= -1e-9);
 
     // With it.
-    let (ext, report) = Extension::new(Rover::default())
-        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
-        .bounds(Rover::V, 0.0, 1.5)
-        .bounds(Rover::OMEGA, -2.0, 2.0)
-        .build()
-        .unwrap();
-    let omega = Input::of(&ext, "omega").unwrap();
-    let rate = Input::of(&ext, "v'").unwrap();
+    let (ext, mut ctl) = steering_filter();
     let z0 = ext.start_state(&x0, None, &[1.0, 0.0]).unwrap();
     let mut policy = ExtendedPolicy::new(&ext, go_to_goal, 2.0);
-    let obstacle = Barrier::of(&ext, "obstacle").unwrap();
-    let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
-    let mut ctl = Controller::builder(ext.clone())
-        .barrier(obstacle, &poles)
-        .input_bounds(omega, -2.0, 2.0)
-        .input_weight(rate, 10.0)
-        .sample_time(0.01)
-        .build()
-        .unwrap();
     let record = simulate(
         &mut ctl,
         &z0,
@@ -309,25 +327,7 @@ fn without_the_extension_the_filter_parks_with_it_it_steers_around() {
 #[test]
 fn the_controller_owning_the_chains_is_the_simulated_extended_loop() {
     use drcbf::decide::extended::ExtendedController;
-    let build = || {
-        let (ext, report) = Extension::new(Rover::default())
-            .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
-            .bounds(Rover::V, 0.0, 1.5)
-            .bounds(Rover::OMEGA, -2.0, 2.0)
-            .build()
-            .unwrap();
-        let omega = Input::of(&ext, "omega").unwrap();
-        let rate = Input::of(&ext, "v'").unwrap();
-        let obstacle = Barrier::of(&ext, "obstacle").unwrap();
-        let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
-        Controller::builder(ext)
-            .barrier(obstacle, &poles)
-            .input_bounds(omega, -2.0, 2.0)
-            .input_weight(rate, 10.0)
-            .sample_time(0.01)
-            .build()
-            .unwrap()
-    };
+    let build = || steering_filter().1;
     let x0 = [-3.0, 0.3, 0.0];
     let mut u_ref0 = [0.0; 2];
     go_to_goal(0.0, &x0, &mut u_ref0);
@@ -400,28 +400,16 @@ fn the_controller_owning_the_chains_is_the_simulated_extended_loop() {
 /// the speed never leaves its bounds at a sample.
 #[test]
 fn jointly_infeasible_bound_and_obstacle_rows_are_named_and_the_bound_stays_hard() {
-    let (ext, report) = Extension::new(Rover::default())
-        .act(Rover::OBSTACLE, &[Rover::V, Rover::OMEGA])
-        .bounds(Rover::V, 0.5, 1.5)
-        .bounds(Rover::OMEGA, -0.2, 0.2)
-        .build()
-        .unwrap();
-    let omega = Input::of(&ext, "omega").unwrap();
-    let obstacle = Barrier::of(&ext, "obstacle").unwrap();
-    let poles = report.poles(0, &[1.0], DEFAULT_ADDED_POLE);
-    let build = |ext: Extended<Rover>| {
-        let mut builder = Controller::builder(ext.clone())
-            .barrier(obstacle, &poles)
-            .input_bounds(omega, -0.2, 0.2)
-            .sample_time(0.01);
+    let build = || {
+        let (ext, mut builder) = extended_filter((0.5, 1.5), 0.2);
         for b in ext.bound_barriers() {
             let name = ext.model().barriers[b].name;
             builder = builder.barrier(Barrier::of(&ext, name).unwrap(), &[1.0]);
         }
-        builder.build().unwrap()
+        (ext, builder.build().unwrap())
     };
     // One step heading at the obstacle at full speed, 0.3 m from it.
-    let mut ctl = build(ext.clone());
+    let (ext, mut ctl) = build();
     ctl.start(0.0, &[-5.0, 0.0, 0.0, 1.0]).unwrap();
     let status = &ctl.step(0.01, &[-1.3, 0.0, 0.0, 1.5]).unwrap().status;
     assert!(!status.is_solved());
@@ -432,7 +420,7 @@ fn jointly_infeasible_bound_and_obstacle_rows_are_named_and_the_bound_stays_hard
         "{rows}"
     );
     // A run into it: fallbacks, and v within [0.5, 1.5] at every sample.
-    let mut ctl = build(ext.clone());
+    let (_, mut ctl) = build();
     let z0 = ext
         .start_state(&[-3.0, 0.0, 0.0], None, &[1.0, 0.0])
         .unwrap();
@@ -450,11 +438,7 @@ fn jointly_infeasible_bound_and_obstacle_rows_are_named_and_the_bound_stays_hard
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
             (l.min(x), h.max(x))
         });
-    let fallbacks = record
-        .samples
-        .iter()
-        .filter(|s| s.fallback.is_some())
-        .count();
+    let fallbacks = record.fallbacks();
     println!(
         "fallbacks {fallbacks}, v in [{lo}, {hi}], min b {}",
         record.min_barrier()

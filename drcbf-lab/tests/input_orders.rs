@@ -690,11 +690,7 @@ fn the_crane_started_with_a_vanishing_gain_falls_back() {
     )
     .unwrap();
     assert_eq!(ctl.warnings().len(), 1);
-    let fallbacks = record
-        .samples
-        .iter()
-        .filter(|s| s.fallback.is_some())
-        .count();
+    let fallbacks = record.fallbacks();
     println!("{fallbacks} fallbacks in {} samples", record.samples.len());
     assert!(
         fallbacks * 10 > record.samples.len(),

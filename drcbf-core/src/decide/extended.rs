@@ -44,7 +44,6 @@ pub struct ExtendedController<Sys: System> {
     w_ref: Vec<f64>,
     u: Vec<f64>,
     w: Vec<f64>,
-    t: f64,
     started: bool,
 }
 
@@ -73,7 +72,6 @@ impl<Sys: System> ExtendedController<Sys> {
             w_ref: vec![0.0; m],
             u: vec![0.0; m],
             w: vec![0.0; m],
-            t: 0.0,
             started: false,
         }
     }
@@ -96,7 +94,6 @@ impl<Sys: System> ExtendedController<Sys> {
         let z = self.ctl.system().start_state(x0, actuator, u_ref)?;
         self.ctl.start(t0, &z)?;
         self.z = z;
-        self.t = t0;
         self.started = true;
         Ok(())
     }
@@ -136,7 +133,6 @@ impl<Sys: System> ExtendedController<Sys> {
         ext.applied_input(&self.z, &self.w, &mut self.u)?;
         self.z_start.copy_from_slice(&self.z);
         ext.advance_chains(&mut self.z, &self.w, sample_time)?;
-        self.t = t;
         Ok(&self.u)
     }
 

@@ -116,7 +116,7 @@
 //! ```
 
 use crate::model::scalar::Scalar;
-use crate::model::system::{Model, ModelParts, System};
+use crate::model::system::{Model, ModelParts, RateDimensionError, System, check_rate_slices};
 
 /// Entries of `g` held on the stack when [`Extended`] evaluates the original gains;
 /// a system with more allocates a list per evaluation.
@@ -208,10 +208,6 @@ pub struct Extended<Sys> {
     integrators: Vec<usize>,
     /// Per input: the state of `z` holding `u_j` (`None` for `k_j = 0`).
     chain: Vec<Option<usize>>,
-    /// For each input entry of `Sys`, in order: where its product goes. `Some(state)` for
-    /// an extended input's column (the drift of `state` gains `g * z[chain]`), `None`
-    /// for an entry that stays an input entry.
-    entries: Vec<Option<usize>>,
     bound_barriers: Vec<BoundBarrier>,
     /// The bounds of the inputs of the QP (`k_j = 0`), by input.
     input_bounds: Vec<Option<(f64, f64)>>,
@@ -267,64 +263,31 @@ impl<Sys: System> Extended<Sys> {
                 return Err(ExtendedError::DuplicateBounds { input });
             }
         }
-        // States: x, then each extended input's chain u, u', ..., u^(k - 1).
-        let mut states: Vec<String> = model.states.iter().map(|s| s.to_string()).collect();
-        let mut drift_reads: Vec<Vec<usize>> =
-            model.drift_reads.iter().map(|r| r.to_vec()).collect();
+        // States: x, then each extended input's chain u, u', ..., u^(k - 1), whose
+        // rates read the next state of the chain (the last one's rate is the input).
+        let mut parts = ModelParts::of(&model);
         let mut chain = vec![None; m];
-        let mut last = vec![None; m];
-        for (j, &k) in integrators.iter().enumerate() {
-            if k == 0 {
-                continue;
-            }
-            chain[j] = Some(states.len());
+        for (j, &k) in integrators.iter().enumerate().filter(|&(_, &k)| k > 0) {
+            chain[j] = Some(parts.states.len());
             for l in 0..k {
-                states.push(derivative_name(model.inputs[j], l));
-                // (u^(l))' = u^(l + 1): reads the next state of the chain (the last one's
-                // rate is the input).
-                drift_reads.push(if l + 1 < k {
-                    vec![states.len()]
-                } else {
-                    Vec::new()
-                });
+                parts.states.push(derivative_name(model.inputs[j], l));
+                let next = parts.states.len();
+                parts
+                    .drift_reads
+                    .push(if l + 1 < k { vec![next] } else { Vec::new() });
             }
-            last[j] = Some(states.len() - 1);
         }
-        let inputs: Vec<String> = model
+        parts.hold_inputs(&model, &chain, |j| j);
+        for (j, &k) in integrators.iter().enumerate() {
+            if let Some(s) = chain[j] {
+                parts.input_entries.push((s + k - 1, j, Vec::new()));
+            }
+        }
+        parts.inputs = model
             .inputs
             .iter()
             .zip(integrators)
             .map(|(u, &k)| derivative_name(u, k))
-            .collect();
-        let mut entries = Vec::with_capacity(model.input_entries.len());
-        let mut input_entries = Vec::new();
-        for e in model.input_entries {
-            match chain[e.input] {
-                Some(h) => {
-                    let reads = &mut drift_reads[e.state];
-                    reads.extend_from_slice(e.reads);
-                    reads.push(h);
-                    entries.push(Some(e.state));
-                }
-                None => {
-                    input_entries.push((e.state, e.input, e.reads.to_vec()));
-                    entries.push(None);
-                }
-            }
-        }
-        for (j, l) in last.iter().enumerate() {
-            if let Some(l) = *l {
-                input_entries.push((l, j, Vec::new()));
-            }
-        }
-        for reads in &mut drift_reads {
-            reads.sort_unstable();
-            reads.dedup();
-        }
-        let mut barriers: Vec<(String, Vec<usize>)> = model
-            .barriers
-            .iter()
-            .map(|b| (b.name.to_string(), b.reads.to_vec()))
             .collect();
         let mut bound_barriers = Vec::new();
         let mut hard = sys.hard_barriers().to_vec();
@@ -337,8 +300,9 @@ impl<Sys: System> Extended<Sys> {
             };
             for (value, upper, suffix) in [(upper, true, "max"), (lower, false, "min")] {
                 if value.is_finite() {
-                    hard.push(barriers.len());
-                    barriers.push((format!("{}_{suffix}", model.inputs[j]), vec![state]));
+                    hard.push(parts.barriers.len());
+                    let name = format!("{}_{suffix}", model.inputs[j]);
+                    parts.barriers.push((name, vec![state]));
                     bound_barriers.push(BoundBarrier {
                         state,
                         value,
@@ -347,49 +311,28 @@ impl<Sys: System> Extended<Sys> {
                 }
             }
         }
-        clash(model.name, "state", &states[n..], model.states)?;
-        clash(model.name, "input", &inputs, &[])?;
+        clash(model.name, "state", &parts.states[n..], model.states)?;
+        clash(model.name, "input", &parts.inputs, &[])?;
         let declared: Vec<&str> = model.barriers.iter().map(|b| b.name).collect();
-        clash(
-            model.name,
-            "barrier",
-            &barriers[model.barriers.len()..]
-                .iter()
-                .map(|(name, _)| name.clone())
-                .collect::<Vec<_>>(),
-            &declared,
-        )?;
-        let mut name = model.name.to_string();
-        if integrators.iter().any(|&k| k > 0) || !bound_barriers.is_empty() {
+        let added: Vec<String> = parts.barriers[declared.len()..]
+            .iter()
+            .map(|(name, _)| name.clone())
+            .collect();
+        clash(model.name, "barrier", &added, &declared)?;
+        if integrators.iter().any(|&k| k > 0) {
             let list: Vec<String> = integrators
                 .iter()
                 .enumerate()
                 .filter(|&(_, &k)| k > 0)
                 .map(|(j, &k)| format!("{} x{k}", model.inputs[j]))
                 .collect();
-            name = format!("{} (extended: {})", model.name, list.join(", "));
+            parts.name = format!("{} (extended: {})", model.name, list.join(", "));
         }
-        let parts = ModelParts {
-            name,
-            states,
-            inputs,
-            parameters: model.parameters.iter().map(|p| p.to_string()).collect(),
-            disturbances: model
-                .disturbances
-                .iter()
-                .map(|d| (d.name.to_string(), d.state))
-                .collect(),
-            drift_reads,
-            input_entries,
-            barriers,
-            lyapunov_reads: model.lyapunov_reads.map(|r| r.to_vec()),
-        };
         Ok(Extended {
             sys,
             model: Model::intern(&parts),
             integrators: integrators.to_vec(),
             chain,
-            entries,
             bound_barriers,
             input_bounds: qp_bounds,
             hard,
@@ -465,19 +408,11 @@ impl<Sys: System> Extended<Sys> {
         u_ref: &[f64],
     ) -> Result<Vec<f64>, ExtendedError> {
         let m = self.integrators.len();
-        for (what, expected, found) in [
+        lengths(&[
             ("x", self.plant_dim(), x.len()),
             ("u_ref", m, u_ref.len()),
             ("the actuator values", m, actuator.map_or(m, <[f64]>::len)),
-        ] {
-            if expected != found {
-                return Err(ExtendedError::Length {
-                    what,
-                    expected,
-                    found,
-                });
-            }
-        }
+        ])?;
         let mut z = x.to_vec();
         for (j, &k) in self.integrators.iter().enumerate() {
             if k == 0 {
@@ -513,18 +448,10 @@ impl<Sys: System> Extended<Sys> {
     pub fn state_of(&self, x: &[f64], u_bar: &[f64]) -> Result<Vec<f64>, ExtendedError> {
         let n = self.plant_dim();
         let q = self.model.state_dim() - n;
-        for (what, expected, found) in [
+        lengths(&[
             ("x", n, x.len()),
             ("the extended input states", q, u_bar.len()),
-        ] {
-            if expected != found {
-                return Err(ExtendedError::Length {
-                    what,
-                    expected,
-                    found,
-                });
-            }
-        }
+        ])?;
         let mut z = x.to_vec();
         z.extend_from_slice(u_bar);
         Ok(z)
@@ -538,19 +465,11 @@ impl<Sys: System> Extended<Sys> {
     /// [`ExtendedError::Length`] if a slice is not of the model's length.
     pub fn applied_input(&self, z: &[f64], w: &[f64], u: &mut [f64]) -> Result<(), ExtendedError> {
         let m = self.integrators.len();
-        for (what, expected, found) in [
+        lengths(&[
             ("z", self.model.state_dim(), z.len()),
             ("the extended input", m, w.len()),
             ("u", m, u.len()),
-        ] {
-            if expected != found {
-                return Err(ExtendedError::Length {
-                    what,
-                    expected,
-                    found,
-                });
-            }
-        }
+        ])?;
         for (j, uj) in u.iter_mut().enumerate() {
             *uj = match self.chain[j] {
                 Some(s) => z[s],
@@ -568,18 +487,10 @@ impl<Sys: System> Extended<Sys> {
     /// [`ExtendedError::Length`] if a slice is not of the model's length.
     pub fn advance_chains(&self, z: &mut [f64], w: &[f64], dt: f64) -> Result<(), ExtendedError> {
         let m = self.integrators.len();
-        for (what, expected, found) in [
+        lengths(&[
             ("z", self.model.state_dim(), z.len()),
             ("the extended input", m, w.len()),
-        ] {
-            if expected != found {
-                return Err(ExtendedError::Length {
-                    what,
-                    expected,
-                    found,
-                });
-            }
-        }
+        ])?;
         for (j, &k) in self.integrators.iter().enumerate() {
             let Some(s) = self.chain[j] else { continue };
             // u^(l)(dt) = sum_{i = l}^{k - 1} u^(i) dt^(i - l) / (i - l)! + v dt^(k - l) / (k - l)!,
@@ -620,19 +531,11 @@ impl<Sys: System> Extended<Sys> {
         w_ref: &mut [f64],
     ) -> Result<(), ExtendedError> {
         let m = self.integrators.len();
-        for (what, expected, found) in [
+        lengths(&[
             ("z", self.model.state_dim(), z.len()),
             ("u_ref", m, u_ref.len()),
             ("the extended reference", m, w_ref.len()),
-        ] {
-            if expected != found {
-                return Err(ExtendedError::Length {
-                    what,
-                    expected,
-                    found,
-                });
-            }
-        }
+        ])?;
         for (j, (w, &u_ref)) in w_ref.iter_mut().zip(u_ref).enumerate() {
             let (Some(s), k) = (self.chain[j], self.integrators[j]) else {
                 *w = u_ref;
@@ -651,6 +554,21 @@ impl<Sys: System> Extended<Sys> {
         Ok(())
     }
 
+    /// The rates of the chains into `f`: `(u^(l))' = u^(l + 1)`, and for the last state
+    /// the held input `w_j` (`None`: 0, the drift's share).
+    fn chain_rates<S: Scalar>(&self, z: &[S], w: Option<&[S]>, f: &mut [S]) {
+        for (j, &k) in self.integrators.iter().enumerate() {
+            let Some(s) = self.chain[j] else { continue };
+            for l in 0..k {
+                f[s + l] = match (l + 1 < k, w) {
+                    (true, _) => z[s + l + 1],
+                    (false, Some(w)) => w[j],
+                    (false, None) => z[0].constant(0.0),
+                };
+            }
+        }
+    }
+
     /// Writes the entries of `g` of `Sys` at `x` and calls `f` with them.
     fn with_gains<S: Scalar, R>(&self, x: &[S], f: impl FnOnce(&[S]) -> R) -> R {
         let len = self.sys.model().input_entries.len();
@@ -667,6 +585,19 @@ impl<Sys: System> Extended<Sys> {
             self.sys.input_gain(x, &mut g);
             f(&g)
         }
+    }
+}
+
+/// Fails with [`ExtendedError::Length`] at the first `(what, expected, found)` whose
+/// lengths differ.
+fn lengths(checks: &[(&'static str, usize, usize)]) -> Result<(), ExtendedError> {
+    match checks.iter().find(|(_, expected, found)| expected != found) {
+        Some(&(what, expected, found)) => Err(ExtendedError::Length {
+            what,
+            expected,
+            found,
+        }),
+        None => Ok(()),
     }
 }
 
@@ -699,29 +630,13 @@ impl<Sys: System> System for Extended<Sys> {
         let n = self.plant_dim();
         self.sys.drift(&z[..n], &mut f[..n]);
         self.with_gains(&z[..n], |g| {
-            for ((e, &target), &gv) in self
-                .sys
-                .model()
-                .input_entries
-                .iter()
-                .zip(&self.entries)
-                .zip(g)
-            {
-                if let (Some(state), Some(h)) = (target, self.chain[e.input]) {
-                    f[state] = f[state] + gv * z[h];
+            for (e, &gv) in self.sys.model().input_entries.iter().zip(g) {
+                if let Some(h) = self.chain[e.input] {
+                    f[e.state] = f[e.state] + gv * z[h];
                 }
             }
         });
-        for (j, &k) in self.integrators.iter().enumerate() {
-            let Some(s) = self.chain[j] else { continue };
-            for l in 0..k {
-                f[s + l] = if l + 1 < k {
-                    z[s + l + 1]
-                } else {
-                    z[0].constant(0.0)
-                };
-            }
-        }
+        self.chain_rates(z, None, f);
     }
 
     /// The entries of the inputs with `k_j = 0` (in `Sys`'s order), then a gain 1 on the
@@ -730,8 +645,8 @@ impl<Sys: System> System for Extended<Sys> {
         let n = self.plant_dim();
         let mut next = 0;
         self.with_gains(&z[..n], |all| {
-            for (&target, &gv) in self.entries.iter().zip(all) {
-                if target.is_none() {
+            for (e, &gv) in self.sys.model().input_entries.iter().zip(all) {
+                if self.chain[e.input].is_none() {
                     g[next] = gv;
                     next += 1;
                 }
@@ -740,6 +655,30 @@ impl<Sys: System> System for Extended<Sys> {
         for v in &mut g[next..] {
             *v = z[0].constant(1.0);
         }
+    }
+
+    /// The rate `f(x) + g(x) u` of the declared system at the applied input (the chains'
+    /// values, or `w_i`), its entries of `g` evaluated once and added in the declared
+    /// system's order, so that the `x` part is that system's nominal rate bit for bit;
+    /// the chains' rates on `u_bar`.
+    fn try_nominal_rate(
+        &self,
+        z: &[f64],
+        w: &[f64],
+        rate: &mut [f64],
+        scratch: &mut [f64],
+    ) -> Result<(), RateDimensionError> {
+        check_rate_slices(self.model, z, w, rate, scratch)?;
+        let n = self.plant_dim();
+        self.sys.drift(&z[..n], &mut rate[..n]);
+        self.with_gains(&z[..n], |g| {
+            for (e, &gv) in self.sys.model().input_entries.iter().zip(g) {
+                let u = self.chain[e.input].map_or(w[e.input], |h| z[h]);
+                rate[e.state] += gv * u;
+            }
+        });
+        self.chain_rates(z, Some(w), rate);
+        Ok(())
     }
 
     fn barrier<S: Scalar>(&self, index: usize, z: &[S]) -> S {

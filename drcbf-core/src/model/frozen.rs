@@ -115,56 +115,15 @@ impl<'a, Sys: System> Frozen<'a, Sys> {
                 next += 1;
             }
         }
-        let mut states: Vec<String> = model.states.iter().map(|s| s.to_string()).collect();
-        states.extend(
+        let mut parts = ModelParts::of(model);
+        parts.name = format!("{} (inputs but `{}` held)", model.name, model.inputs[input]);
+        parts.states.extend(
             (0..model.input_dim())
                 .filter(|&i| i != input)
                 .map(|i| model.inputs[i].to_string()),
         );
-        let mut drift_reads: Vec<Vec<usize>> = model
-            .drift_reads
-            .iter()
-            .map(|reads| reads.to_vec())
-            .collect();
-        drift_reads.resize(states.len(), Vec::new());
-        let mut input_entries = Vec::new();
-        let mut column = Vec::new();
-        for (k, e) in model.input_entries.iter().enumerate() {
-            match held[e.input] {
-                Some(h) => {
-                    let reads = &mut drift_reads[e.state];
-                    reads.extend_from_slice(e.reads);
-                    reads.push(h);
-                }
-                None => {
-                    input_entries.push((e.state, 0, e.reads.to_vec()));
-                    column.push(k);
-                }
-            }
-        }
-        for reads in &mut drift_reads {
-            reads.sort_unstable();
-            reads.dedup();
-        }
-        let parts = ModelParts {
-            name: format!("{} (inputs but `{}` held)", model.name, model.inputs[input]),
-            states,
-            inputs: vec![model.inputs[input].to_string()],
-            parameters: model.parameters.iter().map(|p| p.to_string()).collect(),
-            disturbances: model
-                .disturbances
-                .iter()
-                .map(|d| (d.name.to_string(), d.state))
-                .collect(),
-            drift_reads,
-            input_entries,
-            barriers: model
-                .barriers
-                .iter()
-                .map(|b| (b.name.to_string(), b.reads.to_vec()))
-                .collect(),
-            lyapunov_reads: model.lyapunov_reads.map(|r| r.to_vec()),
-        };
+        parts.inputs = vec![model.inputs[input].to_string()];
+        let column = parts.hold_inputs(model, &held, |_| 0);
         Frozen {
             sys,
             input,

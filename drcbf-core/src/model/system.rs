@@ -123,6 +123,74 @@ pub struct ModelParts {
     pub lyapunov_reads: Option<Vec<usize>>,
 }
 
+impl ModelParts {
+    /// The owned parts of `model`, to make a model built from it (a system with inputs
+    /// held or integrated) by changing what differs.
+    pub fn of(model: &Model) -> ModelParts {
+        let names = |list: &[&str]| list.iter().map(|s| s.to_string()).collect();
+        ModelParts {
+            name: model.name.to_string(),
+            states: names(model.states),
+            inputs: names(model.inputs),
+            parameters: names(model.parameters),
+            disturbances: model
+                .disturbances
+                .iter()
+                .map(|d| (d.name.to_string(), d.state))
+                .collect(),
+            drift_reads: model.drift_reads.iter().map(|r| r.to_vec()).collect(),
+            input_entries: model
+                .input_entries
+                .iter()
+                .map(|e| (e.state, e.input, e.reads.to_vec()))
+                .collect(),
+            barriers: model
+                .barriers
+                .iter()
+                .map(|b| (b.name.to_string(), b.reads.to_vec()))
+                .collect(),
+            lyapunov_reads: model.lyapunov_reads.map(|r| r.to_vec()),
+        }
+    }
+}
+
+impl ModelParts {
+    /// Moves the entries of `g` whose input is held in a state (`holder[input] =
+    /// Some(state)`: a held or integrated input) into the drift: the drift of the entry's
+    /// state then reads the entry's reads and the holder. Keeps the other entries, their
+    /// inputs renumbered by `renumber`, and returns their positions in
+    /// `model.input_entries`. The drift reads are sized to the states and sorted.
+    pub(crate) fn hold_inputs(
+        &mut self,
+        model: &Model,
+        holder: &[Option<usize>],
+        renumber: impl Fn(usize) -> usize,
+    ) -> Vec<usize> {
+        self.drift_reads.resize(self.states.len(), Vec::new());
+        self.input_entries.clear();
+        let mut kept = Vec::new();
+        for (k, e) in model.input_entries.iter().enumerate() {
+            match holder.get(e.input).copied().flatten() {
+                Some(h) => {
+                    let reads = &mut self.drift_reads[e.state];
+                    reads.extend_from_slice(e.reads);
+                    reads.push(h);
+                }
+                None => {
+                    self.input_entries
+                        .push((e.state, renumber(e.input), e.reads.to_vec()));
+                    kept.push(k);
+                }
+            }
+        }
+        for reads in &mut self.drift_reads {
+            reads.sort_unstable();
+            reads.dedup();
+        }
+        kept
+    }
+}
+
 impl Model {
     /// Per state, its distance in the dependency graph from the states barrier `index`
     /// reads (breadth first through the drift's and the input gains' reads; `None`: not
@@ -329,24 +397,7 @@ pub trait System {
     ) -> Result<(), RateDimensionError> {
         let model = self.model();
         let entries = model.input_entries;
-        let (n, m) = (model.state_dim(), model.input_dim());
-        let checks = [
-            ("x", n, x.len(), true),
-            ("u", m, u.len(), true),
-            ("rate", n, rate.len(), true),
-            ("scratch", entries.len(), scratch.len(), false),
-        ];
-        for (slice, expected, found, exact) in checks {
-            if found < expected || (exact && found != expected) {
-                return Err(RateDimensionError {
-                    model: model.name,
-                    slice,
-                    expected,
-                    found,
-                    exact,
-                });
-            }
-        }
+        check_rate_slices(model, x, u, rate, scratch)?;
         self.drift(x, rate);
         let g = &mut scratch[..entries.len()];
         self.input_gain(x, g);
@@ -358,6 +409,36 @@ pub trait System {
         }
         Ok(())
     }
+}
+
+/// The length checks of [`System::try_nominal_rate`]: the first of `x`, `u`, `rate`,
+/// `scratch` whose length does not fit `model`.
+pub(crate) fn check_rate_slices(
+    model: &Model,
+    x: &[f64],
+    u: &[f64],
+    rate: &[f64],
+    scratch: &[f64],
+) -> Result<(), RateDimensionError> {
+    let (n, m) = (model.state_dim(), model.input_dim());
+    let checks = [
+        ("x", n, x.len(), true),
+        ("u", m, u.len(), true),
+        ("rate", n, rate.len(), true),
+        ("scratch", model.input_entries.len(), scratch.len(), false),
+    ];
+    for (slice, expected, found, exact) in checks {
+        if found < expected || (exact && found != expected) {
+            return Err(RateDimensionError {
+                model: model.name,
+                slice,
+                expected,
+                found,
+                exact,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A slice of the wrong length for [`System::try_nominal_rate`].

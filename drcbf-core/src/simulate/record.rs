@@ -163,6 +163,11 @@ impl Record {
         self.samples.iter().filter(|s| !s.solved).count()
     }
 
+    /// Number of samples whose input came from the controller's fallback rule.
+    pub fn fallbacks(&self) -> usize {
+        self.samples.iter().filter(|s| s.fallback.is_some()).count()
+    }
+
     /// The Theorem-1 margin `max |d_c^(j) - y_hat_{c,j}| - eps_{c,j}` over the samples,
     /// the channels `c` and the orders `j < orders[c]` (and `j <` the orders the record
     /// holds; channels beyond `orders` are not compared): `<= 0` means the bounds enclosed

@@ -555,11 +555,7 @@ mod tests {
             SimSettings::new(p.horizon).policy(&mut pd),
         )
         .unwrap();
-        let fallbacks = record
-            .samples
-            .iter()
-            .filter(|s| s.fallback.is_some())
-            .count();
+        let fallbacks = record.fallbacks();
         assert!(fallbacks * 10 > record.samples.len() * 9, "{fallbacks}");
         let floor = record
             .samples

@@ -169,11 +169,7 @@ pub fn summarize(
         min_barrier_each: min_each,
         violated: min_barrier < 0.0,
         qp_failures: record.qp_failures(),
-        fallbacks: record
-            .samples
-            .iter()
-            .filter(|s| s.fallback.is_some())
-            .count(),
+        fallbacks: record.fallbacks(),
         theorem1_margin: (run.source_kind() == SourceKind::Observer)
             .then(|| record.theorem1_margin(needed).unwrap_or(f64::NEG_INFINITY)),
         steps: record.samples.len(),

@@ -191,11 +191,7 @@ pub fn summarize(
         goal_distance,
         reached_goal: goal_distance <= tolerance,
         qp_failures: record.qp_failures(),
-        fallbacks: record
-            .samples
-            .iter()
-            .filter(|s| s.fallback.is_some())
-            .count(),
+        fallbacks: record.fallbacks(),
         theorem1_margin: needed
             .map(|orders| record.theorem1_margin(orders).unwrap_or(f64::NEG_INFINITY)),
         input_use,
