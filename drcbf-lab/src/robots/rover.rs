@@ -59,6 +59,7 @@ use drcbf::{StaticModel, System};
 use rayon::prelude::*;
 
 use super::steering::{SteeringError, SteeringSummary, VARIANTS, Variant, summarize};
+use super::unicycle;
 
 drcbf::system! {
     /// A unicycle whose speed and turn rate are inputs, in wind, and a round obstacle.
@@ -84,24 +85,23 @@ drcbf::system! {
     }
 }
 
-/// The go-to-goal law: speed `min(v_cruise, |g - p|)`, turn rate `k sin(heading error)`.
+/// The go-to-goal law: speed `min(v_cruise, |g - p|)`, and the turn rate of the
+/// constant-speed robot's heading law ([`crate::robots::unicycle::GoToGoal`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GoToGoal {
-    /// Goal `(x, y)` (m).
-    pub goal: [f64; 2],
+    /// The goal and the heading law `omega = k sin(heading error)`.
+    pub heading: unicycle::GoToGoal,
     /// Cruise speed (m/s).
     pub cruise: f64,
-    /// Heading gain (1/s).
-    pub gain: f64,
 }
 
 impl GoToGoal {
     /// The reference `(v, omega)` at `x = (px, py, th, ..)`.
     pub fn reference(&self, x: &[f64], u: &mut [f64]) {
         if let ([px, py, th, ..], [v, omega, ..]) = (x, u) {
-            let (dx, dy) = (self.goal[0] - px, self.goal[1] - py);
-            *v = dx.hypot(dy).min(self.cruise);
-            *omega = self.gain * (dy.atan2(dx) - th).sin();
+            let goal = self.heading.goal;
+            *v = (goal[0] - px).hypot(goal[1] - py).min(self.cruise);
+            *omega = self.heading.omega(*px, *py, *th);
         }
     }
 
@@ -113,7 +113,8 @@ impl GoToGoal {
                 .and_then(|c| c.last().copied())
                 .unwrap_or(f64::NAN)
         };
-        (last("px") - self.goal[0]).hypot(last("py") - self.goal[1])
+        let goal = self.heading.goal;
+        (last("px") - goal[0]).hypot(last("py") - goal[1])
     }
 }
 
@@ -161,9 +162,11 @@ impl Default for Parameters {
             robot: Rover::default(),
             x0: [-4.0, 0.3, 0.0],
             policy: GoToGoal {
-                goal: [4.0, 0.0],
+                heading: unicycle::GoToGoal {
+                    goal: [4.0, 0.0],
+                    gain: 2.0,
+                },
                 cruise: 1.0,
-                gain: 2.0,
             },
             wind: [
                 WaveSum {
