@@ -17,6 +17,7 @@
 
 use crate::System;
 use crate::decide::controller::{ControlError, Controller, StepResult};
+use crate::model::extended::chain_polynomial;
 use crate::model::{Extended, ExtendedError};
 
 /// A step of an [`ExtendedController`] that failed.
@@ -158,12 +159,7 @@ impl<Sys: System> ExtendedController<Sys> {
                 continue;
             };
             let k = ext.integrators()[j];
-            let (mut sum, mut term) = (0.0, 1.0);
-            for l in 0..k {
-                sum += self.z_start[s + l] * term;
-                term *= tau / (l + 1) as f64;
-            }
-            *uj = sum + self.w[j] * term;
+            *uj = chain_polynomial(&self.z_start[s..s + k], self.w[j], tau);
         }
         Ok(())
     }

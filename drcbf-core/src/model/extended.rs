@@ -496,14 +496,7 @@ impl<Sys: System> Extended<Sys> {
             // u^(l)(dt) = sum_{i = l}^{k - 1} u^(i) dt^(i - l) / (i - l)! + v dt^(k - l) / (k - l)!,
             // in place from l = 0 up (each entry reads only higher ones).
             for l in 0..k {
-                let mut sum = 0.0;
-                let mut term = 1.0;
-                for i in l..k {
-                    sum += z[s + i] * term;
-                    term *= dt / (i - l + 1) as f64;
-                }
-                sum += w[j] * term;
-                z[s + l] = sum;
+                z[s + l] = chain_polynomial(&z[s + l..s + k], w[j], dt);
             }
         }
         Ok(())
@@ -586,6 +579,19 @@ impl<Sys: System> Extended<Sys> {
             f(&g)
         }
     }
+}
+
+/// The first entry of a chain of integrators `chain = (c_0, .., c_(q-1))` (`c_i' =
+/// c_(i+1)`, the last one's rate `rate` held) after `dt`:
+/// `sum_i c_i dt^i / i! + rate dt^q / q!`, exact (the chain's solution is this
+/// polynomial).
+pub fn chain_polynomial(chain: &[f64], rate: f64, dt: f64) -> f64 {
+    let (mut sum, mut term) = (0.0, 1.0);
+    for (i, c) in chain.iter().enumerate() {
+        sum += c * term;
+        term *= dt / (i + 1) as f64;
+    }
+    sum + rate * term
 }
 
 /// Fails with [`ExtendedError::Length`] at the first `(what, expected, found)` whose
